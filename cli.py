@@ -1,0 +1,181 @@
+"""The ``rattle`` command line.
+
+    rattle run [MODEL] [-o OUT.h5] [--set PATH=VALUE ...] [--t-end T] [--quiet]
+    rattle validate MODEL [--set ...]
+    rattle graph MODEL [--dot FILE]
+    rattle blocks [NAME]
+
+Exit codes: 0 success, 2 bad input, 1 run-time failure.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+from . import __version__
+from .core.errors import ModelError, RattleError
+
+DEFAULT_MODEL = "demo"
+
+
+def _model_path(arg):
+    if arg:
+        return Path(arg)
+    from .models import builtin
+
+    return builtin(DEFAULT_MODEL)
+
+
+def _load(args):
+    from .core.model import load_model
+
+    return load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [])
+
+
+def cmd_run(args):
+    from .core.run import simulate
+    from .core.units import to_si
+
+    model = _load(args)
+    t_end = None
+    if args.t_end is not None:
+        try:
+            t_end = to_si(args.t_end, "s")
+        except ValueError as exc:
+            raise ModelError(str(exc), "--t-end", None, "t_end") from None
+    out = Path(args.output) if args.output else Path(f"{model.name}.h5")
+    progress = not args.quiet and sys.stderr.isatty()
+    if not args.quiet:
+        print(f"rattle {__version__}: running {model.file} -> {out}", file=sys.stderr)
+    res = simulate(model, out=out, progress=progress, t_end=t_end)
+    if not args.quiet:
+        print(summary(res))
+    return 0
+
+
+def summary(res):
+    """The end-of-run summary: final speeds, impacts and peak force per pair, solver stats."""
+    import math
+
+    lay = res.layout
+    st = res.stats
+    lines = [f"model {res.model.name}: t = {st['t_final']:.6g} s"]
+    lines.append("final speeds:")
+    for d in lay.dofs:
+        w = res.final_state[lay.ndof + d.index]
+        if d.kind == "rotational":
+            lines.append(f"  {d.name:<18} {w:12.4f} rad/s  {w * 30 / math.pi:10.1f} rpm")
+        else:
+            lines.append(f"  {d.name:<18} {w:12.4f} m/s    {w * 3.6:10.2f} km/h")
+    if res.events:
+        lines.append("impacts (drive / coast), peak |force|, time in contact:")
+        for name, ev in res.events.items():
+            mx, mn = res.peaks.get(f"{name}.force", (None, None))
+            peak = max(abs(mx), abs(mn)) if mx is not None else float("nan")
+            tc = ev["time_contact_drive"] + ev["time_contact_coast"]
+            lines.append(f"  {name:<18} {ev['impacts_drive']:7d} / {ev['impacts_coast']:<7d} "
+                         f"{peak:12.4g} N   {tc:.4g} s")
+    lines.append(
+        f"solver {st['method']}: {st['steps']} steps ({st['rejected']} rejected), "
+        f"{st['rhs_evaluations']} rhs evaluations, {st['events']} impacts located")
+    lines.append(
+        f"time: solve {st['solve_time']:.3f} s, compile/cache {st['compile_time']:.3f} s "
+        f"({st['cache']}), wall {st['wall_time']:.3f} s")
+    if res.path:
+        lines.append(f"written: {res.path}")
+    return "\n".join(lines)
+
+
+def cmd_validate(args):
+    from .core.graph import build_graph
+
+    model = _load(args)
+    sg = build_graph(model)
+    print(f"{model.file}: OK ({len(model.blocks)} blocks, {len(sg.free_dofs)} degrees of "
+          f"freedom)")
+    return 0
+
+
+def cmd_graph(args):
+    from .core.graph import build_graph
+
+    model = _load(args)
+    sg = build_graph(model)
+    print(sg.describe(), end="")
+    if args.dot:
+        Path(args.dot).write_text(sg.to_dot())
+        print(f"DOT written: {args.dot}")
+    return 0
+
+
+def cmd_blocks(args):
+    from .core import registry
+
+    reg = registry.registry()
+    if args.name:
+        cls = reg.get(args.name)
+        if cls is None:
+            import difflib
+
+            close = difflib.get_close_matches(args.name, list(reg), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ModelError(f"no block type {args.name!r}{hint}", field="blocks")
+        print(cls.describe(), end="")
+        print(f"\nregistered from: {registry.origin(args.name)}")
+        return 0
+    width = max(len(n) for n in reg) if reg else 10
+    for name in sorted(reg):
+        print(f"{name:<{width}}  {reg[name].summary}")
+    return 0
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="rattle", description=__doc__.split("\n")[0])
+    ap.add_argument("--version", action="version", version=f"rattle {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    def add_set(p):
+        p.add_argument("--set", action="append", metavar="PATH=VALUE",
+                       help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
+
+    p = sub.add_parser("run", help="run a model (default: the built-in reference model)")
+    p.add_argument("model", nargs="?", help="model file (YAML)")
+    p.add_argument("-o", "--output", help="result file (HDF5); default MODELNAME.h5")
+    p.add_argument("--t-end", help="end time, e.g. 0.5 or '500 ms'")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    add_set(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="check a model file without running it")
+    p.add_argument("model")
+    add_set(p)
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("graph", help="print the system graph (bodies, couplings, DOFs)")
+    p.add_argument("model")
+    p.add_argument("--dot", help="also write the graph as Graphviz DOT to this file")
+    add_set(p)
+    p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser("blocks", help="list block types, or document one")
+    p.add_argument("name", nargs="?")
+    p.set_defaults(func=cmd_blocks)
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except RattleError as exc:
+        print(f"rattle: error: {exc}", file=sys.stderr)
+        partial = getattr(exc, "partial", None)
+        if partial:
+            print(f"rattle: the samples computed so far are in {partial}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("rattle: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

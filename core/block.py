@@ -1,0 +1,277 @@
+"""Typed base classes of every block, built-in or plugin.
+
+A block type states only its own law, like a Modelica component: its ports, parameters,
+internal states, outputs and a numba-compiled kernel. The system assembler
+(:mod:`rattle.core.codegen`) calls every kernel with constant indices.
+
+Kernel signature (all arrays float64 except ``ports``)::
+
+    kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e)
+
+``theta``, ``omega``
+    position and velocity of every body of the system (rad and rad/s, or m and m/s);
+``ports``
+    int64 indices of the bodies at this block's flanges, in the order of ``ports``;
+``p``
+    this block's packed parameters (:meth:`Block.pack`), SI;
+``x``, ``dx``
+    this block's internal states and the kernel's derivatives of them;
+``u``
+    this block's signal inputs, in the order of ``inputs``;
+``y``
+    this block's outputs, in the order of ``outputs`` (the kernel writes every entry);
+``tau``
+    generalised force on every body (N m or N); the kernel *adds* its reaction on each port
+    body, equal and opposite where the law is an interaction;
+``e``
+    three entries the kernel writes: stored energy (J), dissipated power (W, >= 0 for a
+    passive element) and power supplied to the system (W, sources only). They feed the
+    energy ledger that the solver integrates.
+
+Blocks with a clearance (backlash) also give ``clearance_kernel(theta, omega, ports, p)``
+returning ``(X, Xdot, half_gap)``: the relative displacement, its rate and half the
+clearance. The solver locates the entry into contact (|X| = half_gap) from its dense output.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+ROT = "rotational"
+TRANS = "translational"
+
+REQUIRED = object()  # sentinel: the parameter has no default
+
+
+@dataclass(frozen=True)
+class Flange:
+    """A physical port: the block applies a torque (ROT) or a force (TRANS) to a body."""
+
+    name: str
+    doc: str
+    kind: str = ROT
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A causal signal input, wired from another block's output."""
+
+    name: str
+    unit: str
+    doc: str
+
+
+@dataclass(frozen=True)
+class Output:
+    """A recorded output; it can also be wired into another block's signal input."""
+
+    name: str
+    unit: str
+    doc: str
+
+
+@dataclass(frozen=True)
+class State:
+    """An internal state. ``scale`` is its nominal magnitude (SI) for error control."""
+
+    name: str
+    unit: str
+    doc: str
+    scale: float = 1.0
+    initial: float = 0.0
+
+
+@dataclass(frozen=True)
+class Param:
+    """A parameter: SI unit, default, bounds and a one-line description.
+
+    ``kind`` is ``"scalar"`` (a number), ``"choice"`` (one of ``choices``, packed as its
+    index), ``"list"`` (a sequence of numbers in ``unit``) or ``"table"`` (a mapping or
+    two-column list; the block's :meth:`Block.resolve` interprets it), ``"int"`` (an
+    integer, structural: it may change the number of states), or ``"text"`` (a string).
+    ``default=None`` makes a parameter optional; ``REQUIRED`` makes it mandatory.
+    """
+
+    name: str
+    unit: str
+    doc: str
+    default: object = REQUIRED
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    kind: str = "scalar"
+    choices: tuple = ()
+
+    def bounds_text(self):
+        if self.kind == "choice":
+            return "one of " + ", ".join(self.choices)
+        lo = "(" if self.low_open else "["
+        hi = ")" if self.high_open else "]"
+        if self.low == -math.inf and self.high == math.inf:
+            return "any"
+        return f"{lo}{_fmt(self.low)}, {_fmt(self.high)}{hi}"
+
+    def check_bounds(self, value):
+        """Return an error text if ``value`` is outside the bounds, else None."""
+        if self.low_open and not value > self.low:
+            return f"must be > {_fmt(self.low)} {self.unit_text()}"
+        if not self.low_open and not value >= self.low:
+            return f"must be >= {_fmt(self.low)} {self.unit_text()}"
+        if self.high_open and not value < self.high:
+            return f"must be < {_fmt(self.high)} {self.unit_text()}"
+        if not self.high_open and not value <= self.high:
+            return f"must be <= {_fmt(self.high)} {self.unit_text()}"
+        return None
+
+    def unit_text(self):
+        return "" if self.unit in ("", "1") else self.unit
+
+
+def _fmt(v):
+    if v == math.inf:
+        return "inf"
+    if v == -math.inf:
+        return "-inf"
+    return f"{v:g}"
+
+
+class ParamError(ValueError):
+    """Raised by :meth:`Block.resolve` for a bad value; ``field`` names the parameter."""
+
+    def __init__(self, field, message):
+        self.field = field
+        super().__init__(message)
+
+
+class Block:
+    """Base of every block type. Subclasses set the class attributes below."""
+
+    #: registry name, as written in ``type:`` of a model file
+    name = None
+    #: one-line summary
+    summary = ""
+    #: the law the kernel implements (text; shown by ``rattle blocks NAME``)
+    equation = ""
+    ports: tuple = ()
+    inputs: tuple = ()
+    outputs: tuple = ()
+    params: tuple = ()
+    states: tuple = ()
+    kernel = None
+    clearance_kernel = None
+    #: outputs depend directly on inputs (for algebraic-loop detection)
+    feedthrough = True
+
+    # --- hooks a block may override -------------------------------------------------
+    @classmethod
+    def resolve(cls, values):
+        """Check and complete the parameter values (SI); return the dict to pack.
+
+        Raise :class:`ParamError` for inconsistent values. The default returns them as given.
+        """
+        return values
+
+    @classmethod
+    def pack(cls, values):
+        """Pack resolved values into the float array the kernel reads (declared order)."""
+        out = []
+        for prm in cls.params:
+            v = values.get(prm.name)
+            if prm.kind == "choice":
+                out.append(float(prm.choices.index(v)))
+            elif prm.kind in ("scalar", "int"):
+                out.append(math.nan if v is None else float(v))
+            elif prm.kind == "list":
+                out.extend(float(a) for a in (v or ()))
+            # tables and text are packed by the block's own pack()
+        return np.asarray(out, dtype=np.float64)
+
+    @classmethod
+    def internal_states(cls, values):
+        """The internal states for these parameter values (default: ``states``)."""
+        return list(cls.states)
+
+    @classmethod
+    def speed_ratio(cls, values):
+        """omega_b / omega_a in steady motion (for consistent initial speeds), or None."""
+        return None
+
+    @classmethod
+    def contact_duration(cls, values, inertia_a, inertia_b):
+        """Duration of one contact (s), for the step cap of clearance blocks, or None."""
+        return None
+
+    @classmethod
+    def position_scale(cls, values):
+        """Nominal position error scale (rad or m) for each port body, or None."""
+        return None
+
+    @classmethod
+    def describe(cls):
+        """Documentation text for ``rattle blocks NAME``."""
+        from ..core.units import unit_label
+
+        lines = [f"{cls.name}: {cls.summary}", ""]
+        if cls.equation:
+            lines += ["Equation:", *("    " + l for l in cls.equation.strip().splitlines()), ""]
+        if cls.ports:
+            lines.append("Ports (flanges):")
+            for f in cls.ports:
+                lines.append(f"    {f.name:<14} {f.kind:<14} {f.doc}")
+            lines.append("")
+        if cls.inputs:
+            lines.append("Signal inputs:")
+            for s in cls.inputs:
+                lines.append(f"    {s.name:<14} [{unit_label(s.unit)}] {s.doc}")
+            lines.append("")
+        if cls.params:
+            lines.append("Parameters:")
+            for p in cls.params:
+                if p.default is REQUIRED:
+                    d = "required"
+                elif p.default is None:
+                    d = "optional"
+                else:
+                    d = f"default {p.default}"
+                lines.append(
+                    f"    {p.name:<14} [{unit_label(p.unit)}] {d}; {p.bounds_text()}. {p.doc}"
+                )
+            lines.append("")
+        if cls.states:
+            lines.append("Internal states:")
+            for s in cls.states:
+                lines.append(f"    {s.name:<14} [{unit_label(s.unit)}] {s.doc}")
+            lines.append("")
+        if cls.outputs:
+            lines.append("Outputs:")
+            for o in cls.outputs:
+                lines.append(f"    {o.name:<14} [{unit_label(o.unit)}] {o.doc}")
+            lines.append("")
+        return "\n".join(lines).rstrip() + "\n"
+
+
+class Body(Block):
+    """A body: a node of the system graph with its own position and velocity."""
+
+    kind = ROT
+    #: name of the inertia (or mass) parameter
+    inertia_param = "J"
+    #: a fixed body (ground) has no degree of freedom
+    fixed = False
+
+    @classmethod
+    def inertia(cls, values):
+        return float(values[cls.inertia_param])
+
+
+class Constraint(Block):
+    """A kinematic constraint omega_b = ratio * omega_a; the graph merges its bodies."""
+
+    @classmethod
+    def ratio(cls, values):
+        raise NotImplementedError
+
+    @classmethod
+    def speed_ratio(cls, values):
+        return cls.ratio(values)

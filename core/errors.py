@@ -1,0 +1,60 @@
+"""Error types that the command line turns into clear messages and exit codes.
+
+``ModelError`` (exit code 2) is bad input: it names the file, the line and the field.
+``SolverError`` (exit code 1) is a failure at run time: it names the time and the state.
+"""
+
+
+class RattleError(Exception):
+    """Base class of every error rattle reports without a traceback."""
+
+    exit_code = 1
+
+
+class ModelError(RattleError):
+    """Bad input in a model file, a study file or a command-line override."""
+
+    exit_code = 2
+
+    def __init__(self, message, file=None, line=None, field=None):
+        self.message = message
+        self.file = file
+        self.line = line
+        self.field = field
+        super().__init__(self.format())
+
+    def format(self):
+        where = ""
+        if self.file is not None:
+            where = str(self.file)
+            if self.line is not None:
+                where += f":{self.line}"
+            where += ": "
+        field = f"{self.field}: " if self.field else ""
+        return f"{where}{field}{self.message}"
+
+
+class ModelErrors(ModelError):
+    """Several input errors found in one pass; each is reported."""
+
+    def __init__(self, errors):
+        self.errors = list(errors)
+        RattleError.__init__(self, "\n".join(e.format() for e in self.errors))
+        self.message = str(self)
+        self.file = self.errors[0].file if self.errors else None
+        self.line = self.errors[0].line if self.errors else None
+        self.field = None
+
+    def format(self):
+        return "\n".join(e.format() for e in self.errors)
+
+
+class SolverError(RattleError):
+    """The integration failed (step size underflow, non-finite state)."""
+
+    exit_code = 1
+
+    def __init__(self, message, time=None, state=None):
+        self.time = time
+        self.state = state
+        super().__init__(message)

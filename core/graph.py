@@ -1,0 +1,199 @@
+"""The system graph (networkx): bodies, couplings, degrees of freedom, signal order.
+
+The graph is bipartite: a node per body and a node per non-body block, an edge per
+connected port. Constraint blocks (rigid couplings, ideal gears) merge the bodies they join
+into one degree of freedom (DOF): theta_body = ratio_body * q_dof. The merged inertia is
+M = sum ratio^2 J (reflected inertia). A kinematic loop whose ratios disagree is an error.
+"""
+from dataclasses import dataclass
+import math
+
+import networkx as nx
+
+from .block import Body, Constraint
+from .errors import ModelError, ModelErrors
+
+
+@dataclass
+class Dof:
+    index: int  # -1 for a fixed group (joined to ground)
+    bodies: list  # body names
+    ratios: dict  # body name -> ratio (theta_body = ratio * q)
+    inertia: float  # reflected inertia sum ratio^2 J (kg m^2 or kg)
+    kind: str
+
+    @property
+    def name(self):
+        return self.bodies[0]
+
+
+@dataclass
+class SystemGraph:
+    model: object
+    graph: nx.Graph
+    dofs: list  # Dof (free ones first, index order), then fixed groups
+    body_dof: dict  # body name -> Dof
+    order: list  # names of blocks with kernels, in evaluation order
+
+    @property
+    def free_dofs(self):
+        return [d for d in self.dofs if d.index >= 0]
+
+    def to_dot(self):
+        lines = ["graph rattle {", "  node [fontname=Helvetica];"]
+        for d in self.dofs:
+            label = "fixed" if d.index < 0 else f"DOF {d.index}"
+            lines.append(f'  subgraph "cluster_{d.name}" {{ label="{label}";')
+            for b in d.bodies:
+                lines.append(f'    "{b}" [shape=ellipse];')
+            lines.append("  }")
+        for name, spec in self.model.blocks.items():
+            if issubclass(spec.cls, Body):
+                continue
+            lines.append(f'  "{name}" [shape=box, label="{name}\\n{spec.cls.name}"];')
+            for port, body in spec.connect.items():
+                lines.append(f'  "{name}" -- "{body}" [label="{port}"];')
+            for key, (blk, out, _) in spec.inputs.items():
+                lines.append(f'  "{blk}" -- "{name}" [style=dashed, label="{out}->{key}"];')
+        lines.append("}")
+        return "\n".join(lines) + "\n"
+
+    def describe(self):
+        m = self.model
+        lines = [f"model {m.name}: {len(m.bodies())} bodies, "
+                 f"{sum(1 for s in m.blocks.values() if not issubclass(s.cls, Body))} blocks, "
+                 f"{len(self.free_dofs)} degrees of freedom"]
+        lines.append("degrees of freedom:")
+        for d in self.dofs:
+            unit = "kg m^2" if d.kind == "rotational" else "kg"
+            tag = f"DOF {d.index:>2}" if d.index >= 0 else "fixed "
+            parts = ", ".join(
+                b if abs(d.ratios[b] - 1.0) < 1e-12 else f"{b} (x{d.ratios[b]:.6g})"
+                for b in d.bodies)
+            inert = f"{d.inertia:.6g} {unit}" if d.index >= 0 else "-"
+            lines.append(f"  {tag}  {inert:>18}  {parts}")
+        lines.append("couplings:")
+        for name, spec in m.blocks.items():
+            if issubclass(spec.cls, Body):
+                continue
+            conn = ", ".join(f"{p}={b}" for p, b in spec.connect.items())
+            ins = ", ".join(f"{k}<-{b}.{o}" for k, (b, o, _) in spec.inputs.items())
+            extra = f"  [{ins}]" if ins else ""
+            lines.append(f"  {name:<16} {spec.cls.name:<16} {conn}{extra}")
+        if self.order:
+            lines.append("evaluation order: " + ", ".join(self.order))
+        return "\n".join(lines) + "\n"
+
+
+def build_graph(model):
+    """Check the topology of a model and merge rigidly joined bodies into DOFs."""
+    errors = []
+    file = model.file
+    g = nx.Graph()
+    bodies = model.bodies()
+    for name, spec in bodies.items():
+        g.add_node(name, kind="body", block=spec)
+    for name, spec in model.blocks.items():
+        if name in bodies:
+            continue
+        g.add_node(name, kind="block", block=spec)
+        for port, body in spec.connect.items():
+            g.add_edge(name, body, port=port)
+        for key, (blk, out, _) in spec.inputs.items():
+            g.add_edge(name, blk, signal=f"{out}->{key}")
+    # disconnected subsystems
+    comps = list(nx.connected_components(g))
+    if len(comps) > 1:
+        comps.sort(key=len, reverse=True)
+        for comp in comps[1:]:
+            names = sorted(comp)
+            first = model.blocks[names[0]]
+            errors.append(ModelError(
+                f"disconnected subsystem: {', '.join(names)} is not connected to "
+                f"{', '.join(sorted(comps[0])[:3])}...", file, first.line, f"blocks.{names[0]}"))
+    # merge bodies joined by constraints
+    cg = nx.Graph()
+    cg.add_nodes_from(bodies)
+    for name, spec in model.blocks.items():
+        if issubclass(spec.cls, Constraint):
+            a, b = spec.connect["a"], spec.connect["b"]
+            if a == b:
+                errors.append(ModelError("a constraint joins a body to itself", file, spec.line,
+                                         f"blocks.{name}.connect"))
+                continue
+            if cg.has_edge(a, b):
+                cg[a][b]["extra"].append(name)
+            else:
+                cg.add_edge(a, b, block=name, extra=[])
+    dofs = []
+    body_dof = {}
+    for comp in nx.connected_components(cg):
+        names = [n for n in bodies if n in comp]  # file order
+        ratios = {names[0]: 1.0}
+        stack = [names[0]]
+        while stack:
+            a = stack.pop()
+            for b in cg.neighbors(a):
+                for blk in [cg[a][b]["block"], *cg[a][b]["extra"]]:
+                    spec = model.blocks[blk]
+                    r = spec.cls.ratio(spec.values)  # omega_b = r omega_a
+                    src, dst = spec.connect["a"], spec.connect["b"]
+                    if (src, dst) != (a, b):
+                        r = 1.0 / r
+                    want = ratios[a] * r
+                    if b in ratios:
+                        if not math.isclose(ratios[b], want, rel_tol=1e-9):
+                            errors.append(ModelError(
+                                f"kinematic loop with inconsistent ratios: through {blk!r} body "
+                                f"{b!r} would turn at {want:.6g} x the speed of {names[0]!r}, "
+                                f"through the rest of the loop at {ratios[b]:.6g} x", file,
+                                spec.line, f"blocks.{blk}"))
+                    else:
+                        ratios[b] = want
+                        stack.append(b)
+        fixed = any(bodies[n].cls.fixed for n in names)
+        kind = bodies[names[0]].cls.kind
+        inertia = sum(ratios[n] ** 2 * bodies[n].cls.inertia(bodies[n].values) for n in names)
+        if not fixed and not inertia > 0.0:
+            spec = bodies[names[0]]
+            errors.append(ModelError(
+                f"body without inertia: {', '.join(names)} has total inertia 0; give it J > 0 "
+                f"or join it rigidly to a body with inertia", file, spec.line,
+                f"blocks.{names[0]}"))
+        d = Dof(-1 if fixed else 0, names, ratios, inertia, kind)
+        dofs.append(d)
+        for n in names:
+            body_dof[n] = d
+    free = [d for d in dofs if d.index >= 0]
+    for i, d in enumerate(free):
+        d.index = i
+    dofs = free + [d for d in dofs if d.index < 0]
+    # signal wiring: evaluation order, algebraic loops
+    sg = nx.DiGraph()
+    kernels = [n for n, s in model.blocks.items() if s.cls.kernel is not None]
+    sg.add_nodes_from(kernels)
+    for name in kernels:
+        spec = model.blocks[name]
+        for key, (blk, out, _) in spec.inputs.items():
+            sg.add_edge(blk, name)
+    order = kernels
+    try:
+        cycle = nx.find_cycle(sg)
+    except nx.NetworkXNoCycle:
+        cycle = None
+        # a stable topological order that keeps the file order where free
+        pos = {n: i for i, n in enumerate(kernels)}
+        order = list(nx.lexicographical_topological_sort(sg, key=lambda n: pos[n]))
+    if cycle:
+        names = [e[0] for e in cycle]
+        spec = model.blocks[names[0]]
+        algebraic = all(model.blocks[n].cls.feedthrough for n in names)
+        why = ("an algebraic loop: every block on it feeds its input straight through"
+               if algebraic else "a signal loop: the blocks are evaluated once per step in "
+               "signal order, so a loop cannot be ordered")
+        errors.append(ModelError(
+            "loop in the signal wiring: " + " -> ".join(names + [names[0]]) + f" ({why})",
+            file, spec.line, f"blocks.{names[0]}.inputs"))
+    if errors:
+        raise errors[0] if len(errors) == 1 else ModelErrors(errors)
+    return SystemGraph(model, g, dofs, body_dof, order)

@@ -1,0 +1,548 @@
+"""Model files: YAML in, a checked :class:`Model` out (parameters converted to SI).
+
+Layout of a model file::
+
+    rattle: 1                      # format version
+    name: demo
+    plugins: [./my_blocks.py]      # optional plugin files or modules
+    parameters: {gear: 1}          # optional named values; "$gear" refers to one
+    blocks:
+      flywheel: {type: inertia, J: 0.12 kg m^2}
+      shaft: {type: spring_damper, k: 3.1e4, c: 2, connect: {a: flywheel, b: hub}}
+      engine: {type: engine, connect: {flange: flywheel}, inputs: {throttle: pedal.value}}
+    initial:
+      steady: {body: flywheel, omega: 1000 rpm}   # every body at its kinematic speed
+      hub: {theta: 0.001}                          # or per body (theta, omega)
+    scenario: {t_end: 1 s, sample_rate: 10 kHz}
+    solver: {method: dopri5, rtol: 1e-6}
+    record: all                                    # or a list of block.output names
+
+Every error names the file, the line and the field.
+"""
+from dataclasses import dataclass, field
+import difflib
+import math
+from pathlib import Path
+
+import yaml
+
+from . import registry
+from .block import Body, REQUIRED, ParamError
+from .errors import ModelError, ModelErrors
+from .units import UnitMismatch, to_si
+from .yamlio import LineDict, load_text
+
+TOP_KEYS = ("rattle", "name", "description", "plugins", "parameters", "blocks", "initial",
+            "scenario", "solver", "record")
+
+SCENARIO_FIELDS = {
+    # name: (unit, default, low, low_open)
+    "t_end": ("s", 1.0, 0.0, True),
+    "t_start": ("s", 0.0, -math.inf, False),
+    "sample_rate": ("Hz", 1000.0, 0.0, True),
+}
+
+SOLVER_FIELDS = {
+    "rtol": ("1", 1e-6, 0.0, True),
+    "step": ("s", None, 0.0, True),
+    "max_step": ("s", None, 0.0, True),
+    "first_step": ("s", None, 0.0, True),
+    "max_step_fraction": ("1", 0.2, 0.0, True),
+    "angle_scale": ("rad", 1e-3, 0.0, True),
+    "length_scale": ("m", 1e-3, 0.0, True),
+    "speed_scale": ("rad/s", 1.0, 0.0, True),
+    "state_scale": ("1", 1.0, 0.0, True),
+    "chatter": ("1", 1e-3, 0.0, False),
+    "event_xtol": ("1", 1e-6, 0.0, True),
+    "chunk": ("1", 4096, 16, False),
+    "max_events": ("1", 65536, 16, False),
+}
+METHODS = ("dopri5", "rk4")
+
+
+@dataclass
+class BlockSpec:
+    name: str
+    cls: type
+    values: dict  # resolved SI values
+    connect: dict  # port name -> body name
+    inputs: dict  # input name -> (block, output)
+    initial: dict  # internal state name -> value
+    line: int = None
+
+
+@dataclass
+class Model:
+    file: str
+    text: str
+    name: str
+    blocks: dict  # name -> BlockSpec (in file order)
+    parameters: dict
+    initial: dict  # body name -> {"theta": v, "omega": v}; "steady": (body, omega)
+    scenario: dict
+    solver: dict
+    record: object  # "all" or list of names
+    overrides: list = field(default_factory=list)
+
+    def bodies(self):
+        return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
+
+
+class _Errors:
+    """Collects input errors so that one pass reports all of them."""
+
+    def __init__(self, file):
+        self.file = file
+        self.items = []
+
+    def add(self, message, line=None, field=None, file=None):
+        self.items.append(ModelError(message, file or self.file, line, field))
+
+    def raise_if_any(self):
+        if len(self.items) == 1:
+            raise self.items[0]
+        if self.items:
+            raise ModelErrors(self.items)
+
+
+def _suggest(word, options):
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def parse_override(text):
+    """``PATH=VALUE`` from ``--set``; VALUE is read as YAML (a number, a string, a list)."""
+    if "=" not in text:
+        raise ModelError("expected PATH=VALUE, e.g. mesh2.backlash=0.1mm", "--set", None, text)
+    path, _, raw = text.partition("=")
+    path = path.strip()
+    if not path:
+        raise ModelError("empty parameter path", "--set", None, text)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    return path, value
+
+
+def _apply_overrides(data, overrides, errs):
+    """Write ``--set`` values into the raw YAML tree before anything is checked."""
+    applied = []
+    blocks = data.get("blocks") if isinstance(data.get("blocks"), dict) else {}
+    params = data.get("parameters") if isinstance(data.get("parameters"), dict) else None
+    for text in overrides:
+        try:
+            path, value = parse_override(text)
+        except ModelError as exc:
+            errs.items.append(exc)
+            continue
+        parts = path.split(".")
+        if len(parts) == 1:
+            if params is None or parts[0] not in params:
+                known = list(params or {})
+                errs.add(f"no model parameter {parts[0]!r}{_suggest(parts[0], known)}; "
+                         f"use BLOCK.PARAM for a block parameter", file="--set", field=path)
+                continue
+            params[parts[0]] = value
+        elif parts[0] in ("scenario", "solver") and len(parts) == 2:
+            section = data.setdefault(parts[0], LineDict())
+            section[parts[1]] = value
+        elif parts[0] == "initial" and len(parts) == 3:
+            section = data.setdefault("initial", LineDict())
+            entry = section.setdefault(parts[1], LineDict())
+            entry[parts[2]] = value
+        elif len(parts) == 2 and parts[0] in blocks:
+            if parts[1] in ("type", "connect", "inputs"):
+                errs.add(f"--set cannot change {parts[1]!r}", file="--set", field=path)
+                continue
+            blocks[parts[0]][parts[1]] = value
+        else:
+            errs.add(f"unknown parameter path {path!r}{_suggest(parts[0], list(blocks))}",
+                     file="--set", field=path)
+            continue
+        applied.append(f"{path}={value}")
+    return applied
+
+
+def _substitute(value, parameters, errs, line, field):
+    """Replace ``"$name"`` by the model parameter ``name`` (recursively in lists)."""
+    if isinstance(value, str) and value.startswith("$"):
+        key = value[1:]
+        if key not in parameters:
+            errs.add(f"unknown model parameter {value!r}{_suggest(key, list(parameters))}",
+                     line, field)
+            return None
+        return parameters[key]
+    if isinstance(value, list):
+        return [_substitute(v, parameters, errs, line, field) for v in value]
+    return value
+
+
+def _convert(prm, raw, errs, line, field):
+    """One parameter value from YAML to SI, or None after recording an error."""
+    try:
+        if prm.kind == "choice":
+            if raw not in prm.choices:
+                errs.add(f"{raw!r} is not one of {', '.join(prm.choices)}"
+                         f"{_suggest(raw, prm.choices)}", line, field)
+                return None
+            return raw
+        if prm.kind == "text":
+            return str(raw)
+        if prm.kind == "table":
+            return raw
+        if prm.kind == "list":
+            if not isinstance(raw, (list, tuple)):
+                raw = [raw]
+            vals = [to_si(v, prm.unit) for v in raw]
+            for v in vals:
+                msg = prm.check_bounds(v)
+                if msg:
+                    errs.add(f"value {v:g} {msg}", line, field)
+                    return None
+            return vals
+        value = to_si(raw, prm.unit)
+        if prm.kind == "int":
+            if value != int(value):
+                errs.add(f"expected an integer, got {raw!r}", line, field)
+                return None
+            value = int(value)
+        msg = prm.check_bounds(value)
+        if msg:
+            errs.add(f"value {raw!r} {msg}", line, field)
+            return None
+        return value
+    except UnitMismatch as exc:
+        errs.add(f"unit mismatch: {exc}", line, field)
+    except ValueError as exc:
+        errs.add(str(exc), line, field)
+    return None
+
+
+def _parse_block(name, raw, parameters, errs):
+    field0 = f"blocks.{name}"
+    line = raw.line if isinstance(raw, LineDict) else None
+    if not isinstance(raw, dict):
+        errs.add("expected a mapping with at least 'type'", line, field0)
+        return None
+    type_name = raw.get("type")
+    if type_name is None:
+        errs.add("missing 'type'", line, field0)
+        return None
+    cls = registry.get(type_name)
+    if cls is None:
+        known = sorted(registry.registry())
+        errs.add(f"unknown block type {type_name!r}{_suggest(type_name, known)}; "
+                 f"'rattle blocks' lists the types", raw.line_of("type"), f"{field0}.type")
+        return None
+    n_before = len(errs.items)
+    declared = {p.name: p for p in cls.params}
+    special = ("type", "connect", "inputs", "initial", "doc")
+    values = {}
+    for key in raw:
+        if key in special:
+            continue
+        if key not in declared:
+            errs.add(f"unknown parameter {key!r} of block type {type_name!r}"
+                     f"{_suggest(key, list(declared))}", raw.line_of(key), f"{field0}.{key}")
+    for prm in cls.params:
+        f = f"{field0}.{prm.name}"
+        pline = raw.line_of(prm.name)
+        if prm.name in raw:
+            v = _substitute(raw[prm.name], parameters, errs, pline, f)
+            if v is None and raw[prm.name] is not None:
+                continue
+            values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f)
+        elif prm.default is REQUIRED:
+            errs.add(f"missing required parameter {prm.name!r} [{prm.unit}]: {prm.doc}", line, f)
+        else:
+            values[prm.name] = prm.default
+    connect = {}
+    rconn = raw.get("connect", {}) or {}
+    if not isinstance(rconn, dict):
+        errs.add("'connect' must map port names to bodies", raw.line_of("connect"),
+                 f"{field0}.connect")
+        rconn = {}
+    ports = {p.name: p for p in cls.ports}
+    for port, body in rconn.items():
+        pl = rconn.line_of(port) if isinstance(rconn, LineDict) else line
+        if port not in ports:
+            errs.add(f"block type {type_name!r} has no port {port!r}"
+                     f"{_suggest(port, list(ports)) or '; ports: ' + ', '.join(ports) or ''}",
+                     pl, f"{field0}.connect.{port}")
+            continue
+        if isinstance(body, list):
+            errs.add(f"port {port!r} is connected twice ({', '.join(map(str, body))}); a port "
+                     f"joins exactly one body", pl, f"{field0}.connect.{port}")
+            continue
+        if not isinstance(body, str):
+            errs.add("expected the name of a body", pl, f"{field0}.connect.{port}")
+            continue
+        connect[port] = body
+    if issubclass(cls, Body) and rconn:
+        errs.add("a body has no ports to connect; connect the blocks to it instead",
+                 raw.line_of("connect"), f"{field0}.connect")
+    for port in ports:
+        if port not in rconn:
+            errs.add(f"port {port!r} is not connected", raw.line_of("connect"),
+                     f"{field0}.connect.{port}")
+    inputs = {}
+    rin = raw.get("inputs", {}) or {}
+    declared_in = {s.name: s for s in cls.inputs}
+    if not isinstance(rin, dict):
+        errs.add("'inputs' must map input names to BLOCK.OUTPUT", raw.line_of("inputs"),
+                 f"{field0}.inputs")
+        rin = {}
+    for key, src in rin.items():
+        il = rin.line_of(key) if isinstance(rin, LineDict) else line
+        if key not in declared_in:
+            errs.add(f"block type {type_name!r} has no signal input {key!r}"
+                     f"{_suggest(key, list(declared_in))}", il, f"{field0}.inputs.{key}")
+            continue
+        if not isinstance(src, str) or "." not in src:
+            errs.add("expected BLOCK.OUTPUT", il, f"{field0}.inputs.{key}")
+            continue
+        blk, _, out = src.partition(".")
+        inputs[key] = (blk, out, il)
+    for s in cls.inputs:
+        if s.name not in rin:
+            errs.add(f"signal input {s.name!r} is not wired ({s.doc})", raw.line_of("inputs"),
+                     f"{field0}.inputs.{s.name}")
+    rinit = raw.get("initial", {}) or {}
+    if len(errs.items) > n_before:
+        return None
+    try:
+        values = cls.resolve(dict(values))
+    except ParamError as exc:
+        key = exc.field.split("[")[0]
+        errs.add(str(exc), raw.line_of(key), f"{field0}.{exc.field}")
+        return None
+    initial = {}
+    states = {s.name: s for s in cls.internal_states(values)}
+    for key, v in (rinit.items() if isinstance(rinit, dict) else []):
+        base = key.split("[")[0]
+        st = states.get(key) or states.get(base + "[0]")
+        if st is None and not any(n.startswith(base + "[") for n in states):
+            errs.add(f"block {name!r} has no internal state {key!r}", rinit.line_of(key),
+                     f"{field0}.initial.{key}")
+            continue
+        unit = (st or next(s for n, s in states.items() if n.startswith(base + "["))).unit
+        try:
+            initial[key] = to_si(v, unit)
+        except ValueError as exc:
+            errs.add(str(exc), rinit.line_of(key), f"{field0}.initial.{key}")
+    return BlockSpec(name, cls, values, connect, inputs, initial, line)
+
+
+def _parse_section(raw, fields, errs, section, file_line):
+    out = {}
+    raw = raw or {}
+    if not isinstance(raw, dict):
+        errs.add(f"'{section}' must be a mapping", file_line, section)
+        return {k: v[1] for k, v in fields.items()}
+    for key in raw:
+        if key not in fields and not (section == "solver" and key == "method"):
+            errs.add(f"unknown {section} setting {key!r}{_suggest(key, list(fields))}",
+                     raw.line_of(key) if isinstance(raw, LineDict) else None, f"{section}.{key}")
+    for key, (unit, default, low, low_open) in fields.items():
+        if key not in raw or raw[key] is None:
+            out[key] = default
+            continue
+        line = raw.line_of(key) if isinstance(raw, LineDict) else None
+        try:
+            v = to_si(raw[key], unit)
+        except UnitMismatch as exc:
+            errs.add(f"unit mismatch: {exc}", line, f"{section}.{key}")
+            continue
+        except ValueError as exc:
+            errs.add(str(exc), line, f"{section}.{key}")
+            continue
+        if (low_open and not v > low) or (not low_open and not v >= low):
+            errs.add(f"value {raw[key]!r} must be {'>' if low_open else '>='} {low:g} {unit}",
+                     line, f"{section}.{key}")
+            continue
+        out[key] = v
+    if section == "solver":
+        method = raw.get("method", "dopri5")
+        if method not in METHODS:
+            errs.add(f"unknown method {method!r}; one of {', '.join(METHODS)}",
+                     raw.line_of("method") if isinstance(raw, LineDict) else None,
+                     "solver.method")
+        out["method"] = method
+        if method == "rk4" and out.get("step") is None:
+            errs.add("method rk4 needs a fixed step (solver.step)",
+                     raw.line_of("method") if isinstance(raw, LineDict) else None,
+                     "solver.step")
+        out["chunk"] = int(out["chunk"])
+        out["max_events"] = int(out["max_events"])
+    return out
+
+
+def _parse_initial(raw, bodies, blocks, errs):
+    out = {}
+    if raw is None:
+        return out
+    if not isinstance(raw, dict):
+        errs.add("'initial' must be a mapping", None, "initial")
+        return out
+    for key, entry in raw.items():
+        line = raw.line_of(key) if isinstance(raw, LineDict) else None
+        if key == "steady":
+            if not isinstance(entry, dict) or "body" not in entry or "omega" not in entry:
+                errs.add("expected {body: NAME, omega: SPEED}", line, "initial.steady")
+                continue
+            if entry["body"] not in bodies:
+                errs.add(f"unknown body {entry['body']!r}{_suggest(entry['body'], list(bodies))}",
+                         line, "initial.steady.body")
+                continue
+            try:
+                unit = "m/s" if bodies[entry["body"]].cls.kind != "rotational" else "rad/s"
+                out["steady"] = (entry["body"], to_si(entry["omega"], unit))
+            except ValueError as exc:
+                errs.add(str(exc), line, "initial.steady.omega")
+            continue
+        if key in blocks and key not in bodies:
+            continue  # internal states of a block may also be given here
+        if key not in bodies:
+            errs.add(f"unknown body {key!r}{_suggest(key, list(bodies))}", line, f"initial.{key}")
+            continue
+        if not isinstance(entry, dict):
+            errs.add("expected {theta: ..., omega: ...}", line, f"initial.{key}")
+            continue
+        rot = bodies[key].cls.kind == "rotational"
+        vals = {}
+        for k2, v in entry.items():
+            l2 = entry.line_of(k2) if isinstance(entry, LineDict) else line
+            names = {"theta": "rad" if rot else "m", "omega": "rad/s" if rot else "m/s",
+                     "x": "m", "v": "m/s"}
+            if k2 not in names:
+                errs.add(f"unknown initial value {k2!r} (theta, omega)", l2, f"initial.{key}.{k2}")
+                continue
+            try:
+                vals["theta" if k2 in ("theta", "x") else "omega"] = to_si(v, names[k2])
+            except ValueError as exc:
+                errs.add(str(exc), l2, f"initial.{key}.{k2}")
+        out[key] = vals
+    return out
+
+
+def load_model(path=None, text=None, overrides=(), filename=None):
+    """Read, check and convert a model file. Raises :class:`ModelError` on bad input."""
+    if text is None:
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"model file {str(path)!r} not found")
+        text = path.read_text()
+    file = filename or (str(path) if path is not None else "<model>")
+    base_dir = Path(path).parent if path is not None else Path.cwd()
+    data = load_text(text, file)
+    if not isinstance(data, dict):
+        raise ModelError("a model file must be a mapping with a 'blocks' section", file, 1)
+    errs = _Errors(file)
+    for key in data:
+        if key not in TOP_KEYS:
+            errs.add(f"unknown top-level key {key!r}{_suggest(key, TOP_KEYS)}", data.line_of(key),
+                     key)
+    if data.get("rattle", 1) != 1:
+        errs.add(f"unsupported format version {data.get('rattle')!r} (this is version 1)",
+                 data.line_of("rattle"), "rattle")
+    plugins = data.get("plugins") or []
+    if not isinstance(plugins, list):
+        errs.add("'plugins' must be a list", data.line_of("plugins"), "plugins")
+        plugins = []
+    for i, spec in enumerate(plugins):
+        line = plugins.line_of(i) if hasattr(plugins, "line_of") else None
+        try:
+            registry.load_plugin(str(spec), base_dir, file, line, f"plugins[{i}]")
+        except ModelError as exc:
+            errs.items.append(exc)
+    applied = _apply_overrides(data, overrides, errs)
+    parameters = dict(data.get("parameters") or {})
+    raw_blocks = data.get("blocks")
+    if not isinstance(raw_blocks, dict) or not raw_blocks:
+        errs.add("the model has no 'blocks' section", data.line_of("blocks"), "blocks")
+        errs.raise_if_any()
+    blocks = {}
+    for name, raw in raw_blocks.items():
+        if "." in str(name):
+            errs.add("block names must not contain '.'", raw_blocks.line_of(name), f"blocks.{name}")
+            continue
+        spec = _parse_block(str(name), raw, parameters, errs)
+        if spec is not None:
+            blocks[str(name)] = spec
+    bodies = {n: b for n, b in blocks.items() if issubclass(b.cls, Body)}
+    # connections: bodies exist and kinds match; inputs exist
+    for spec in blocks.values():
+        raw = raw_blocks[spec.name]
+        rconn = raw.get("connect") or {}
+        for port, body in spec.connect.items():
+            pl = rconn.line_of(port) if isinstance(rconn, LineDict) else spec.line
+            field = f"blocks.{spec.name}.connect.{port}"
+            if body not in raw_blocks:
+                errs.add(f"unknown body {body!r}{_suggest(body, list(bodies))}", pl, field)
+                continue
+            if body not in bodies:
+                if body in blocks:
+                    errs.add(f"{body!r} is a {blocks[body].cls.name} block, not a body", pl, field)
+                continue
+            kind = next(p.kind for p in spec.cls.ports if p.name == port)
+            if bodies[body].cls.kind != kind:
+                errs.add(f"port {port!r} is {kind} but body {body!r} is "
+                         f"{bodies[body].cls.kind}", pl, field)
+        for key, (blk, out, il) in list(spec.inputs.items()):
+            field = f"blocks.{spec.name}.inputs.{key}"
+            if blk not in raw_blocks:
+                errs.add(f"unknown block {blk!r}{_suggest(blk, list(raw_blocks))}", il, field)
+                continue
+            if blk not in blocks:
+                continue
+            outs = [o.name for o in blocks[blk].cls.outputs]
+            if out not in outs:
+                errs.add(f"block {blk!r} has no output {out!r}{_suggest(out, outs)}", il, field)
+                continue
+            sig = next(s for s in spec.cls.inputs if s.name == key)
+            src = next(o for o in blocks[blk].cls.outputs if o.name == out)
+            if not _same_unit(sig.unit, src.unit):
+                errs.add(f"unit mismatch: input {key!r} is [{sig.unit}] but {blk}.{out} is "
+                         f"[{src.unit}]", il, field)
+    initial = _parse_initial(data.get("initial"), bodies, blocks, errs)
+    raw_init = data.get("initial") or {}
+    for name, entry in (raw_init.items() if isinstance(raw_init, dict) else []):
+        if name in blocks and name not in bodies and isinstance(entry, dict):
+            spec = blocks[name]
+            states = {s.name: s for s in spec.cls.internal_states(spec.values)}
+            for key, v in entry.items():
+                if key not in states:
+                    errs.add(f"block {name!r} has no internal state {key!r}",
+                             entry.line_of(key) if isinstance(entry, LineDict) else None,
+                             f"initial.{name}.{key}")
+                    continue
+                try:
+                    spec.initial[key] = to_si(v, states[key].unit)
+                except ValueError as exc:
+                    errs.add(str(exc), None, f"initial.{name}.{key}")
+    scenario = _parse_section(data.get("scenario"), SCENARIO_FIELDS, errs, "scenario",
+                              data.line_of("scenario"))
+    solver = _parse_section(data.get("solver"), SOLVER_FIELDS, errs, "solver",
+                            data.line_of("solver"))
+    record = data.get("record", "all")
+    if record != "all" and not isinstance(record, list):
+        errs.add("'record' must be 'all' or a list of BLOCK.OUTPUT names", data.line_of("record"),
+                 "record")
+        record = "all"
+    errs.raise_if_any()
+    return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
+                 blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
+                 solver=solver, record=record, overrides=applied)
+
+
+def _same_unit(a, b):
+    if a == b or a in ("", "1") and b in ("", "1"):
+        return True
+    try:
+        from .units import registry as ureg
+
+        u = ureg()
+        return u.Quantity(1, a or "dimensionless").is_compatible_with(b or "dimensionless")
+    except Exception:
+        return False

@@ -1,0 +1,149 @@
+"""The block registry: entry points of the group ``rattle.blocks`` plus plugins named by a model.
+
+Built-in blocks register exactly like third-party ones: each is an entry point
+``NAME = "module:Class"`` in the group ``rattle.blocks``. A model file may also name plugin
+modules (``plugins: [my_pkg.blocks]``) or files (``plugins: [./my_blocks.py]``); only what the
+user names is imported.
+"""
+import hashlib
+import importlib
+import importlib.util
+import inspect
+import sys
+from importlib import metadata
+from pathlib import Path
+
+from .block import Block, Body, Constraint
+from .errors import ModelError
+
+GROUP = "rattle.blocks"
+
+_registry = None  # name -> Block subclass
+_origin = {}  # name -> text saying where it came from
+
+
+def _entry_points():
+    eps = metadata.entry_points()
+    if hasattr(eps, "select"):
+        return list(eps.select(group=GROUP))
+    return list(eps.get(GROUP, []))  # pragma: no cover (Python < 3.10)
+
+
+def registry():
+    """Every registered block type, by name (entry points loaded on first use)."""
+    global _registry
+    if _registry is None:
+        _registry = {}
+        for ep in _entry_points():
+            if ep.name in _registry:
+                continue  # the same distribution seen twice (editable installs)
+            try:
+                _register(ep.load(), ep.name, f"entry point {ep.value}")
+            except Exception as exc:  # a broken plugin must not break the others
+                print(f"rattle: cannot load block {ep.name!r} ({ep.value}): {exc}", file=sys.stderr)
+    return _registry
+
+
+def _register(cls, name=None, origin=""):
+    if not (isinstance(cls, type) and issubclass(cls, Block)):
+        raise TypeError(f"{cls!r} is not a rattle Block")
+    name = name or cls.name
+    if not name:
+        raise TypeError(f"{cls.__name__} has no block name")
+    if cls.kernel is None and not issubclass(cls, (Body, Constraint)):
+        raise TypeError(f"block {name!r} has no kernel")
+    _registry[name] = cls
+    _origin[name] = origin
+    return cls
+
+
+def register(cls):
+    """Register a block class at run time (usable as a decorator)."""
+    registry()
+    return _register(cls, cls.name, f"module {cls.__module__}")
+
+
+def get(name):
+    return registry().get(name)
+
+
+def origin(name):
+    registry()
+    return _origin.get(name, "")
+
+
+def blocks_in_module(module):
+    """Block classes a plugin module offers: its ``BLOCKS`` list, else the classes it defines."""
+    listed = getattr(module, "BLOCKS", None)
+    if listed is not None:
+        return list(listed)
+    return [
+        obj
+        for _, obj in inspect.getmembers(module, inspect.isclass)
+        if issubclass(obj, Block) and obj.__module__ == module.__name__ and obj.name
+    ]
+
+
+def plugin_module_name(path):
+    """A stable module name for a plugin file (so generated code can import it again)."""
+    digest = hashlib.sha1(str(Path(path).resolve()).encode()).hexdigest()[:12]
+    return f"rattle_plugin_{Path(path).stem}_{digest}"
+
+
+def import_plugin_file(path):
+    """Import a plugin from a file path; idempotent."""
+    path = Path(path).resolve()
+    name = plugin_module_name(path)
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+def load_plugin(spec, base_dir, file=None, line=None, field="plugins"):
+    """Load a plugin named in a model file: a ``.py`` path or a module name."""
+    registry()
+    try:
+        if spec.endswith(".py") or "/" in spec or "\\" in spec:
+            path = (Path(base_dir) / spec).resolve()
+            if not path.is_file():
+                raise ModelError(f"plugin file {str(path)!r} not found", file, line, field)
+            module = import_plugin_file(path)
+        else:
+            module = importlib.import_module(spec)
+    except ModelError:
+        raise
+    except Exception as exc:
+        raise ModelError(f"cannot import plugin {spec!r}: {type(exc).__name__}: {exc}", file, line, field) from None
+    found = blocks_in_module(module)
+    if not found:
+        raise ModelError(f"plugin {spec!r} defines no rattle block", file, line, field)
+    for cls in found:
+        _register(cls, cls.name, f"plugin {spec}")
+    return found
+
+
+def load_kernel(module_name, attr, path=""):
+    """Used by generated system modules to import a kernel (a plugin file by its path)."""
+    if path:
+        module = import_plugin_file(path)
+    else:
+        module = importlib.import_module(module_name)
+    return getattr(module, attr)
+
+
+def kernel_source_hash(func):
+    """Hash of the source file of a kernel, so that an edited kernel invalidates the cache."""
+    py = getattr(func, "py_func", func)
+    try:
+        src = Path(inspect.getsourcefile(py)).read_bytes()
+    except (TypeError, OSError):
+        src = repr(py).encode()
+    return hashlib.sha1(src).hexdigest()[:16]

@@ -1,0 +1,348 @@
+"""The compiled integration loop: steps, error control, dense sampling and contact events.
+
+A template (copied into each generated system module after a stepper). It needs the names
+the generator and the stepper define: ``rhs``, ``clearances``, ``NCL`` (number of clearance
+elements), ``stepper_step``, ``stepper_dense_prep``, ``stepper_dense``, ``ADAPTIVE``,
+``NSTAGE_EVALS``, ``LAST``.
+
+``advance`` runs until the output buffers are nearly full or the end time is reached, then
+returns to Python, which writes the chunk and advances the progress bar: no Python per step.
+
+Error control. With ``sc_i = atol_i + rtol * rel_i * max(|y_i|, |y_new_i|)`` the step is
+accepted when the RMS of ``err_i / sc_i`` is <= 1. Positions have ``rel_i = 0`` and
+``atol_i = rtol * (nominal position scale)``, so that a shaft angle of 1e3 rad is controlled
+as tightly as one of 1e-3 rad: what matters is the twist and the mesh displacement.
+
+Contact events. For each clearance element (X, Xdot, half gap H) the region is +1 (X >= H),
+-1 (X <= -H) or 0 (gap). A change of region within a step is located on the dense output
+(Illinois method, |X - H| to ``cfg[CFG_XTOL]`` times H). An entry into contact is an impact
+only when the element is *armed*: after the last contact on that flank, X went at least
+``delta`` (``cfg[CFG_CHATTER]`` times the backlash) back into the gap. This stops a gear that
+rests on a flank under numerical noise from producing a storm of events.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+# ctx (float64 array)
+CTX_T, CTX_H, CTX_TEND, CTX_TSAMPLE0, CTX_DT, CTX_HMAX, CTX_HMIN, CTX_RTOL = 0, 1, 2, 3, 4, 5, 6, 7
+NCTX = 8
+# istat (int64 array)
+ST_STEPS, ST_REJECTED, ST_RHS, ST_EVENTS, ST_NSAMP, ST_NEV, ST_SAMPLE_K, ST_FAIL_STATE = (
+    0, 1, 2, 3, 4, 5, 6, 7)
+ST_LOCATE = 8
+NSTAT = 9
+# cfg (float64 array)
+CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL = 0, 1, 2, 3, 4
+NCFG = 5
+# per-clearance state cl (float64, NCL x 6): region, armed_pos, armed_neg, t_last, X_last, V_last
+# per-clearance stats cls (float64, NCL x 4): impacts_pos, impacts_neg, t_contact_pos, t_contact_neg
+
+STATUS_BUFFER = 0
+STATUS_DONE = 1
+STATUS_EVENTS_FULL = 2
+STATUS_STEP_TOO_SMALL = -1
+STATUS_NONFINITE = -2
+
+
+@njit(cache=True)
+def _region(X, H):
+    if X >= H:
+        return 1.0
+    if X <= -H:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True)
+def _locate(target, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc, xtol, istat):
+    """Root of X_i(s) = target for s in [0, 1] (X_i(0) = Xa, X_i(1) = Xb), Illinois method.
+
+    Returns s and Xdot_i at the root.
+    """
+    a = 0.0
+    b = 1.0
+    fa = Xa - target
+    fb = Xb - target
+    side = 0
+    s = 1.0
+    v = 0.0
+    for _ in range(80):
+        if fb == fa:
+            s = 0.5 * (a + b)
+        else:
+            s = (a * fb - b * fa) / (fb - fa)
+        stepper_dense(D, s, ytmp)
+        clearances(t + s * h, ytmp, p, W, Xc, Vc, Hc)
+        istat[ST_LOCATE] += 1
+        fs = Xc[i] - target
+        v = Vc[i]
+        if abs(fs) <= xtol or (b - a) * h <= 1e-15:
+            break
+        if fs * fb > 0.0:
+            b = s
+            fb = fs
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a = s
+            fa = fs
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    return s, v
+
+
+@njit(cache=True)
+def init_clearances(t, y, p, W, cl, cfg):
+    """Regions and arming of every clearance element at the initial state."""
+    Xc = np.empty(max(NCL, 1))
+    Vc = np.empty(max(NCL, 1))
+    Hc = np.empty(max(NCL, 1))
+    clearances(t, y, p, W, Xc, Vc, Hc)
+    for i in range(NCL):
+        H = Hc[i]
+        delta = cfg[CFG_CHATTER] * 2.0 * H
+        cl[i, 0] = _region(Xc[i], H)
+        cl[i, 1] = 1.0 if Xc[i] < H - delta else 0.0
+        cl[i, 2] = 1.0 if Xc[i] > -H + delta else 0.0
+        cl[i, 3] = t
+        cl[i, 4] = Xc[i]
+        cl[i, 5] = Vc[i]
+
+
+@njit(cache=True)
+def _close_contact(i, region, t_event, cl, cls):
+    """Book the time spent in the region that ends at t_event."""
+    if region > 0.0:
+        cls[i, 2] += t_event - cl[i, 3]
+    elif region < 0.0:
+        cls[i, 3] += t_event - cl[i, 3]
+    cl[i, 3] = t_event
+
+
+@njit(cache=True)
+def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
+    """Element i crosses the boundary of ``flank`` (+1 / -1) at t_ev: entry or exit."""
+    entering = cl[i, 0] != flank
+    _close_contact(i, cl[i, 0], t_ev, cl, cls)
+    if not entering:
+        cl[i, 0] = 0.0
+        return
+    cl[i, 0] = flank
+    armed_col = 1 if flank > 0.0 else 2
+    if cl[i, armed_col] > 0.0:
+        cl[i, armed_col] = 0.0
+        n = istat[ST_NEV]
+        ev_t[n] = t_ev
+        ev_pair[n] = i
+        ev_flank[n] = int(flank)
+        ev_v[n] = v_ev
+        istat[ST_NEV] = n + 1
+        istat[ST_EVENTS] += 1
+        if flank > 0.0:
+            cls[i, 0] += 1.0
+        else:
+            cls[i, 1] += 1.0
+
+
+@njit(cache=True)
+def _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
+            ev_t, ev_pair, ev_flank, ev_v):
+    clearances(t + h, ynew, p, W, Xn, Vn, Hn)
+    xtol_f = cfg[CFG_XTOL]
+    for i in range(NCL):
+        H = Hn[i]
+        if H <= 0.0:
+            continue
+        r_old = cl[i, 0]
+        r_new = _region(Xn[i], H)
+        if r_new != r_old:
+            Xa = cl[i, 4]
+            Xb = Xn[i]
+            # crossings of +H and of -H within the step, in time order
+            s_pos = -1.0
+            v_pos = 0.0
+            s_neg = -1.0
+            v_neg = 0.0
+            if (r_old == 1.0) != (r_new == 1.0):
+                s_pos, v_pos = _locate(H, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc,
+                                       xtol_f * H, istat)
+            if (r_old == -1.0) != (r_new == -1.0):
+                s_neg, v_neg = _locate(-H, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc,
+                                       xtol_f * H, istat)
+            if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
+                _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
+                s_neg = -1.0
+            if s_pos >= 0.0:
+                _cross(i, 1.0, t + s_pos * h, v_pos, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
+            if s_neg >= 0.0:
+                _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
+            cl[i, 0] = r_new
+        # arming: the gear moved back into the gap by at least delta
+        delta = cfg[CFG_CHATTER] * 2.0 * H
+        if Xn[i] < H - delta:
+            cl[i, 1] = 1.0
+        if Xn[i] > -H + delta:
+            cl[i, 2] = 1.0
+        cl[i, 4] = Xn[i]
+        cl[i, 5] = Vn[i]
+
+
+@njit(cache=True)
+def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
+            out_t, out_y, out_sig, rec_idx,
+            ev_t, ev_pair, ev_flank, ev_v,
+            cl, cls, peak_max, peak_min, y_off, n_y):
+    """Integrate until the end time or until the output buffers are nearly full.
+
+    Returns a status: 1 done, 0 sample buffer full, 2 event buffer full, -1 step size too
+    small, -2 non-finite state (``istat[ST_FAIL_STATE]`` names the state).
+    """
+    n = y.size
+    nbuf = out_t.size
+    nevbuf = ev_t.size
+    ytmp = np.empty(n)
+    ynew = np.empty(n)
+    yerr = np.empty(n)
+    D = np.empty((ND, n))
+    Xn = np.empty(max(NCL, 1))
+    Vn = np.empty(max(NCL, 1))
+    Hn = np.empty(max(NCL, 1))
+    Xc = np.empty(max(NCL, 1))
+    Vc = np.empty(max(NCL, 1))
+    Hc = np.empty(max(NCL, 1))
+    dtmp = np.empty(n)
+    nrec = rec_idx.size
+
+    t = ctx[CTX_T]
+    h = ctx[CTX_H]
+    t_end = ctx[CTX_TEND]
+    dt = ctx[CTX_DT]
+    hmax = ctx[CTX_HMAX]
+    hmin = ctx[CTX_HMIN]
+    rtol = ctx[CTX_RTOL]
+    safety = cfg[CFG_SAFETY]
+    facmin = cfg[CFG_FACMIN]
+    facmax = cfg[CFG_FACMAX]
+    status = STATUS_DONE
+    t_eps = 1e-12 * max(1.0, abs(t_end))
+
+    # a sample due at the current time (the first one) is the state itself
+    t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
+    while t_next <= t + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
+        rhs(t, y, p, dtmp, W)
+        m = istat[ST_NSAMP]
+        out_t[m] = t
+        for i in range(n):
+            out_y[m, i] = y[i]
+        for j in range(nrec):
+            out_sig[m, j] = W[rec_idx[j]]
+        istat[ST_NSAMP] = m + 1
+        istat[ST_SAMPLE_K] += 1
+        t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
+
+    last_rejected = False
+    while True:
+        if t >= t_end - t_eps:
+            status = STATUS_DONE
+            break
+        room = nbuf - istat[ST_NSAMP]
+        if room < int(min(h, hmax) / dt) + 2:
+            status = STATUS_BUFFER
+            break
+        if nevbuf - istat[ST_NEV] < 2 * NCL + 1:
+            status = STATUS_EVENTS_FULL
+            break
+        if h > hmax:
+            h = hmax
+        if t + h > t_end:
+            h = t_end - t
+        stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr)
+        istat[ST_RHS] += NSTAGE_EVALS
+        err = 0.0
+        if ADAPTIVE:
+            worst = 0.0
+            iworst = 0
+            for i in range(n):
+                sc = atol[i] + rtol * rel[i] * max(abs(y[i]), abs(ynew[i]))
+                q = yerr[i] / sc
+                q2 = q * q
+                err += q2
+                if not (q2 <= worst):  # also catches NaN
+                    worst = q2
+                    iworst = i
+            err = math.sqrt(err / n)
+            if not (err <= 1.0):
+                istat[ST_REJECTED] += 1
+                if math.isfinite(err):
+                    fac = max(facmin, safety * err ** -0.2)
+                else:
+                    fac = facmin
+                h = h * fac
+                last_rejected = True
+                if h < hmin:
+                    istat[ST_FAIL_STATE] = iworst
+                    status = STATUS_STEP_TOO_SMALL
+                    break
+                continue
+        for i in range(n):
+            if not math.isfinite(ynew[i]):
+                istat[ST_FAIL_STATE] = i
+                status = STATUS_NONFINITE
+                break
+        if status == STATUS_NONFINITE:
+            break
+        istat[ST_STEPS] += 1
+        # W now holds the outputs at (t + h, ynew): the last stage was evaluated there
+        for j in range(n_y):
+            v = W[y_off + j]
+            if v > peak_max[j]:
+                peak_max[j] = v
+            if v < peak_min[j]:
+                peak_min[j] = v
+        stepper_dense_prep(y, ynew, h, K, D)
+        if NCL > 0:
+            _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
+                    ev_t, ev_pair, ev_flank, ev_v)
+        # samples inside (t, t + h]
+        t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
+        while t_next <= t + h + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
+            s = (t_next - t) / h
+            if s > 1.0:
+                s = 1.0
+            stepper_dense(D, s, ytmp)
+            rhs(t_next, ytmp, p, dtmp, W)
+            m = istat[ST_NSAMP]
+            out_t[m] = t_next
+            for i in range(n):
+                out_y[m, i] = ytmp[i]
+            for j in range(nrec):
+                out_sig[m, j] = W[rec_idx[j]]
+            istat[ST_NSAMP] = m + 1
+            istat[ST_SAMPLE_K] += 1
+            t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
+        t = t + h
+        for i in range(n):
+            y[i] = ynew[i]
+            K[0, i] = K[LAST, i]
+        if ADAPTIVE:
+            if err == 0.0:
+                fac = facmax
+            else:
+                fac = min(facmax, max(facmin, safety * err ** -0.2))
+            if last_rejected and fac > 1.0:
+                fac = 1.0
+            h = h * fac
+            last_rejected = False
+    ctx[CTX_T] = t
+    ctx[CTX_H] = h
+    return status
+
+
+@njit(cache=True)
+def start(t, y, p, W, K):
+    """First stage f(t0, y0) (later steps reuse the last stage: FSAL)."""
+    rhs(t, y, p, K[0], W)

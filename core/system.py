@@ -1,0 +1,290 @@
+"""From the system graph to arrays: the state, parameter and work layouts of one model.
+
+State vector ``s``: positions q of the free DOFs, their velocities, the blocks' internal
+states, then two ledger states (work supplied by sources, energy dissipated; J).
+
+Parameter vector ``p``: per body its ratio theta_body / q_dof (0 for fixed bodies), per DOF
+1/M and M, then each kernel block's packed parameters. Parameter values live only here, so
+a new value never recompiles; the code generator sees offsets and lengths only.
+
+Work vector ``W``: body theta, omega and tau, block outputs Y, block inputs U, block energy
+entries E (3 per block), and four system values (kinetic energy, stored energy, work in,
+dissipated energy).
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from .block import Body, Constraint, ROT
+from .errors import ModelError
+
+
+@dataclass
+class KernelBlock:
+    name: str
+    spec: object
+    ports: list  # body indices
+    p_off: int
+    p_len: int
+    x_off: int
+    x_len: int
+    u_off: int
+    u_len: int
+    y_off: int
+    y_len: int
+    e_off: int
+    wires: list  # (u index, Y index) pairs
+    states: list  # State objects
+
+
+@dataclass
+class Signal:
+    name: str
+    unit: str
+    description: str
+    w_index: int
+
+
+@dataclass
+class Layout:
+    graph: object
+    bodies: list  # body names
+    body_index: dict
+    body_kind: dict
+    body_ratio: list  # theta_body / q
+    body_dof: list  # dof index or -1
+    ndof: int
+    dofs: list
+    kernels: list
+    clearances: list  # indices into kernels
+    n_states: int
+    state_names: list
+    state_units: list
+    p: np.ndarray
+    nW: int
+    w_theta: int
+    w_omega: int
+    w_tau: int
+    w_Y: int
+    nY: int
+    w_U: int
+    nU: int
+    w_E: int
+    nE: int
+    w_sys: int
+    ledger: int  # index of the first ledger state
+    p_ratio: int
+    p_invm: int
+    p_mass: int
+    signals: dict = field(default_factory=dict)  # name -> Signal
+
+    @property
+    def model(self):
+        return self.graph.model
+
+
+SYSTEM_SIGNALS = (
+    ("system.kinetic_energy", "J", "kinetic energy of all bodies, sum 1/2 M qdot^2"),
+    ("system.stored_energy", "J", "energy stored in the blocks (springs, meshes)"),
+    ("system.work_in", "J", "work supplied by the sources since the start"),
+    ("system.dissipated", "J", "energy dissipated by the blocks since the start"),
+)
+
+
+def build_layout(sg):
+    model = sg.model
+    bodies = list(model.bodies())
+    body_index = {b: i for i, b in enumerate(bodies)}
+    body_kind = {b: model.blocks[b].cls.kind for b in bodies}
+    ndof = len(sg.free_dofs)
+    body_ratio = [0.0] * len(bodies)
+    body_dof = [-1] * len(bodies)
+    for d in sg.dofs:
+        for b in d.bodies:
+            if d.index >= 0:
+                body_ratio[body_index[b]] = d.ratios[b]
+                body_dof[body_index[b]] = d.index
+    nb = len(bodies)
+    p_ratio, p_invm, p_mass = 0, nb, nb + ndof
+    p_parts = [np.array(body_ratio, dtype=float)]
+    p_parts.append(np.array([1.0 / d.inertia for d in sg.free_dofs], dtype=float))
+    p_parts.append(np.array([d.inertia for d in sg.free_dofs], dtype=float))
+    p_off = nb + 2 * ndof
+    x_off = 2 * ndof
+    state_names = []
+    state_units = []
+    for d in sg.free_dofs:
+        state_names.append(f"{d.name}.theta" if d.kind == ROT else f"{d.name}.x")
+        state_units.append("rad" if d.kind == ROT else "m")
+    for d in sg.free_dofs:
+        state_names.append(f"{d.name}.omega" if d.kind == ROT else f"{d.name}.v")
+        state_units.append("rad/s" if d.kind == ROT else "m/s")
+    kernels = []
+    u_off = y_off = e_off = 0
+    y_index = {}  # (block, output) -> Y index
+    for name in sg.order:
+        spec = model.blocks[name]
+        cls = spec.cls
+        packed = np.asarray(cls.pack(spec.values), dtype=np.float64).ravel()
+        states = cls.internal_states(spec.values)
+        kb = KernelBlock(
+            name=name, spec=spec, ports=[body_index[spec.connect[p.name]] for p in cls.ports],
+            p_off=p_off, p_len=packed.size, x_off=x_off, x_len=len(states), u_off=u_off,
+            u_len=len(cls.inputs), y_off=y_off, y_len=len(cls.outputs), e_off=e_off, wires=[],
+            states=states)
+        p_parts.append(packed)
+        p_off += packed.size
+        x_off += len(states)
+        for st in states:
+            state_names.append(f"{name}.{st.name}")
+            state_units.append(st.unit)
+        for j, out in enumerate(cls.outputs):
+            y_index[(name, out.name)] = y_off + j
+        u_off += len(cls.inputs)
+        y_off += len(cls.outputs)
+        e_off += 3
+        kernels.append(kb)
+    for kb in kernels:
+        for j, sig in enumerate(kb.spec.cls.inputs):
+            blk, out, _ = kb.spec.inputs[sig.name]
+            kb.wires.append((kb.u_off + j, y_index[(blk, out)]))
+    ledger = x_off
+    state_names += ["system.work_in", "system.dissipated"]
+    state_units += ["J", "J"]
+    n_states = ledger + 2
+    w_theta, w_omega, w_tau = 0, nb, 2 * nb
+    w_Y = 3 * nb
+    w_U = w_Y + y_off
+    w_E = w_U + u_off
+    w_sys = w_E + e_off
+    nW = w_sys + 4
+    clearances = [i for i, kb in enumerate(kernels) if kb.spec.cls.clearance_kernel is not None]
+    lay = Layout(graph=sg, bodies=bodies, body_index=body_index, body_kind=body_kind,
+                 body_ratio=body_ratio, body_dof=body_dof, ndof=ndof, dofs=sg.free_dofs,
+                 kernels=kernels, clearances=clearances, n_states=n_states,
+                 state_names=state_names, state_units=state_units,
+                 p=np.concatenate(p_parts) if p_parts else np.zeros(0), nW=nW,
+                 w_theta=w_theta, w_omega=w_omega, w_tau=w_tau, w_Y=w_Y, nY=y_off, w_U=w_U,
+                 nU=u_off, w_E=w_E, nE=e_off, w_sys=w_sys, ledger=ledger, p_ratio=p_ratio,
+                 p_invm=p_invm, p_mass=p_mass)
+    for kb in kernels:
+        for j, out in enumerate(kb.spec.cls.outputs):
+            lay.signals[f"{kb.name}.{out.name}"] = Signal(
+                f"{kb.name}.{out.name}", out.unit, out.doc, w_Y + kb.y_off + j)
+    for b in bodies:
+        rot = body_kind[b] == ROT
+        lay.signals[f"{b}.theta" if rot else f"{b}.x"] = Signal(
+            f"{b}.theta" if rot else f"{b}.x", "rad" if rot else "m",
+            f"{'angle' if rot else 'position'} of body {b}", w_theta + body_index[b])
+        lay.signals[f"{b}.omega" if rot else f"{b}.v"] = Signal(
+            f"{b}.omega" if rot else f"{b}.v", "rad/s" if rot else "m/s",
+            f"{'angular velocity' if rot else 'velocity'} of body {b}", w_omega + body_index[b])
+    for j, (name, unit, doc) in enumerate(SYSTEM_SIGNALS):
+        lay.signals[name] = Signal(name, unit, doc, w_sys + j)
+    return lay
+
+
+def initial_state(lay):
+    """Initial state vector from the model's ``initial`` section and the blocks' defaults."""
+    model = lay.model
+    sg = lay.graph
+    y = np.zeros(lay.n_states)
+    steady = model.initial.get("steady")
+    spread = _spread_speed(sg, *steady) if steady else {}
+    explicit = {b: v for b, v in model.initial.items() if b != "steady"}
+    for d in lay.dofs:
+        for which, off in (("theta", 0), ("omega", lay.ndof)):
+            given = [(b, explicit[b][which] / d.ratios[b]) for b in d.bodies
+                     if which in explicit.get(b, {})]
+            for b, q in given[1:]:
+                if not math.isclose(q, given[0][1], rel_tol=1e-9, abs_tol=1e-12):
+                    raise ModelError(
+                        f"initial {which} of {b!r} disagrees with that of {given[0][0]!r}: "
+                        f"they are joined rigidly (one degree of freedom)", model.file, None,
+                        f"initial.{b}.{which}")
+            if given:
+                y[off + d.index] = given[0][1]
+            elif which == "omega":
+                from_spread = [spread[b] / d.ratios[b] for b in d.bodies if b in spread]
+                if from_spread:
+                    y[off + d.index] = from_spread[0]
+    for kb in lay.kernels:
+        for j, st in enumerate(kb.states):
+            y[kb.x_off + j] = kb.spec.initial.get(st.name, st.initial)
+    return y
+
+
+def _spread_speed(sg, body, omega0):
+    """Speeds of all bodies in steady motion, from one body's speed through the couplings."""
+    model = sg.model
+    speeds = {body: omega0}
+    stack = [body]
+    while stack:
+        a = stack.pop()
+        for blk in sg.graph.neighbors(a):
+            spec = model.blocks[blk]
+            if len(spec.cls.ports) != 2:
+                continue
+            r = spec.cls.speed_ratio(spec.values)
+            if r is None:
+                continue
+            pa, pb = spec.cls.ports[0].name, spec.cls.ports[1].name
+            ba, bb = spec.connect[pa], spec.connect[pb]
+            if ba == a and bb not in speeds:
+                speeds[bb] = speeds[a] * r
+                stack.append(bb)
+            elif bb == a and ba not in speeds:
+                speeds[ba] = speeds[a] / r
+                stack.append(ba)
+    fixed = {b for d in sg.dofs if d.index < 0 for b in d.bodies}
+    return {b: v for b, v in speeds.items() if b not in fixed}
+
+
+def tolerances(lay, solver):
+    """Per-state absolute scales and relative flags for the error test (see loop.py)."""
+    rtol = solver["rtol"]
+    n = lay.n_states
+    atol = np.zeros(n)
+    rel = np.ones(n)
+    pos_scale = {}
+    for kb in lay.kernels:
+        sc = kb.spec.cls.position_scale(kb.spec.values)
+        if sc is None:
+            continue
+        for bi, s in zip(kb.ports, sc):
+            b = lay.bodies[bi]
+            pos_scale[b] = min(pos_scale.get(b, math.inf), s)
+    for d in lay.dofs:
+        default = solver["angle_scale"] if d.kind == ROT else solver["length_scale"]
+        scale = default
+        for b in d.bodies:
+            if b in pos_scale:
+                scale = min(scale, pos_scale[b] / abs(d.ratios[b]))
+        atol[d.index] = rtol * scale
+        rel[d.index] = 0.0
+        atol[lay.ndof + d.index] = rtol * solver["speed_scale"]
+    for kb in lay.kernels:
+        for j, st in enumerate(kb.states):
+            atol[kb.x_off + j] = rtol * st.scale * solver["state_scale"]
+    atol[lay.ledger:] = rtol * 1.0
+    return atol, rel
+
+
+def max_step(lay, solver):
+    """Step cap: a fraction of the shortest contact of any clearance element."""
+    cap = solver.get("max_step") or math.inf
+    shortest = math.inf
+    for i in lay.clearances:
+        kb = lay.kernels[i]
+        inert = []
+        for bi in kb.ports:
+            d = lay.body_dof[bi]
+            r = lay.body_ratio[bi]
+            inert.append(lay.dofs[d].inertia / r**2 if d >= 0 else math.inf)
+        dur = kb.spec.cls.contact_duration(kb.spec.values, *inert[:2])
+        if dur:
+            shortest = min(shortest, dur)
+    if shortest < math.inf:
+        cap = min(cap, solver["max_step_fraction"] * shortest)
+    return cap, shortest

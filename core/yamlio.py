@@ -1,0 +1,80 @@
+"""Safe YAML loading that remembers the line of every key, for error messages.
+
+Only YAML's plain data types are constructed (``yaml.SafeLoader``): a model file can never
+create Python objects. Mappings come back as :class:`LineDict`, sequences as
+:class:`LineList`; both know the 1-based line of each entry.
+"""
+import yaml
+
+from .errors import ModelError
+
+
+class LineDict(dict):
+    """A dict that knows the line of each key (``line_of``) and of itself (``line``)."""
+
+    line = None
+
+    def line_of(self, key):
+        return getattr(self, "_lines", {}).get(key, self.line)
+
+
+class LineList(list):
+    line = None
+
+    def line_of(self, index):
+        lines = getattr(self, "_lines", [])
+        return lines[index] if 0 <= index < len(lines) else self.line
+
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+def _construct_mapping(loader, node):
+    loader.flatten_mapping(node)
+    out = LineDict()
+    out.line = node.start_mark.line + 1
+    out._lines = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if key in out:
+            raise ModelError(
+                f"duplicate key {key!r}",
+                file=loader.name if loader.name != "<unicode string>" else None,
+                line=key_node.start_mark.line + 1,
+                field=str(key),
+            )
+        out[key] = loader.construct_object(value_node, deep=True)
+        out._lines[key] = key_node.start_mark.line + 1
+    return out
+
+
+def _construct_sequence(loader, node):
+    out = LineList(loader.construct_object(child, deep=True) for child in node.value)
+    out.line = node.start_mark.line + 1
+    out._lines = [child.start_mark.line + 1 for child in node.value]
+    return out
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
+
+
+def load_text(text, filename="<string>"):
+    """Parse YAML text; syntax errors become a :class:`ModelError` with file and line."""
+    loader = _Loader(text)
+    loader.name = filename
+    try:
+        data = loader.get_single_data()
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        raise ModelError(
+            f"YAML syntax error: {exc.problem or exc.context}",
+            file=filename,
+            line=mark.line + 1 if mark else None,
+        ) from None
+    except yaml.YAMLError as exc:
+        raise ModelError(f"YAML error: {exc}", file=filename) from None
+    finally:
+        loader.dispose()
+    return data
