@@ -54,11 +54,13 @@ class Flange:
 
 @dataclass(frozen=True)
 class Signal:
-    """A causal signal input, wired from another block's output."""
+    """A causal signal input, wired from another block's output (``BLOCK.OUTPUT``) or set
+    to a constant in the model file. ``default=None`` makes wiring it mandatory."""
 
     name: str
     unit: str
     doc: str
+    default: float = None
 
 
 @dataclass(frozen=True)
@@ -162,6 +164,9 @@ class Block:
     clearance_kernel = None
     #: outputs depend directly on inputs (for algebraic-loop detection)
     feedthrough = True
+    #: if True, the layout appends to the packed parameters the inertia (kg m^2 or kg) of
+    #: the degree of freedom at each port, reflected to the port's body (0 for a fixed one)
+    port_inertia = False
 
     # --- hooks a block may override -------------------------------------------------
     @classmethod
@@ -198,6 +203,15 @@ class Block:
         return None
 
     @classmethod
+    def constraint_ratio(cls, values):
+        """For these values, does the block act as a rigid constraint omega_b = r omega_a?
+
+        Return r to have the graph merge its two bodies (the kernel is then not called, e.g.
+        an engaged synchroniser in rigid mode), or None (the default) for a kernel block.
+        """
+        return None
+
+    @classmethod
     def contact_duration(cls, values, inertia_a, inertia_b):
         """Duration of one contact (s), for the step cap of clearance blocks, or None."""
         return None
@@ -223,7 +237,8 @@ class Block:
         if cls.inputs:
             lines.append("Signal inputs:")
             for s in cls.inputs:
-                lines.append(f"    {s.name:<14} [{unit_label(s.unit)}] {s.doc}")
+                d = "required" if s.default is None else f"default {s.default}"
+                lines.append(f"    {s.name:<14} [{unit_label(s.unit)}] {d}. {s.doc}")
             lines.append("")
         if cls.params:
             lines.append("Parameters:")
@@ -274,4 +289,8 @@ class Constraint(Block):
 
     @classmethod
     def speed_ratio(cls, values):
+        return cls.ratio(values)
+
+    @classmethod
+    def constraint_ratio(cls, values):
         return cls.ratio(values)

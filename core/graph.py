@@ -10,7 +10,7 @@ import math
 
 import networkx as nx
 
-from .block import Body, Constraint
+from .block import Body
 from .errors import ModelError, ModelErrors
 
 
@@ -114,9 +114,15 @@ def build_graph(model):
     # merge bodies joined by constraints
     cg = nx.Graph()
     cg.add_nodes_from(bodies)
+    constraints = {}
     for name, spec in model.blocks.items():
-        if issubclass(spec.cls, Constraint):
-            a, b = spec.connect["a"], spec.connect["b"]
+        if name in bodies:
+            continue
+        r = spec.cls.constraint_ratio(spec.values)
+        if r is not None:
+            constraints[name] = r
+            ports = [p.name for p in spec.cls.ports]
+            a, b = spec.connect[ports[0]], spec.connect[ports[1]]
             if a == b:
                 errors.append(ModelError("a constraint joins a body to itself", file, spec.line,
                                          f"blocks.{name}.connect"))
@@ -136,8 +142,9 @@ def build_graph(model):
             for b in cg.neighbors(a):
                 for blk in [cg[a][b]["block"], *cg[a][b]["extra"]]:
                     spec = model.blocks[blk]
-                    r = spec.cls.ratio(spec.values)  # omega_b = r omega_a
-                    src, dst = spec.connect["a"], spec.connect["b"]
+                    r = constraints[blk]  # omega_b = r omega_a
+                    ports = [p.name for p in spec.cls.ports]
+                    src, dst = spec.connect[ports[0]], spec.connect[ports[1]]
                     if (src, dst) != (a, b):
                         r = 1.0 / r
                     want = ratios[a] * r
@@ -170,11 +177,15 @@ def build_graph(model):
     dofs = free + [d for d in dofs if d.index < 0]
     # signal wiring: evaluation order, algebraic loops
     sg = nx.DiGraph()
-    kernels = [n for n, s in model.blocks.items() if s.cls.kernel is not None]
+    kernels = [n for n, s in model.blocks.items()
+               if s.cls.kernel is not None and n not in constraints]
     sg.add_nodes_from(kernels)
     for name in kernels:
         spec = model.blocks[name]
         for key, (blk, out, _) in spec.inputs.items():
+            if blk in constraints:
+                raise ModelError(f"{blk!r} acts as a rigid constraint here and has no outputs",
+                                 file, spec.line, f"blocks.{name}.inputs.{key}")
             sg.add_edge(blk, name)
     order = kernels
     try:

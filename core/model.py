@@ -22,6 +22,7 @@ Every error names the file, the line and the field.
 from dataclasses import dataclass, field
 import difflib
 import math
+import re
 from pathlib import Path
 
 import yaml
@@ -66,9 +67,10 @@ class BlockSpec:
     cls: type
     values: dict  # resolved SI values
     connect: dict  # port name -> body name
-    inputs: dict  # input name -> (block, output)
+    inputs: dict  # input name -> (block, output, line)
     initial: dict  # internal state name -> value
     line: int = None
+    constants: dict = field(default_factory=dict)  # input name -> constant value (SI)
 
 
 @dataclass
@@ -103,6 +105,9 @@ class _Errors:
             raise self.items[0]
         if self.items:
             raise ModelErrors(self.items)
+
+
+_WIRE = re.compile(r"^[A-Za-z_][\w-]*\.[A-Za-z_][\w\[\]]*$")
 
 
 def _suggest(word, options):
@@ -293,19 +298,28 @@ def _parse_block(name, raw, parameters, errs):
         errs.add("'inputs' must map input names to BLOCK.OUTPUT", raw.line_of("inputs"),
                  f"{field0}.inputs")
         rin = {}
+    constants = {}
     for key, src in rin.items():
         il = rin.line_of(key) if isinstance(rin, LineDict) else line
         if key not in declared_in:
             errs.add(f"block type {type_name!r} has no signal input {key!r}"
                      f"{_suggest(key, list(declared_in))}", il, f"{field0}.inputs.{key}")
             continue
-        if not isinstance(src, str) or "." not in src:
-            errs.add("expected BLOCK.OUTPUT", il, f"{field0}.inputs.{key}")
+        src = _substitute(src, parameters, errs, il, f"{field0}.inputs.{key}")
+        if isinstance(src, str) and _WIRE.match(src):
+            blk, _, out = src.partition(".")
+            inputs[key] = (blk, out, il)
             continue
-        blk, _, out = src.partition(".")
-        inputs[key] = (blk, out, il)
+        try:  # a constant input: a number or a quantity
+            constants[key] = to_si(src, declared_in[key].unit)
+        except ValueError as exc:
+            errs.add(f"expected BLOCK.OUTPUT or a constant value ({exc})", il,
+                     f"{field0}.inputs.{key}")
     for s in cls.inputs:
         if s.name not in rin:
+            if s.default is not None:
+                constants[s.name] = float(s.default)
+                continue
             errs.add(f"signal input {s.name!r} is not wired ({s.doc})", raw.line_of("inputs"),
                      f"{field0}.inputs.{s.name}")
     rinit = raw.get("initial", {}) or {}
@@ -331,7 +345,7 @@ def _parse_block(name, raw, parameters, errs):
             initial[key] = to_si(v, unit)
         except ValueError as exc:
             errs.add(str(exc), rinit.line_of(key), f"{field0}.initial.{key}")
-    return BlockSpec(name, cls, values, connect, inputs, initial, line)
+    return BlockSpec(name, cls, values, connect, inputs, initial, line, constants)
 
 
 def _parse_section(raw, fields, errs, section, file_line):

@@ -12,7 +12,7 @@ from .codegen import compile_system, system_module
 from .errors import SolverError
 from .graph import build_graph
 from .solvers import loop as L
-from .system import build_layout, initial_state, max_step, tolerances
+from .system import build_layout, initial_state, initial_work, max_step, tolerances
 
 
 @dataclass
@@ -82,7 +82,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     n = lay.n_states
     y = initial_state(lay)
     p = lay.p.copy()
-    W = np.zeros(lay.nW)
+    W = initial_work(lay)
     K = np.zeros((mod.NK, n))
     atol, rel = tolerances(lay, sv)
     hmax, contact = max_step(lay, sv)

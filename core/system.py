@@ -36,6 +36,7 @@ class KernelBlock:
     e_off: int
     wires: list  # (u index, Y index) pairs
     states: list  # State objects
+    constants: list = field(default_factory=list)  # (u index, value) of constant inputs
 
 
 @dataclass
@@ -127,6 +128,13 @@ def build_layout(sg):
         spec = model.blocks[name]
         cls = spec.cls
         packed = np.asarray(cls.pack(spec.values), dtype=np.float64).ravel()
+        if cls.port_inertia:
+            extra = []
+            for p in cls.ports:
+                d = sg.body_dof[spec.connect[p.name]]
+                r = d.ratios[spec.connect[p.name]]
+                extra.append(d.inertia / r**2 if d.index >= 0 else 0.0)
+            packed = np.concatenate([packed, extra])
         states = cls.internal_states(spec.values)
         kb = KernelBlock(
             name=name, spec=spec, ports=[body_index[spec.connect[p.name]] for p in cls.ports],
@@ -147,6 +155,9 @@ def build_layout(sg):
         kernels.append(kb)
     for kb in kernels:
         for j, sig in enumerate(kb.spec.cls.inputs):
+            if sig.name in kb.spec.constants:
+                kb.constants.append((kb.u_off + j, kb.spec.constants[sig.name]))
+                continue
             blk, out, _ = kb.spec.inputs[sig.name]
             kb.wires.append((kb.u_off + j, y_index[(blk, out)]))
     ledger = x_off
@@ -183,6 +194,15 @@ def build_layout(sg):
     for j, (name, unit, doc) in enumerate(SYSTEM_SIGNALS):
         lay.signals[name] = Signal(name, unit, doc, w_sys + j)
     return lay
+
+
+def initial_work(lay):
+    """The work vector with the constant signal inputs in place (rhs never writes them)."""
+    W = np.zeros(lay.nW)
+    for kb in lay.kernels:
+        for ui, value in kb.constants:
+            W[lay.w_U + ui] = value
+    return W
 
 
 def initial_state(lay):
