@@ -96,8 +96,13 @@ class _Errors:
     def __init__(self, file):
         self.file = file
         self.items = []
+        self.overridden = {}  # field -> the --set text that gave its value
 
     def add(self, message, line=None, field=None, file=None):
+        key = (field or "").split("[")[0]
+        if key in self.overridden:
+            file, line = "--set", None
+            message = f"{message} (from --set {self.overridden[key]})"
         self.items.append(ModelError(message, file or self.file, line, field))
 
     def raise_if_any(self):
@@ -152,6 +157,7 @@ def _apply_overrides(data, overrides, errs):
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
+            errs.overridden[path] = text
         elif parts[0] == "initial" and len(parts) == 3:
             section = data.setdefault("initial", LineDict())
             entry = section.setdefault(parts[1], LineDict())
@@ -161,6 +167,7 @@ def _apply_overrides(data, overrides, errs):
                 errs.add(f"--set cannot change {parts[1]!r}", file="--set", field=path)
                 continue
             blocks[parts[0]][parts[1]] = value
+            errs.overridden[f"blocks.{path}"] = text
         else:
             errs.add(f"unknown parameter path {path!r}{_suggest(parts[0], list(blocks))}",
                      file="--set", field=path)

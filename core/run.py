@@ -93,11 +93,15 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
         raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", model.file,
                          None, "scenario.t_end")
     dt = 1.0 / sc["sample_rate"]
+    warnings = []
     if sv["method"] == "rk4":
+        # a fixed step is the user's choice: honour it, but say when it skips contacts
         h0 = sv["step"]
-        hmax = min(hmax, h0) if math.isfinite(hmax) else h0
         if h0 > hmax:
-            h0 = hmax
+            warnings.append(f"fixed step {h0:g} s exceeds the contact step cap {hmax:g} s "
+                            f"(max_step_fraction of the shortest contact); contacts may be "
+                            f"missed or unstable")
+        hmax = h0
     else:
         h0 = sv["first_step"] or min(hmax, 1e-5 * max(1.0, t1 - t0), dt)
     hmax = min(hmax, t1 - t0)
@@ -107,7 +111,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     ctx[L.CTX_TEND] = t1
     ctx[L.CTX_TSAMPLE0] = t0
     ctx[L.CTX_DT] = dt
-    ctx[L.CTX_HMAX] = hmax if sv["method"] != "rk4" else h0
+    ctx[L.CTX_HMAX] = hmax
     ctx[L.CTX_HMIN] = 1e-14 * max(1.0, abs(t1))
     ctx[L.CTX_RTOL] = sv["rtol"]
     istat = np.zeros(L.NSTAT, dtype=np.int64)
@@ -157,6 +161,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     chunks_t, chunks_y, chunks_s = [], [], []
     events = [[] for _ in range(ncl)]
     bar = None
+    for w in warnings:
+        print(f"rattle: warning: {w}", file=sys.stderr)
     if progress:
         from tqdm import tqdm
 
@@ -210,7 +216,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
         "event_locator_evaluations": int(istat[L.ST_LOCATE]),
         "solve_time": t_solve, "compile_time": compile_s, "cache": "hit" if cached else "miss",
         "wall_time": wall, "t_final": float(ctx[L.CTX_T]), "states": n,
-        "dofs": lay.ndof, "chatter": sv["chatter"],
+        "dofs": lay.ndof, "chatter": sv["chatter"], "warnings": "; ".join(warnings),
     }
     peaks = {}
     for kb in lay.kernels:

@@ -284,6 +284,7 @@ def tolerances(lay, solver):
         atol[d.index] = rtol * scale
         rel[d.index] = 0.0
         atol[lay.ndof + d.index] = rtol * solver["speed_scale"]
+        rel[lay.ndof + d.index] = 0.0
     for kb in lay.kernels:
         for j, st in enumerate(kb.states):
             atol[kb.x_off + j] = rtol * st.scale * solver["state_scale"]

@@ -68,8 +68,12 @@ def load_text(text, filename="<string>"):
         data = loader.get_single_data()
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
+        where = ""
+        if exc.context and exc.context_mark and exc.problem_mark and (
+                exc.context_mark.line != exc.problem_mark.line):
+            where = f" ({exc.context} at line {exc.context_mark.line + 1})"
         raise ModelError(
-            f"YAML syntax error: {exc.problem or exc.context}",
+            f"YAML syntax error: {exc.problem or exc.context}{where}",
             file=filename,
             line=mark.line + 1 if mark else None,
         ) from None

@@ -1,0 +1,36 @@
+"""The other commands: blocks, graph, the built-in model."""
+from pathlib import Path
+
+from rattle.cli import main
+
+
+def test_blocks_list_and_doc(capsys):
+    assert main(["blocks"]) == 0
+    out = capsys.readouterr().out
+    assert "gear_mesh" in out and "spring_damper" in out
+    assert main(["blocks", "gear_mesh"]) == 0
+    out = capsys.readouterr().out
+    for word in ("backlash", "[m]", "base_radius_a", "law", "no_pull", "X = R_a theta_a"):
+        assert word in out
+    assert main(["blocks", "gear_mesj"]) == 2
+    assert "gear_mesh" in capsys.readouterr().err
+
+
+def test_graph_and_dot(tmp_path, capsys):
+    from rattle.models import builtin
+
+    dot = tmp_path / "g.dot"
+    assert main(["graph", str(builtin("demo")), "--dot", str(dot)]) == 0
+    out = capsys.readouterr().out
+    assert "degrees of freedom" in out and "mesh1" in out
+    text = dot.read_text()
+    assert text.startswith("graph rattle") and '"mesh1" -- "input"' in text
+
+
+def test_python_m_rattle():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "rattle", "--version"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and "rattle" in r.stdout
