@@ -10,7 +10,7 @@ LAWS = ("seed", "no_pull", "elasto_backlash")
 SEED, NO_PULL, ELASTO_BACKLASH = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dead_zone(X, half):
     """f(X) of seed eq. 7: X - b/2 above the gap, X + b/2 below it, 0 inside."""
     if X >= half:
@@ -20,7 +20,7 @@ def dead_zone(X, half):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mesh_force(X, Xd, half, k, c, law):
     """Mesh force F along the line of action and its spring part, for one contact law.
 
@@ -52,7 +52,7 @@ def mesh_force(X, Xd, half, k, c, law):
     return Fc + max(Fc, Fd), Fc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]
@@ -82,7 +82,7 @@ def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     e[2] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gear_mesh_clearance(theta, omega, ports, p):
     a = ports[0]
     b = ports[1]

@@ -7,7 +7,7 @@ from ..core.block import Block, Flange, Output, Param, ParamError
 MODES = ("constant", "time_table", "speed_table")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def interp_table(xq, p, start, n):
     """Piecewise-linear table lookup, held constant beyond the ends.
 
@@ -32,7 +32,7 @@ def interp_table(xq, p, start, n):
     return y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def torque_source_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     mode = int(p[0])

@@ -7,7 +7,7 @@ from numba import njit
 from ..core.block import Block, Flange, Output, Param, ParamError
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def spring_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]

@@ -23,7 +23,7 @@ _TRUE = ("true", "yes", "on", "1", "1.0", "engaged")
 _FALSE = ("false", "no", "off", "0", "0.0", "open", "none")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def synchronizer_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     """Spline-engaged: T = k (theta_hub - theta_gear) + c_spline (omega_hub - omega_gear).
     Open: T = c (omega_hub - omega_gear), c = c_open + G eta (Petroff film).

@@ -89,7 +89,7 @@ def generate_source(lay, method):
             f"{indent}omega = W[{lay.w_omega}:{lay.w_omega + nb}]",
         ]
 
-    rhs = ["@njit(cache=True)", "def rhs(t, s, p, ds, W):"]
+    rhs = ['@njit(cache=True, error_model="numpy")', "def rhs(t, s, p, ds, W):"]
     rhs += views()
     rhs += [
         f"    tau = W[{lay.w_tau}:{lay.w_tau + nb}]",
@@ -127,7 +127,7 @@ def generate_source(lay, method):
         f"    W[{lay.w_sys + 3}] = s[{lay.ledger + 1}]",
         "",
     ]
-    cl = ["@njit(cache=True)", "def clearances(t, s, p, W, X, V, H):"]
+    cl = ['@njit(cache=True, error_model="numpy")', "def clearances(t, s, p, W, X, V, H):"]
     if lay.clearances:
         cl += views()
         cl += _body_lines(lay)

@@ -40,7 +40,7 @@ D1, D3, D4, D5, D6, D7 = (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr):
     """One DOPRI5 step from (t, y) with K[0] = f(t, y); fills ynew, yerr and K[1..6]."""
     n = y.size
@@ -73,7 +73,7 @@ def stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr):
         )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stepper_dense_prep(y, ynew, h, K, D):
     """Coefficients of the continuous extension over the step just accepted."""
     n = y.size
@@ -90,7 +90,7 @@ def stepper_dense_prep(y, ynew, h, K, D):
         )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stepper_dense(D, s, out):
     """y(t + s h), s in [0, 1]."""
     s1 = 1.0 - s

@@ -46,7 +46,7 @@ STATUS_STEP_TOO_SMALL = -1
 STATUS_NONFINITE = -2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _region(X, H):
     if X >= H:
         return 1.0
@@ -55,7 +55,7 @@ def _region(X, H):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _locate(target, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc, xtol, istat):
     """Root of X_i(s) = target for s in [0, 1] (X_i(0) = Xa, X_i(1) = Xb), Illinois method.
 
@@ -95,7 +95,7 @@ def _locate(target, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc, xtol, istat):
     return s, v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def init_clearances(t, y, p, W, cl, cfg):
     """Regions and arming of every clearance element at the initial state."""
     Xc = np.empty(max(NCL, 1))
@@ -113,7 +113,7 @@ def init_clearances(t, y, p, W, cl, cfg):
         cl[i, 5] = Vc[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _close_contact(i, region, t_event, cl, cls):
     """Book the time spent in the region that ends at t_event."""
     if region > 0.0:
@@ -123,7 +123,7 @@ def _close_contact(i, region, t_event, cl, cls):
     cl[i, 3] = t_event
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
     """Element i crosses the boundary of ``flank`` (+1 / -1) at t_ev: entry or exit."""
     entering = cl[i, 0] != flank
@@ -148,7 +148,7 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
             cls[i, 1] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
             ev_t, ev_pair, ev_flank, ev_v):
     clearances(t + h, ynew, p, W, Xn, Vn, Hn)
@@ -191,7 +191,7 @@ def _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, 
         cl[i, 5] = Vn[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
             out_t, out_y, out_sig, rec_idx,
             ev_t, ev_pair, ev_flank, ev_v,
@@ -342,7 +342,7 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def start(t, y, p, W, K):
     """First stage f(t0, y0) (later steps reuse the last stage: FSAL)."""
     rhs(t, y, p, K[0], W)
