@@ -6,6 +6,22 @@ axis: nodes x_0 < ... < x_m (one of them at phi = 0), the spring torque T_j at e
 spring energy V_j = integral_0^x_j T_spring dphi at each node, and per segment the hysteresis
 torque at its two ends (constant for stage tables, linear for a measured curve). Beyond the
 end nodes the spring continues with the end-stop stiffness.
+
+Hysteresis laws. ``tanh`` regularises Coulomb friction with a speed scale omega_eps: simple,
+no state, but below omega_eps it is a viscous damper T_h / omega_eps, so a torque below T_h
+makes the damper creep at omega_eps artanh(T / T_h) instead of sticking. ``elastoplastic``
+(Dupont, Hayward, Armstrong & Altpeter 2002, IEEE TAC 47(5)) gives the friction a bristle
+deflection z that is purely elastic below the breakaway deflection, so it really sticks (no
+drift under any motion that keeps |z| below breakaway), and tends to Coulomb friction as
+z_max -> 0. The Dahl law dz/dt = phidot (1 - sign(phidot) z / z_ss) was not chosen: it slips
+a little at every deflection, so a small oscillating torque ratchets the damper along.
+
+One bristle stiffness k_h = max T_h / z_max serves all stages: the bristle energy k_h z^2 / 2
+is then a function of z alone, and the energy balance stays exact when phi crosses a knee
+where T_h jumps (a stage-wise k_h would change the stored energy with no work done). A stage
+with a smaller T_h slides at z_ss = T_h / k_h; while it slides, z relaxes at the rate
+|phidot| / z_ss, which limits an explicit step: choose z_max for the smallest T_h that slides
+fast.
 """
 import math
 
@@ -22,7 +38,7 @@ P_MODEL, P_EPS, P_KH, P_BETA, P_KLEFT, P_KRIGHT, P_CSTOP, P_N, P_IZERO = range(9
 HEAD = 9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def characteristic(phi, p):
     """Spring torque, spring energy, hysteresis-torque level, stage and stop penetration.
 
@@ -80,7 +96,7 @@ def characteristic(phi, p):
     return T, V, Th, stage, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def elastoplastic_alpha(z, phidot, z_ss, beta):
     """alpha(z, phidot) of the elasto-plastic law (Dupont et al. 2002), in [0, 1].
 
@@ -99,7 +115,7 @@ def elastoplastic_alpha(z, phidot, z_ss, beta):
     return 0.5 * (1.0 + math.sin(math.pi * (az - 0.5 * (z_ba + z_ss)) / (z_ss - z_ba)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def clutch_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]
@@ -194,11 +210,12 @@ def _from_curves(loading, unloading, field):
     x = np.union1d(np.union1d(xl, xu), [0.0])
     Tl = np.interp(x, xl, yl)
     Tu = np.interp(x, xu, yu)
-    if np.any(Tl < Tu):
-        bad = x[np.argmax(Tl < Tu)]
-        raise ParamError(field, f"loading torque below unloading torque at {bad:g} rad")
+    below = Tl - Tu < -1e-12 * max(np.abs(Tl).max(), np.abs(Tu).max())
+    if np.any(below):
+        raise ParamError(field, f"loading torque below unloading torque at "
+                         f"{x[np.argmax(below)]:g} rad")
     T = 0.5 * (Tl + Tu)
-    h = 0.5 * (Tl - Tu)
+    h = np.maximum(0.5 * (Tl - Tu), 0.0)  # rounding of the interpolation only
     iz = int(np.searchsorted(x, 0.0))
     kl = (T[1] - T[0]) / (x[1] - x[0])
     kr = (T[-1] - T[-2]) / (x[-1] - x[-2])

@@ -7,6 +7,7 @@ from numba import njit
 from ..core.block import Block, Flange, Output, Param
 
 LAWS = ("seed", "no_pull", "elasto_backlash")
+COUPLINGS = ("full", "one_way")
 SEED, NO_PULL, ELASTO_BACKLASH = 0, 1, 2
 
 
@@ -62,10 +63,12 @@ def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     c = p[3]
     half = 0.5 * p[4]
     law = int(p[5])
+    one_way = p[6] > 0.0
     X = Ra * theta[a] - Rb * theta[b]
     Xd = Ra * omega[a] - Rb * omega[b]
     F, Fc = mesh_force(X, Xd, half, k, c, law)
-    tau[a] -= F * Ra
+    if not one_way:
+        tau[a] -= F * Ra
     tau[b] += F * Rb
     f = dead_zone(X, half)
     y[0] = F
@@ -79,7 +82,8 @@ def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     # power taken from the bodies is F Xdot; the spring stores 1/2 k f^2 (d/dt = Fc Xdot)
     e[0] = 0.5 * k * f * f
     e[1] = (F - Fc) * Xd
-    e[2] = 0.0
+    # one way, the driver feels no reaction: the mesh then supplies F R_a omega_a
+    e[2] = F * Ra * omega[a] if one_way else 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,7 +104,8 @@ class GearMesh(Block):
         "seed law:  F = k f(X) + c fdot(X), fdot = Xdot in contact, 0 in the gap (eq. 6, 8)\n"
         "no_pull:   F as seed, but 0 where its sign disagrees with f(X) (flanks only push)\n"
         "elasto_backlash: Modelica ElastoBacklash, damping force limited by the spring force\n"
-        "torque -F R_a on a, +F R_b on b  (F > 0 when a drives b on the drive flank)\n"
+        "torque -F R_a on a, +F R_b on b  (F > 0 when a drives b on the drive flank);\n"
+        "    coupling one_way drops the torque on a (the seed's section 2 approximation)\n"
         "An impact is the entry from the gap into contact: drive flank (X = +b/2) or coast\n"
         "flank (X = -b/2); the solver locates it and records time, flank and Xdot."
     )
@@ -113,6 +118,9 @@ class GearMesh(Block):
         Param("backlash", "m", "total backlash b along the line of action (b/2 each side)",
               default=0.0, low=0.0),
         Param("law", "1", "contact law", default="no_pull", kind="choice", choices=LAWS),
+        Param("coupling", "1", "full: equal and opposite torques; one_way: the seed's "
+              "approximation (section 2), gear a is driven kinematically and feels no "
+              "reaction", default="full", kind="choice", choices=COUPLINGS),
     )
     outputs = (
         Output("force", "N", "mesh force F along the line of action"),
@@ -148,6 +156,7 @@ class GearMesh(Block):
     def pack(cls, values):
         return np.array(
             [values["base_radius_a"], values["base_radius_b"], values["k"], values["c"],
-             values["backlash"], float(LAWS.index(values["law"]))],
+             values["backlash"], float(LAWS.index(values["law"])),
+             float(COUPLINGS.index(values["coupling"]))],
             dtype=np.float64,
         )

@@ -170,4 +170,6 @@ class Synchronizer(Block):
 
     @classmethod
     def speed_ratio(cls, values):
-        return 1.0
+        # only an engaged synchroniser ties the speeds; an open one lets the gear idle at
+        # the speed its mesh gives it
+        return 1.0 if values["_engaged"] else None
