@@ -146,3 +146,34 @@ def flat_metrics(result):
         for k, v in stats.items():
             out[f"{pair}.{k}"] = float(v)
     return out
+
+
+def onset_ratio(result, pair, drag_torque=None):
+    """Rattle onset criterion of LITERATURE.md section 4.1 as a signal, for one pair.
+
+    In drive-flank contact the idle gear b follows the driver a, and it leaves the flank
+    when the driver's deceleration referred to it exceeds the drag deceleration:
+    ratio(t) = max(0, -(R_a / R_b) alpha_a) / (T_D / J_b). Rattle is expected where
+    ratio > 1. ``alpha_a`` is differentiated from the recorded driver speed; ``T_D`` is the
+    magnitude of ``drag_torque`` (an array, N m) or, if None, the sum of the recorded
+    torques of every block whose name ends with the idle gear's name (e.g. bear_G2).
+    Returns (t, ratio).
+    """
+    lay = result.layout
+    kb = next(k for k in lay.kernels if k.name == pair)
+    a, b = (lay.bodies[i] for i in kb.ports)
+    Ra, Rb = kb.spec.values["base_radius_a"], kb.spec.values["base_radius_b"]
+    t = result.time
+    alpha_a = np.gradient(result.signals[f"{a}.omega"], t)
+    bi = lay.body_index[b]
+    Jb = lay.dofs[lay.body_dof[bi]].inertia / lay.body_ratio[bi] ** 2
+    if drag_torque is None:
+        drag_torque = np.zeros_like(t)
+        for name, sig in result.signals.items():
+            blk, _, out = name.partition(".")
+            if out == "torque" and blk.endswith(b) and blk != b:
+                drag_torque = drag_torque + np.abs(sig)
+    T_D = np.abs(drag_torque)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.maximum(0.0, -(Ra / Rb) * alpha_a) * Jb / T_D
+    return t, ratio

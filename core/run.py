@@ -126,6 +126,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     nbuf = max(sv["chunk"], 4 * per_step)
     total = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
     nbuf = min(nbuf, total + 2)
+    # a step may never span more samples than the buffer holds
+    ctx[L.CTX_HMAX] = min(ctx[L.CTX_HMAX], max(nbuf - 3, 1) * dt)
     out_t = np.zeros(nbuf)
     out_y = np.zeros((nbuf, n))
     rec_idx = np.array([s.w_index for s in recorded], dtype=np.int64)
@@ -174,8 +176,11 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     failure = None
     try:
         while True:
+            t_before = ctx[L.CTX_T]
             status = mod.advance(*adv_args)
             m = istat[L.ST_NSAMP]
+            if status == L.STATUS_BUFFER and m == 0 and ctx[L.CTX_T] == t_before:
+                raise RuntimeError("internal error: the solver made no progress")
             k = istat[L.ST_NEV]
             ct, cy, cs = out_t[:m].copy(), out_y[:m].copy(), out_sig[:m].copy()
             chunks_t.append(ct)

@@ -6,6 +6,9 @@ declares. Angles are dimensionless in pint, so ``"5 deg"`` converts to radians a
 to rad/s.
 """
 import math
+import re
+
+_NUMBER_UNIT = re.compile(r"^([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg[CF]|degree_(?:Celsius|Fahrenheit)|°[CF])$")
 
 _UREG = None
 
@@ -43,7 +46,9 @@ def to_si(value, unit):
         pass
     ureg = registry()
     try:
-        q = ureg.Quantity(text)
+        m = _NUMBER_UNIT.match(text)
+        # "80 degC": offset units cannot be multiplied out of a string, so split them off
+        q = ureg.Quantity(float(m.group(1)), m.group(2)) if m else ureg.Quantity(text)
     except Exception as exc:  # pint raises several types for bad text
         raise ValueError(f"cannot read {value!r} as a quantity ({exc})") from None
     target = unit if unit not in ("", "1", None) else "dimensionless"

@@ -24,7 +24,7 @@ description: Seed car, 1st-gear wide-open-throttle launch after full clutch enga
 
 parameters:
   gear: 1                 # selected gear: the synchroniser of this gear is engaged
-  oil_temperature: 353.15 # K (80 degC), sump temperature of a warm gearbox
+  oil_temperature: 80 degC  # sump temperature of a warm gearbox
   backlash: 0.09 mm       # every transmission pair (seed 4.2 range 0.06-0.12 mm)
   coupling: full          # full (default) or one_way: the seed's section 2 approximation
   J_G2: 6.5e-4 kg m^2     # seed 4.3 range 6.05e-4 .. 7.25e-4
