@@ -14,7 +14,7 @@ from pathlib import Path
 from . import __version__
 from .core.errors import ModelError, RattleError
 
-DEFAULT_MODEL = "demo"
+DEFAULT_MODEL = "reference"
 
 
 def _model_path(arg):

@@ -23,6 +23,8 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
 F_FIRE = 50.0  # Hz, 2nd order at 1500 rpm
 T_MEAN, T_AMP = 60.0, 90.0
 
@@ -176,19 +178,35 @@ def main():
                              capture_output=True, text=True)
         line = [l for l in out.stdout.splitlines() if l.startswith("time:")]
         print("second `rattle run` (fresh process):", line[0] if line else out.stdout + out.stderr)
-        if args.skip_scipy:
-            return
         lay, _ = prepare(model)
-        f = monolithic_rhs(lay)
         y0 = initial_state(lay)
         atol, rel = tolerances(lay, model.solver)
         hmax, _ = max_step(lay, model.solver)
+        import monolithic as mono
+
+        arr = mono.build(lay)
+        args_m = (arr["springs"], arr["meshes"], arr["consts"], arr["tab"], arr["eng"],
+                  arr["ratio"], arr["dof"], arr["invm"], arr["nd"], arr["nb"])
+        mono.dopri5(y0.copy(), 0.0, 1e-4, 1e-6, hmax, 1e-6, atol, rel, *args_m)  # compile
+        mono_times = []
+        for _ in range(args.repeat):
+            y = y0.copy()
+            t0 = time.perf_counter()
+            steps, rej, nfev = mono.dopri5(y, 0.0, args.t_end, 1e-6, hmax, 1e-6, atol, rel,
+                                           *args_m)
+            mono_times.append(time.perf_counter() - t0)
+        t_mono = statistics.median(mono_times)
+        print(f"monolithic numba DOPRI5 (no events, no output): {steps} steps, {rej} rejected, "
+              f"{nfev} rhs; median {t_mono:.3f} s; framework / monolithic = "
+              f"{statistics.median(solves) / t_mono:.2f}")
+        if args.skip_scipy:
+            return
+        f = monolithic_rhs(lay)
         f(0.0, y0)  # compile
-        # solve_ivp's error test is atol + rtol |y|: give positions and speeds pure atol
-        # (rtol tiny) as rattle does, so both control the same quantities
-        atol_ivp = atol + np.where(rel > 0, 0.0, 0.0)
+        # solve_ivp's error test is atol + rtol |y| for every state: with the same atol it is
+        # looser than rattle's on the positions and speeds, so it takes no more steps
         t0 = time.perf_counter()
-        sol = solve_ivp(f, (0.0, args.t_end), y0, method="RK45", rtol=1e-6, atol=atol_ivp,
+        sol = solve_ivp(f, (0.0, args.t_end), y0, method="RK45", rtol=1e-6, atol=atol,
                         max_step=hmax)
         t_ivp = time.perf_counter() - t0
         print(f"solve_ivp RK45 (numba rhs): {sol.t.size - 1} steps, {sol.nfev} rhs, "

@@ -272,7 +272,9 @@ def test_engagement_logic():
     # an explicit engaged value overrides the selection; YAML booleans arrive as text
     assert r(dict(BASE, gear_number=2, selected=2, engaged="False"))["_engaged"] is False
     assert r(dict(BASE, engaged="1"))["_engaged"] is True
-    assert Synchronizer.speed_ratio(r(dict(BASE, engaged="no"))) == 1.0
+    # only an engaged synchroniser ties the speeds for the initial condition
+    assert Synchronizer.speed_ratio(r(dict(BASE, engaged="yes"))) == 1.0
+    assert Synchronizer.speed_ratio(r(dict(BASE, engaged="no"))) is None
 
 
 BAD = """
