@@ -4,6 +4,7 @@
     rattle validate MODEL [--set ...]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
+    rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
 
 Exit codes: 0 success, 2 bad input, 1 run-time failure.
 """
@@ -159,6 +160,10 @@ def build_parser():
     p = sub.add_parser("blocks", help="list block types, or document one")
     p.add_argument("name", nargs="?")
     p.set_defaults(func=cmd_blocks)
+
+    from .core.report import add_parser as add_report_parser
+
+    add_report_parser(sub)
     return ap
 
 

@@ -12,7 +12,8 @@ Layout (every dataset carries ``unit`` and ``description`` attributes)::
     /events/PAIR/flank      (m,) +1 drive flank, -1 coast flank
     /events/PAIR/velocity   (m,) m/s, Xdot at the impact (signed)
                             attrs: impacts_drive, impacts_coast, time_contact_drive,
-                                   time_contact_coast (s)
+                                   time_contact_coast (s), m_eq (kg, equivalent mass of
+                                   the pair, 1 / (R_a^2 / J_a + R_b^2 / J_b))
     /solver                 attrs: settings and statistics (steps, rejected, rhs_evaluations,
                                    events, wall_time, compile_time, cache)
     /model/yaml             the model file's text; attrs: overrides
@@ -134,7 +135,7 @@ class ResultWriter:
                 self._append(v, ev_v[m])
         self.f.flush()
 
-    def finish(self, status, solver_attrs, peaks, contact_stats, complete):
+    def finish(self, status, solver_attrs, peaks, contact_stats, complete, masses=()):
         f = self.f
         sg = f.require_group("solver")
         for k, v in solver_attrs.items():
@@ -148,6 +149,8 @@ class ResultWriter:
             g.attrs["impacts_coast"] = int(row[1])
             g.attrs["time_contact_drive"] = float(row[2])
             g.attrs["time_contact_coast"] = float(row[3])
+        for (g, *_), m in zip(self.events, masses):
+            g.attrs["m_eq"] = float(m)
         f.attrs["status"] = status
         f.attrs["complete"] = bool(complete)
         f.close()

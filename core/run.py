@@ -212,6 +212,12 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
         if bar is not None:
             bar.close()
     t_solve = time.perf_counter() - t_solve0
+    # a contact still open at the end counts up to the final time
+    for c in range(ncl):
+        if cl[c, 0] > 0.0:
+            cls[c, 2] += ctx[L.CTX_T] - cl[c, 3]
+        elif cl[c, 0] < 0.0:
+            cls[c, 3] += ctx[L.CTX_T] - cl[c, 3]
     wall = time.perf_counter() - t_wall0
     stats = {
         "method": sv["method"], "rtol": sv["rtol"], "max_step": hmax,
@@ -242,8 +248,12 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     if writer:
         complete = failure is None
         msg = "complete" if complete else f"failed: {failure}"
+        from .analysis import pair_masses
+
+        masses = pair_masses(lay)
         writer.finish(msg, stats, [peaks.get(s.name, (None, None)) for s in recorded],
-                      [cls[c] for c in range(ncl)], complete)
+                      [cls[c] for c in range(ncl)], complete,
+                      [masses[lay.kernels[i].name] for i in lay.clearances])
         if complete:
             os.replace(part, out)
     if isinstance(failure, KeyboardInterrupt):

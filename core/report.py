@@ -1,0 +1,789 @@
+"""``rattle report RESULT.h5``: figures (PNG) and a summary page, from a result file alone.
+
+Nothing is re-run: every number comes from the HDF5 file (see the README's layout). The
+report writes into OUTDIR (default ``RESULT_report/``):
+
+- ``engine_speed.png``      engine speed (rpm) vs time (seed Fig. 9);
+- ``vehicle_speed.png``     vehicle speed (km/h) vs time, if a translational body exists
+  (seed Fig. 10);
+- ``rattle_force.png``      mesh force (N) of every backlash pair vs time, one subplot per
+  pair (seed Fig. 11);
+- ``metrics_vs_speed.png``  impact rate, peak force, RMS force and rattle power per window
+  against the mean engine speed in the window, per pair;
+- ``impact_velocity.png``   histograms of |Xdot| at the impacts, per pair, drive and coast
+  flank apart;
+- ``summary.md``            run information, a table of whole-run metrics per pair, links to
+  the figures (also printed).
+
+Metrics from a file (:func:`file_metrics`) are those of :mod:`rattle.core.analysis`,
+computed with its helper ``_window_stats`` on the loaded arrays. The equivalent mass of a pair,
+m_eq = 1 / (R_a^2 / J_a + R_b^2 / J_b), needs the inertia of the degree of freedom at each
+port, reflected to the port's body (bodies joined by rigid couplings or ideal gears move as
+one DOF with M = sum ratio^2 J). It is found, in this order:
+
+1. an attribute ``m_eq`` of ``/events/PAIR`` (if a writer stores one);
+2. ``"file"``: the topology (which bodies merge, with which ratios) from the model text in
+   ``/model/yaml`` with the overrides of ``/model`` re-applied (parsed and graphed, never
+   compiled or run), the values (J or m of each body, the base radii) from
+   ``/model/parameters``;
+3. ``"single body"``: if the model text cannot be loaded again (a plugin that is not found,
+   say), the ``connect`` of the pair from the raw YAML and each port body's own J, ignoring
+   rigid merges (the summary says so);
+4. NaN (impact energy and rattle power are then NaN).
+
+A pair counts as *loaded* when its contact state (``/signals/PAIR/contact``) is nonzero for
+more than 90 % of the samples (else from the located contact times); every pair is plotted,
+and the summary says which are loaded.
+
+matplotlib (the optional extra ``rattle[plot]``) is imported only when figures are drawn,
+with the Agg canvas (no display needed).
+"""
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+import re
+
+import numpy as np
+
+from .analysis import _window_stats
+from .errors import ModelError, RattleError
+
+ENGINE_NAMES = ("flywheel", "engine", "crank")
+VEHICLE_NAMES = ("vehicle", "car", "body")
+LOADED_FRACTION = 0.9
+RPM = 30.0 / math.pi  # rad/s -> rpm
+MIN_REVOLUTIONS = 8  # below this many engine revolutions, the default windows are fixed
+DEFAULT_WINDOWS = 20
+DPI = 120
+SEPARATION_TOLERANCE = 0.05  # gap fraction: located vs sampled, beyond this a note
+
+FIGURES = {
+    "engine_speed": "engine speed vs time",
+    "vehicle_speed": "vehicle speed vs time",
+    "rattle_force": "rattle force of each backlash pair vs time",
+    "metrics_vs_speed": "rattle metrics per window vs engine speed",
+    "impact_velocity": "impact-velocity histograms",
+}
+
+
+# --------------------------------------------------------------------------------------
+# topology and equivalent masses from the file
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class Topology:
+    """What the report needs to know about the model's bodies and pairs."""
+
+    bodies: list  # free body names, file order
+    kinds: dict  # body -> "rotational" | "translational"
+    dof_of: dict  # body -> (DOF name, ratio theta_body / q_dof); empty when unknown
+    masses: dict  # pair -> m_eq (kg)
+    mass_source: dict  # pair -> "attribute" | "file" | "single body" | "unknown"
+    notes: list = field(default_factory=list)
+
+
+def _h5_extras(path):
+    """Signal peaks {name: (max, min)} over the solver steps and the model's overrides."""
+    peaks, overrides = {}, []
+    try:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            for g, grp in f.get("signals", {}).items():
+                for n, ds in grp.items():
+                    if "max" in ds.attrs and "min" in ds.attrs:
+                        peaks[f"{g}.{n}"] = (float(ds.attrs["max"]), float(ds.attrs["min"]))
+            if "model" in f:
+                overrides = [o.decode() if isinstance(o, bytes) else str(o)
+                             for o in f["model"].attrs.get("overrides", [])]
+    except (OSError, KeyError):
+        pass
+    return peaks, overrides
+
+
+def _reload_graph(res, overrides):
+    """The system graph of the model text stored in the file (no compile, no run)."""
+    from .graph import build_graph
+    from .model import load_model
+
+    name = f"{res.path}:/model/yaml"
+    last = None
+    for base in (res.path, None):  # plugins relative to the result file, then to the cwd
+        try:
+            model = load_model(path=base, text=res.model_yaml, overrides=overrides,
+                               filename=name)
+            return build_graph(model)
+        except RattleError as exc:
+            last = exc
+    raise last
+
+
+def _raw_blocks(res):
+    """The ``blocks`` mapping of the stored model text, or {} if it does not parse."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(res.model_yaml) or {}
+    except yaml.YAMLError:
+        return {}
+    blocks = data.get("blocks") if isinstance(data, dict) else None
+    return blocks if isinstance(blocks, dict) else {}
+
+
+def _body_inertia(res, spec):
+    """Inertia (or mass) of a body from /model/parameters, else from the reloaded model."""
+    cls = spec.cls
+    if cls.fixed:
+        return 0.0
+    vals = res.parameters.get(spec.name, {})
+    if cls.inertia_param in vals:
+        return cls.inertia(vals)
+    return cls.inertia(spec.values)
+
+
+def _masses_from_graph(res, sg):
+    """m_eq per pair with the DOF structure of ``sg`` and the values of the file."""
+    model = sg.model
+    bodies = model.bodies()
+    inertia = {}
+    for d in sg.free_dofs:
+        inertia[d.name] = sum(d.ratios[n] ** 2 * _body_inertia(res, bodies[n])
+                              for n in d.bodies)
+    out = {}
+    for pair in res.events:
+        spec = model.blocks.get(pair)
+        if spec is None:
+            out[pair] = math.nan
+            continue
+        inv = 0.0
+        for port, key in zip(spec.cls.ports, ("base_radius_a", "base_radius_b")):
+            d = sg.body_dof[spec.connect[port.name]]
+            if d.index < 0:
+                continue
+            J = inertia[d.name] / d.ratios[spec.connect[port.name]] ** 2
+            R = float(res.parameters.get(pair, {}).get(key, spec.values.get(key, 1.0)))
+            inv += R * R / J
+        out[pair] = 1.0 / inv if inv > 0 else math.nan
+    return out
+
+
+def _masses_single_body(res, raw):
+    """m_eq per pair from each port body's own J (rigid merges ignored)."""
+    out = {}
+    for pair in res.events:
+        conn = (raw.get(pair) or {}).get("connect") or {}
+        inv = 0.0
+        for body, key in zip(conn.values(), ("base_radius_a", "base_radius_b")):
+            vals = res.parameters.get(str(body), {})
+            J = vals.get("J", vals.get("m"))
+            if J is None or not float(J) > 0:
+                continue
+            R = float(res.parameters.get(pair, {}).get(key, 1.0))
+            inv += R * R / float(J)
+        out[pair] = 1.0 / inv if inv > 0 else math.nan
+    return out
+
+
+def _has_speed(res, body):
+    return any(f"{body}.{q}" in src for q in ("omega", "v")
+               for src in (res.signals, res.states))
+
+
+def file_topology(res, overrides=None):
+    """Bodies, DOF membership and pair masses of a loaded result (see the module doc)."""
+    if overrides is None:
+        overrides = _h5_extras(res.path)[1]
+    notes = []
+    try:
+        sg = _reload_graph(res, overrides)
+    except Exception as exc:  # noqa: BLE001 - any failure (a plugin, say) means: fall back
+        sg = None
+        notes.append(f"the model text in the file could not be loaded again ({exc}); "
+                     f"m_eq from single bodies, rigid merges ignored")
+    if sg is not None:
+        model = sg.model
+        bodies = [b for b in model.bodies() if sg.body_dof[b].index >= 0]
+        kinds = {b: sg.body_dof[b].kind for b in bodies}
+        dof_of = {b: (sg.body_dof[b].name, sg.body_dof[b].ratios[b]) for b in bodies}
+        masses = _masses_from_graph(res, sg)
+        source = {p: "file" for p in masses}
+    else:
+        raw = _raw_blocks(res)
+        order = [str(n) for n in raw] + sorted(res.parameters)
+        bodies = list(dict.fromkeys(
+            b for b in order if _has_speed(res, b)
+            and res.parameters.get(b, {}).get("type") != "ground"))
+        kinds = {b: "rotational" if (f"{b}.omega" in res.signals or f"{b}.omega" in res.states)
+                 else "translational" for b in bodies}
+        dof_of = {}
+        masses = _masses_single_body(res, raw)
+        source = {p: "single body" for p in masses}
+    for pair, ev in res.events.items():
+        if "m_eq" in ev:
+            masses[pair] = float(ev["m_eq"])
+            source[pair] = "attribute"
+        elif not math.isfinite(masses.get(pair, math.nan)):
+            masses[pair] = math.nan
+            source[pair] = "unknown"
+    return Topology(bodies, kinds, dof_of, masses, source, notes)
+
+
+def pair_masses_from_file(res):
+    """m_eq (kg) of every backlash pair of a loaded result: {pair: m_eq}."""
+    return file_topology(res).masses
+
+
+# --------------------------------------------------------------------------------------
+# body motion from the file
+# --------------------------------------------------------------------------------------
+
+def _lookup(res, body, rot_q, trans_q, topo):
+    """A body's position or speed: recorded signal, own DOF state, or DOF state x ratio."""
+    for q in (rot_q, trans_q):
+        for src in (res.signals, res.states):
+            if f"{body}.{q}" in src:
+                return src[f"{body}.{q}"]
+    dof, ratio = topo.dof_of.get(body, (None, None))
+    if dof is not None:
+        for q in (rot_q, trans_q):
+            if f"{dof}.{q}" in res.states:
+                return ratio * res.states[f"{dof}.{q}"]
+    return None
+
+
+def body_speed(res, body, topo):
+    """Speed of a body (rad/s or m/s) from the file."""
+    w = _lookup(res, body, "omega", "v", topo)
+    if w is None:
+        raise ModelError(f"no speed of body {body!r} in {res.path}", res.path, None, body)
+    return w
+
+
+def body_angle(res, body, topo):
+    """Angle of a rotational body (rad): recorded, from its DOF, else the integrated speed."""
+    th = _lookup(res, body, "theta", "x", topo)
+    if th is not None:
+        return th
+    w = body_speed(res, body, topo)
+    dt = np.diff(res.time)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * dt)])
+
+
+def _check_body(topo, body, kind, what):
+    if body in topo.bodies and topo.kinds.get(body) == kind:
+        return body
+    import difflib
+
+    options = [b for b in topo.bodies if topo.kinds.get(b) == kind]
+    close = difflib.get_close_matches(body, options, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else f" ({kind} bodies: {', '.join(options)})"
+    raise ModelError(f"{what}: no {kind} body {body!r}{hint}", field=what)
+
+
+def engine_body(topo, name=None):
+    """The body whose speed is "engine speed": ``name``, else the first body named like
+    flywheel / engine / crank, else the first rotational body (file order)."""
+    if name:
+        return _check_body(topo, name, "rotational", "--engine")
+    rot = [b for b in topo.bodies if topo.kinds.get(b) == "rotational"]
+    if not rot:
+        raise ModelError("the result has no rotational body", field="--engine")
+    pat = re.compile("|".join(ENGINE_NAMES), re.IGNORECASE)
+    return next((b for b in rot if pat.search(b)), rot[0])
+
+
+def vehicle_body(res, topo):
+    """The translational body that is "the vehicle", or None: among the model's translational
+    bodies and any ``NAME.v`` in the file's signals or states, one named like vehicle/car,
+    else the first."""
+    trans = [b for b in topo.bodies if topo.kinds.get(b) == "translational"]
+    blocks = {n for n, v in res.parameters.items() if v.get("type") not in (None, "mass")}
+    trans += sorted({k[:-2] for src in (res.signals, res.states) for k in src
+                     if k.endswith(".v") and k[:-2] not in blocks | {"system"}})
+    trans = list(dict.fromkeys(trans))
+    pat = re.compile("|".join(VEHICLE_NAMES), re.IGNORECASE)
+    return next((b for b in trans if pat.search(b)), trans[0] if trans else None)
+
+
+def contact_fractions(res):
+    """Fraction of the time each pair spends in contact, {pair: fraction}."""
+    out = {}
+    dur = res.time[-1] - res.time[0]
+    for pair, ev in res.events.items():
+        c = res.signals.get(f"{pair}.contact")
+        if c is not None and c.size:
+            out[pair] = float(np.mean(c != 0))
+        elif dur > 0:
+            out[pair] = float((ev.get("time_contact_drive", 0.0)
+                               + ev.get("time_contact_coast", 0.0)) / dur)
+        else:
+            out[pair] = math.nan
+    return out
+
+
+def loaded_pairs(res):
+    """Pairs in contact for more than 90 % of the time (they carry load, they do not rattle)."""
+    return {p for p, f in contact_fractions(res).items() if f > LOADED_FRACTION}
+
+
+# --------------------------------------------------------------------------------------
+# metrics
+# --------------------------------------------------------------------------------------
+
+def _whole_run(res, topo, peaks):
+    """Whole-run metrics per pair, as :func:`rattle.core.analysis.pair_metrics`."""
+    t = res.time
+    t0, t1 = t[0], t[-1]
+    out = {}
+    for name, ev in res.events.items():
+        force = res.signals.get(f"{name}.force")
+        contact = res.signals.get(f"{name}.contact")
+        stats = _window_stats(t, force, contact, ev["time"], ev["velocity"], t0, t1,
+                              topo.masses[name])
+        flank = ev["flank"][(ev["time"] >= t0) & (ev["time"] < t1)]
+        stats["impacts_drive"] = int(np.sum(flank > 0))
+        stats["impacts_coast"] = int(np.sum(flank < 0))
+        mx, mn = peaks.get(f"{name}.force", (None, None))
+        if mx is not None:
+            stats["force_peak"] = max(abs(mx), abs(mn))
+        dur = t1 - t0
+        if "time_contact_drive" in ev:
+            tc = ev["time_contact_drive"] + ev["time_contact_coast"]
+            stats["separation_fraction"] = 1.0 - tc / dur if dur > 0 else math.nan
+        out[name] = stats
+    return out
+
+
+def window_edges(t, window=None, theta=None):
+    """Window edges (s): one window per revolution of ``theta`` (rad) if given, else fixed
+    windows of ``window`` seconds (default a 20th of the run), as analysis.windowed_metrics."""
+    if theta is not None:
+        rev = np.floor((theta - theta[0]) / (2 * math.pi))
+        edges_idx = np.nonzero(np.diff(rev) > 0)[0] + 1
+        edges = np.concatenate([[t[0]], t[edges_idx]])
+    else:
+        window = window or (t[-1] - t[0]) / DEFAULT_WINDOWS
+        edges = np.arange(t[0], t[-1] + 1e-12, window)
+    if edges.size < 2:
+        edges = np.array([t[0], t[-1]])
+    return edges
+
+
+def _windowed(res, topo, window, per_revolution_of):
+    """Metrics per window, as :func:`rattle.core.analysis.windowed_metrics`."""
+    t = res.time
+    theta = None
+    if per_revolution_of is not None:
+        _check_body(topo, per_revolution_of, "rotational", "--per-revolution")
+        theta = body_angle(res, per_revolution_of, topo)
+    edges = window_edges(t, window, theta)
+    out = {"_window": {"t_start": edges[:-1], "t_end": edges[1:],
+                       "t_mid": 0.5 * (edges[:-1] + edges[1:])}}
+    if theta is not None:
+        th_e = np.interp(edges, t, theta)
+        out["_window"]["speed"] = np.diff(th_e) / np.diff(edges)
+    for name, ev in res.events.items():
+        force = res.signals.get(f"{name}.force")
+        contact = res.signals.get(f"{name}.contact")
+        rows = [_window_stats(t, force, contact, ev["time"], ev["velocity"], a, b,
+                              topo.masses[name]) for a, b in zip(edges[:-1], edges[1:])]
+        out[name] = {k: np.array([r.get(k, math.nan) for r in rows]) for k in rows[0]}
+    return out
+
+
+def file_metrics(res, window=None, per_revolution_of=None, topo=None):
+    """Rattle metrics of a loaded result file (:func:`rattle.core.results.load_results`).
+
+    With neither ``window`` nor ``per_revolution_of``: whole-run metrics
+    {pair: {metric: value}}, the quantities of ``analysis.pair_metrics`` (force_peak from the
+    solver's steps, the ``max``/``min`` attributes of ``/signals/PAIR/force``; separation from
+    the located contact times). With ``window`` (s) or ``per_revolution_of`` (a body): the
+    windowed metrics of ``analysis.windowed_metrics``, {pair: {metric: array}} plus
+    ``"_window"``. m_eq of each pair: see the module doc.
+    """
+    peaks, overrides = _h5_extras(res.path)
+    topo = topo or file_topology(res, overrides)
+    if window is None and per_revolution_of is None:
+        return _whole_run(res, topo, peaks)
+    return _windowed(res, topo, window, per_revolution_of)
+
+
+def window_speed(res, body, topo, t_start, t_end):
+    """Mean speed (rad/s) of a rotational body in each window [t_start, t_end]."""
+    theta = body_angle(res, body, topo)
+    th0 = np.interp(t_start, res.time, theta)
+    th1 = np.interp(t_end, res.time, theta)
+    return (th1 - th0) / (t_end - t_start)
+
+
+# --------------------------------------------------------------------------------------
+# figures
+# --------------------------------------------------------------------------------------
+
+def _matplotlib():
+    """matplotlib's Figure and Agg canvas, or a clear error when it is not installed."""
+    try:
+        import matplotlib  # noqa: F401  (the package itself first: submodules may be cached)
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise RattleError("rattle report draws its figures with matplotlib, which is not "
+                          "installed: pip install 'rattle[plot]'") from None
+    return Figure, FigureCanvasAgg
+
+
+def _new_figure(width=8.0, height=4.0):
+    Figure, Canvas = _matplotlib()
+    fig = Figure(figsize=(width, height), layout="constrained")
+    Canvas(fig)
+    return fig
+
+
+def _save(fig, outdir, name):
+    import matplotlib
+
+    path = Path(outdir) / f"{name}.png"
+    with matplotlib.rc_context({"agg.path.chunksize": 20000}):
+        fig.savefig(path, dpi=DPI)
+    return path
+
+
+def plot_engine_speed(res, body, topo, outdir, model_name):
+    """Engine speed (rpm) vs time (seed Fig. 9)."""
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    ax.plot(res.time, body_speed(res, body, topo) * RPM, lw=0.8)
+    ax.set(xlabel="time t (s)", ylabel="engine speed (rpm)",
+           title=f"{model_name}: engine speed ({body})")
+    ax.grid(alpha=0.3)
+    return _save(fig, outdir, "engine_speed")
+
+
+def plot_vehicle_speed(res, body, topo, outdir, model_name):
+    """Vehicle speed (km/h) vs time (seed Fig. 10)."""
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    ax.plot(res.time, body_speed(res, body, topo) * 3.6, lw=0.8, color="C2")
+    ax.set(xlabel="time t (s)", ylabel="vehicle speed (km/h)",
+           title=f"{model_name}: vehicle speed ({body})")
+    ax.grid(alpha=0.3)
+    return _save(fig, outdir, "vehicle_speed")
+
+
+def _pair_label(pair, fraction, loaded):
+    state = "loaded" if pair in loaded else "unloaded"
+    return f"{pair} ({state}, in contact {100 * fraction:.0f} % of the time)"
+
+
+def plot_rattle_force(res, fractions, loaded, outdir, model_name):
+    """Mesh force (N) of every pair vs time, one subplot per pair (seed Fig. 11)."""
+    pairs = list(res.events)
+    fig = _new_figure(8.0, 1.2 + 1.9 * len(pairs))
+    axes = fig.subplots(len(pairs), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, pair in zip(axes, pairs):
+        F = res.signals.get(f"{pair}.force")
+        if F is None:
+            ax.text(0.5, 0.5, "force not recorded", ha="center", va="center",
+                    transform=ax.transAxes)
+        else:
+            ax.plot(res.time, F, lw=0.6, color="C3" if pair in loaded else "C0")
+        ax.set_ylabel("force F (N)")
+        ax.set_title(_pair_label(pair, fractions[pair], loaded), fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time t (s)")
+    fig.suptitle(f"{model_name}: rattle force of the backlash pairs")
+    return _save(fig, outdir, "rattle_force")
+
+
+METRIC_PANELS = (
+    ("impact_rate", "impact rate (1/s)"),
+    ("force_peak", "peak |force| (N)"),
+    ("force_rms", "RMS force (N)"),
+    ("rattle_power", "rattle power (W)"),
+)
+
+
+def _scale_wide_range(ax, arrays, label, decades=2.0):
+    """Label the axis; a symmetric-log scale (zero stays visible) when the positive values
+    span more than ``decades`` decades, e.g. a loaded pair beside the rattling ones."""
+    vals = np.concatenate([np.ravel(a) for a in arrays if a is not None] or [np.zeros(0)])
+    pos = vals[np.isfinite(vals) & (vals > 0)]
+    if pos.size and pos.max() > 10 ** decades * pos.min():
+        ax.set_yscale("symlog", linthresh=10 ** math.floor(math.log10(pos.min())))
+        label += ", symlog scale"
+    ax.set_ylabel(label)
+
+
+def plot_metrics_vs_speed(wm, speed, how, outdir, model_name, loaded):
+    """Impact rate, peak force, RMS force and rattle power per window vs engine speed."""
+    fig = _new_figure(9.0, 6.5)
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    rpm = speed * RPM
+    pairs = [p for p in wm if p != "_window"]
+    for ax, (key, label) in zip(axes, METRIC_PANELS):
+        for i, pair in enumerate(pairs):
+            y = wm[pair].get(key)
+            if y is None:
+                continue
+            ax.plot(rpm, y, "o", ms=3, alpha=0.7, color=f"C{i}",
+                    label=pair + (" (loaded)" if pair in loaded else ""))
+        _scale_wide_range(ax, [wm[p].get(key) for p in pairs], label)
+        ax.grid(alpha=0.3)
+    for ax in axes[2:]:
+        ax.set_xlabel("mean engine speed in the window (rpm)")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{model_name}: rattle metrics per window ({how}) vs engine speed")
+    return _save(fig, outdir, "metrics_vs_speed")
+
+
+def plot_impact_velocity(res, outdir, model_name, loaded):
+    """Histograms of |Xdot| (mm/s) at the impacts per pair, drive and coast flank apart."""
+    from matplotlib.ticker import MaxNLocator
+
+    pairs = list(res.events)
+    ncol = min(2, len(pairs))
+    nrow = math.ceil(len(pairs) / ncol)
+    fig = _new_figure(4.5 * ncol, 1.0 + 2.8 * nrow)
+    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    for ax, pair in zip(axes, pairs):
+        ev = res.events[pair]
+        v = np.abs(ev["velocity"]) * 1e3
+        fl = ev["flank"]
+        if v.size == 0:
+            ax.text(0.5, 0.5, "no impacts", ha="center", va="center", transform=ax.transAxes)
+        else:
+            bins = np.histogram_bin_edges(v, bins=min(40, max(5, int(np.sqrt(v.size)))))
+            drive, coast = v[fl > 0], v[fl < 0]  # side by side in each bin
+            ax.hist([drive, coast], bins=bins, color=["C0", "C1"],
+                    label=[f"drive flank ({drive.size})", f"coast flank ({coast.size})"])
+            ax.legend(fontsize=8)
+        ax.set(xlabel="impact velocity |Xdot| (mm/s)", ylabel="impacts (count)")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_title(pair + (" (loaded)" if pair in loaded else ""), fontsize=10)
+        ax.grid(alpha=0.3)
+    for ax in axes[len(pairs):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{model_name}: impact velocities")
+    return _save(fig, outdir, "impact_velocity")
+
+
+# --------------------------------------------------------------------------------------
+# the summary page
+# --------------------------------------------------------------------------------------
+
+def _g(v, fmt=".4g"):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    return "-" if math.isnan(v) else format(v, fmt)
+
+
+def _run_info(res, overrides):
+    a, s = res.attrs, res.solver
+    t = res.time
+    status = a.get("status", "?")
+    if not a.get("complete"):
+        status = f"INCOMPLETE: {status}"
+    lines = [f"- file: `{res.path}` ({status}), rattle {a.get('rattle_version', '?')}, "
+             f"created {a.get('created', '?')}",
+             f"- time: {_g(t[0])} s to {_g(t[-1])} s (t_end {_g(a.get('t_end'))} s), "
+             f"{t.size} samples"]
+    if overrides:
+        lines.append("- overrides: " + ", ".join(f"`{o}`" for o in overrides))
+    if s:
+        lines.append(
+            f"- solver {s.get('method', '?')} (rtol {_g(s.get('rtol'))}): "
+            f"{s.get('steps', '?')} steps ({s.get('rejected', '?')} rejected), "
+            f"{s.get('rhs_evaluations', '?')} rhs evaluations, {s.get('events', '?')} "
+            f"impacts located; solve {_g(s.get('solve_time'), '.3f')} s, wall "
+            f"{_g(s.get('wall_time'), '.3f')} s, cache {s.get('cache', '?')}")
+        if s.get("warnings"):
+            lines.append(f"- solver warnings: {s['warnings']}")
+    return lines
+
+
+PAIR_COLUMNS = ("pair", "state", "impacts drive", "impacts coast", "impact rate (1/s)",
+                "mean / max impact velocity (mm/s)", "peak force (N)", "RMS force (N)",
+                "std force (N)", "impulse per impact (N s)", "rattle power (W)",
+                "time in the gap (%)", "m_eq (kg)")
+
+
+def _pair_row(pair, ev, st, fraction, loaded, m_eq):
+    state = f"{'loaded' if pair in loaded else 'unloaded'} ({100 * fraction:.0f} % contact)"
+    cells = [pair, state, str(int(ev.get("impacts_drive", st["impacts_drive"]))),
+             str(int(ev.get("impacts_coast", st["impacts_coast"]))), _g(st["impact_rate"]),
+             f"{_g(1e3 * st['v_impact_mean'])} / {_g(1e3 * st['v_impact_max'])}",
+             _g(st.get("force_peak", math.nan)), _g(st.get("force_rms", math.nan)),
+             _g(st.get("force_std", math.nan)), _g(st.get("impulse_per_impact", math.nan)),
+             _g(st["rattle_power"]), _g(100 * st.get("separation_fraction", math.nan), ".1f"),
+             _g(m_eq)]
+    return "| " + " | ".join(cells) + " |"
+
+
+def _notes(res, ctx):
+    """Warnings of the summary: event counts, contact-time bookkeeping, m_eq source."""
+    lines = []
+    for pair, st in ctx["metrics"].items():
+        ev = res.events[pair]
+        if "impacts_drive" in ev and (st["impacts_drive"], st["impacts_coast"]) != (
+                int(ev["impacts_drive"]), int(ev["impacts_coast"])):
+            lines.append(f"- note: {pair}: {st['impacts_drive']} / {st['impacts_coast']} "
+                         f"impacts stored in /events, the counters say "
+                         f"{ev['impacts_drive']} / {ev['impacts_coast']}")
+        gap = st.get("separation_fraction", math.nan)
+        sampled = 1.0 - ctx["fractions"][pair]
+        if abs(gap - sampled) > SEPARATION_TOLERANCE:
+            lines.append(f"- note: {pair}: time in the gap from the located contact times "
+                         f"({100 * gap:.1f} %) differs from the sampled contact state "
+                         f"({100 * sampled:.1f} %); a contact that is still open at the end "
+                         f"of the run is not booked in time_contact_drive/coast")
+    for note in ctx["topo"].notes:
+        lines.append(f"- note: {note}")
+    return lines
+
+
+def summary_markdown(res, ctx):
+    """The summary page (markdown) from the report's context (see :func:`make_report`)."""
+    name = res.attrs.get("model_name", "?")
+    topo = ctx["topo"]
+    lines = [f"# rattle report: {name}", ""]
+    lines += _run_info(res, ctx["overrides"])
+    w = ctx["engine_speed"] * RPM
+    lines.append(f"- engine speed ({ctx['engine']}): {w[0]:.0f} rpm at the start, "
+                 f"{w.min():.0f} to {w.max():.0f} rpm, {w[-1]:.0f} rpm at the end")
+    if ctx["vehicle"]:
+        v = ctx["vehicle_speed"] * 3.6
+        lines.append(f"- vehicle speed ({ctx['vehicle']}): {v[0]:.1f} to {v[-1]:.1f} km/h")
+    lines.append(f"- windows of the metrics vs engine speed: {ctx['how']}, "
+                 f"{ctx['n_windows']} windows")
+    lines += ["", "## Backlash pairs, whole run", ""]
+    lines.append(f"A pair is *loaded* when it is in contact for more than "
+                 f"{100 * LOADED_FRACTION:.0f} % of the time; all pairs are shown.")
+    lines.append("")
+    lines.append("| " + " | ".join(PAIR_COLUMNS) + " |")
+    lines.append("|" + "---|" * len(PAIR_COLUMNS))
+    for pair, st in ctx["metrics"].items():
+        lines.append(_pair_row(pair, res.events[pair], st, ctx["fractions"][pair],
+                               ctx["loaded"], topo.masses[pair]))
+    lines.append("")
+    sources = sorted(set(topo.mass_source.values()))
+    lines.append("m_eq = 1 / (R_a^2/J_a + R_b^2/J_b) with J the inertia of the degree of "
+                 "freedom at each port (rigidly merged bodies together); source: "
+                 + ", ".join(sources) + ". Rattle power = sum of 1/2 m_eq v^2 over the "
+                 "impacts / duration.")
+    notes = _notes(res, ctx)
+    if notes:
+        lines += ["", *notes]
+    lines += ["", "## Figures", ""]
+    for key, path in ctx["figures"].items():
+        lines.append(f"- [{FIGURES[key]}]({path.name})")
+        lines.append(f"  ![{FIGURES[key]}]({path.name})")
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------
+# the report and the command
+# --------------------------------------------------------------------------------------
+
+def _windows_for_report(res, topo, engine, window, per_revolution):
+    """Windowed metrics for the metrics-vs-speed figure, the engine speed in each window,
+    and a description. Default: per engine revolution if the run covers at least
+    MIN_REVOLUTIONS of them, else 20 fixed windows."""
+    if window is None and per_revolution is None:
+        theta = body_angle(res, engine, topo)
+        revs = abs(theta[-1] - theta[0]) / (2 * math.pi)
+        if revs >= MIN_REVOLUTIONS:
+            per_revolution = engine
+    wm = _windowed(res, topo, window, per_revolution)
+    ws = wm["_window"]
+    if per_revolution is not None:
+        how = f"one per revolution of {per_revolution}"
+    else:
+        how = f"fixed, {_g(ws['t_end'][0] - ws['t_start'][0])} s each"
+    speed = window_speed(res, engine, topo, ws["t_start"], ws["t_end"])
+    return wm, speed, how
+
+
+def make_report(path, outdir=None, window=None, per_revolution=None, engine=None):
+    """Write the figures and ``summary.md`` of a result file; return the summary text and
+    {figure key: path}."""
+    from .results import load_results
+
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"result file {str(path)!r} not found")
+    _matplotlib()  # fail early, before any work, when matplotlib is missing
+    try:
+        res = load_results(path)
+    except (OSError, KeyError) as exc:
+        raise ModelError(f"{path} is not a rattle result file ({exc})") from None
+    if res.time.size < 2:
+        raise RattleError(f"{path}: fewer than two samples, nothing to report")
+    outdir = Path(outdir) if outdir else path.parent / f"{path.stem}_report"
+    outdir.mkdir(parents=True, exist_ok=True)
+    peaks, overrides = _h5_extras(path)
+    topo = file_topology(res, overrides)
+    eng = engine_body(topo, engine)
+    veh = vehicle_body(res, topo)
+    name = res.attrs.get("model_name", path.stem)
+    fractions = contact_fractions(res)
+    loaded = loaded_pairs(res)
+    figures = {"engine_speed": plot_engine_speed(res, eng, topo, outdir, name)}
+    if veh:
+        figures["vehicle_speed"] = plot_vehicle_speed(res, veh, topo, outdir, name)
+    ctx = {"topo": topo, "overrides": overrides, "engine": eng, "vehicle": veh,
+           "engine_speed": body_speed(res, eng, topo), "fractions": fractions,
+           "loaded": loaded, "metrics": _whole_run(res, topo, peaks), "figures": figures,
+           "vehicle_speed": body_speed(res, veh, topo) if veh else None}
+    if res.events:
+        figures["rattle_force"] = plot_rattle_force(res, fractions, loaded, outdir, name)
+        wm, speed, how = _windows_for_report(res, topo, eng, window, per_revolution)
+        figures["metrics_vs_speed"] = plot_metrics_vs_speed(wm, speed, how, outdir, name,
+                                                            loaded)
+        figures["impact_velocity"] = plot_impact_velocity(res, outdir, name, loaded)
+        ctx.update(how=how, n_windows=len(speed))
+    else:
+        ctx.update(how="none (no backlash pairs)", n_windows=0)
+    text = summary_markdown(res, ctx)
+    (outdir / "summary.md").write_text(text)
+    return text, figures
+
+
+def add_parser(subparsers):
+    """Add the ``report`` subcommand to the CLI's subparsers."""
+    p = subparsers.add_parser("report", help="figures (PNG) and a summary page of a result "
+                                             "file (needs matplotlib: rattle[plot])")
+    p.add_argument("result", help="result file (HDF5) written by rattle run")
+    p.add_argument("-o", "--output", metavar="OUTDIR",
+                   help="folder for the figures and summary.md; default RESULT_report/")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--window", metavar="SECONDS",
+                   help="fixed windows for the metrics vs engine speed, e.g. 0.05 or '50 ms'")
+    g.add_argument("--per-revolution", metavar="BODY",
+                   help="one window per revolution of this body")
+    p.add_argument("--engine", metavar="BODY",
+                   help="body whose speed is the engine speed (default: the first body "
+                        "named like flywheel/engine/crank, else the first rotational one)")
+    p.set_defaults(func=cmd_report)
+    return p
+
+
+def cmd_report(args):
+    """``rattle report``: write the report, print the summary; returns the exit code."""
+    from .units import to_si
+
+    window = None
+    if args.window is not None:
+        try:
+            window = to_si(args.window, "s")
+        except ValueError as exc:
+            raise ModelError(str(exc), "--window", None, "window") from None
+        if not window > 0:
+            raise ModelError("must be positive", "--window", None, "window")
+    text, figures = make_report(args.result, args.output, window=window,
+                                per_revolution=args.per_revolution, engine=args.engine)
+    print(text, end="")
+    out = next(iter(figures.values())).parent if figures else args.output
+    print(f"\nreport written: {Path(out) / 'summary.md'}")
+    return 0
