@@ -73,7 +73,13 @@ def dopri5(y, t0, t1, h, hmax, rtol, atol, rel, springs, meshes, consts, tab, en
            invm, nd, nb):
     """Integrate in place; returns (steps, rejected, rhs evaluations)."""
     n = y.size
-    k1, k2, k3, k4, k5, k6, k7 = (np.empty(n) for _ in range(7))
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    k5 = np.empty(n)
+    k6 = np.empty(n)
+    k7 = np.empty(n)
     yt = np.empty(n)
     yn = np.empty(n)
     theta = np.empty(nb)

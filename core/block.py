@@ -203,6 +203,13 @@ class Block:
         return None
 
     @classmethod
+    def initial_states(cls, values, theta, omega):
+        """Default initial values of the internal states, from the port bodies' initial
+        positions and speeds (port order), or None for the states' own ``initial``.
+        Values given in the model file take precedence."""
+        return None
+
+    @classmethod
     def constraint_ratio(cls, values):
         """For these values, does the block act as a rigid constraint omega_b = r omega_a?
 

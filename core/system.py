@@ -230,9 +230,18 @@ def initial_state(lay):
                 if from_spread:
                     y[off + d.index] = from_spread[0]
     for kb in lay.kernels:
+        th = [_body_value(lay, y, b, 0) for b in kb.ports]
+        om = [_body_value(lay, y, b, lay.ndof) for b in kb.ports]
+        auto = kb.spec.cls.initial_states(kb.spec.values, th, om)
         for j, st in enumerate(kb.states):
-            y[kb.x_off + j] = kb.spec.initial.get(st.name, st.initial)
+            default = st.initial if auto is None else auto[j]
+            y[kb.x_off + j] = kb.spec.initial.get(st.name, default)
     return y
+
+
+def _body_value(lay, y, body, offset):
+    d = lay.body_dof[body]
+    return lay.body_ratio[body] * y[offset + d] if d >= 0 else 0.0
 
 
 def _spread_speed(sg, body, omega0):
