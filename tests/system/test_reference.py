@@ -65,7 +65,12 @@ def test_finding_1_all_unloaded_pairs_rattle(launch):
 
 
 def test_finding_2_second_gear_force_falls_with_engine_speed(launch):
-    """2nd-gear rattle force falls as the engine speeds up (churning and shear rise)."""
+    """2nd-gear rattle force falls as the engine speeds up, as in the seed's Fig. 11.
+
+    The model reproduces the trend, while the 2nd gear's shear and churning drag grow; the
+    README explains that the fall follows the engine's 2nd-order excitation (gas and inertia
+    torques cancelling near 3000 rpm) more than the drag.
+    """
     w = windowed_metrics(launch, window=0.2)
     t = w["_window"]["t_mid"]
     rpm = np.interp(t, launch.time, launch.signals["flywheel.omega"]) * 30 / math.pi
