@@ -5,8 +5,9 @@ gear, wheel) with 2 loaded meshes and 4 idle gears on backlash meshes with drag,
 simulated at rtol 1e-6, driven by a 2nd-order pulsating torque. It compares, in one run:
 
 - rattle's compiled loop (``simulate``; median of several runs, compile excluded);
-- ``scipy.integrate.solve_ivp`` (RK45) on the same equations with a numba-jitted RHS, the
-  same per-state absolute tolerances and the same step cap;
+- a monolithic hand-written numba DOPRI5 of the same equations (``monolithic.py``);
+- ``scipy.integrate.solve_ivp`` (RK45) on the same equations with the monolithic numba RHS,
+  the same per-state absolute tolerances and the same step cap;
 - the compile/cache phase of a second ``rattle run`` of the same topology in a fresh process.
 
 Run: ``python benchmarks/bench_core.py [--t-end 3] [--repeat 3]``
@@ -78,71 +79,6 @@ def model_text(t_end):
     """)
 
 
-def monolithic_rhs(lay):
-    """A numba RHS f(t, y) with the same equations, for solve_ivp (built from the layout)."""
-    from numba import njit
-
-    from rattle.blocks.mesh import mesh_force
-    from rattle.blocks.sources import interp_table
-
-    p = lay.p.copy()
-    m = lay.model
-    b = lay.body_index
-    nd = lay.ndof
-    ratio = np.array(lay.body_ratio)
-    dof = np.array(lay.body_dof)
-    invm = p[lay.p_invm:lay.p_invm + nd].copy()
-    springs = np.array([[b[s.connect["a"]], b[s.connect["b"]], s.values["k"], s.values["c"]]
-                        for s in m.blocks.values() if s.cls.name == "spring_damper"])
-    meshes = np.array([[b[s.connect["a"]], b[s.connect["b"]], s.values["base_radius_a"],
-                        s.values["base_radius_b"], s.values["k"], s.values["c"],
-                        0.5 * s.values["backlash"]]
-                       for s in m.blocks.values() if s.cls.name == "gear_mesh"])
-    consts = np.array([[b[s.connect["flange"]], s.values["torque"]] for s in m.blocks.values()
-                       if s.cls.name == "torque_source" and s.values["mode"] == "constant"])
-    eng = m.blocks["engine"]
-    ib_eng = b["flywheel"]
-    tab = np.concatenate([[len(eng.values["_x"])], eng.values["_x"], eng.values["_y"]])
-    nb = len(lay.bodies)
-    n = lay.n_states
-
-    @njit(cache=True, error_model="numpy")
-    def f(t, y):
-        theta = np.empty(nb)
-        omega = np.empty(nb)
-        tau = np.zeros(nb)
-        for i in range(nb):
-            theta[i] = ratio[i] * y[dof[i]]
-            omega[i] = ratio[i] * y[nd + dof[i]]
-        for s in range(springs.shape[0]):
-            a = int(springs[s, 0])
-            c = int(springs[s, 1])
-            T = springs[s, 2] * (theta[a] - theta[c]) + springs[s, 3] * (omega[a] - omega[c])
-            tau[a] -= T
-            tau[c] += T
-        for s in range(meshes.shape[0]):
-            a = int(meshes[s, 0])
-            c = int(meshes[s, 1])
-            Ra = meshes[s, 2]
-            Rb = meshes[s, 3]
-            X = Ra * theta[a] - Rb * theta[c]
-            Xd = Ra * omega[a] - Rb * omega[c]
-            F, Fc = mesh_force(X, Xd, meshes[s, 6], meshes[s, 4], meshes[s, 5], 1)
-            tau[a] -= F * Ra
-            tau[c] += F * Rb
-        for s in range(consts.shape[0]):
-            tau[int(consts[s, 0])] += consts[s, 1]
-        tau[ib_eng] += interp_table(t, tab, 1, int(tab[0]))
-        dy = np.zeros(n)
-        for d in range(nd):
-            dy[d] = y[nd + d]
-        for i in range(nb):
-            dy[nd + dof[i]] += ratio[i] * tau[i] * invm[dof[i]]
-        return dy
-
-    return f
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--t-end", type=float, default=3.0)
@@ -201,7 +137,7 @@ def main():
               f"{statistics.median(solves) / t_mono:.2f}")
         if args.skip_scipy:
             return
-        f = monolithic_rhs(lay)
+        f = mono.ivp_rhs(arr, y0.size)
         f(0.0, y0)  # compile
         # solve_ivp's error test is atol + rtol |y| for every state: with the same atol it is
         # looser than rattle's on the positions and speeds, so it takes no more steps

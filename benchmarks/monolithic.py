@@ -39,6 +39,8 @@ def build(lay):
 @njit(cache=True, error_model="numpy")
 def rhs(t, y, dy, theta, omega, tau, springs, meshes, consts, tab, eng, ratio, dof, invm, nd):
     nb = theta.size
+    for i in range(dy.size):
+        dy[i] = 0.0  # internal and ledger states of the framework's layout stay constant
     for i in range(nb):
         theta[i] = ratio[i] * y[dof[i]]
         omega[i] = ratio[i] * y[nd + dof[i]]
@@ -63,9 +65,23 @@ def rhs(t, y, dy, theta, omega, tau, springs, meshes, consts, tab, eng, ratio, d
     tau[eng] += interp_table(t, tab, 1, int(tab[0]))
     for d in range(nd):
         dy[d] = y[nd + d]
-        dy[nd + d] = 0.0
     for i in range(nb):
         dy[nd + dof[i]] += ratio[i] * tau[i] * invm[dof[i]]
+
+
+def ivp_rhs(arr, n):
+    """f(t, y) for scipy's solve_ivp: the same rhs, jitted, returning a new array."""
+    springs, meshes, consts, tab = arr["springs"], arr["meshes"], arr["consts"], arr["tab"]
+    eng, ratio, dof, invm, nd, nb = (arr[k] for k in ("eng", "ratio", "dof", "invm", "nd", "nb"))
+
+    @njit(error_model="numpy")
+    def f(t, y):
+        dy = np.empty(n)
+        rhs(t, y, dy, np.empty(nb), np.empty(nb), np.empty(nb), springs, meshes, consts, tab,
+            eng, ratio, dof, invm, nd)
+        return dy
+
+    return f
 
 
 @njit(cache=True, error_model="numpy")
@@ -129,5 +145,7 @@ def dopri5(y, t0, t1, h, hmax, rtol, atol, rel, springs, meshes, consts, tab, en
             h *= min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else 5.0
         else:
             rejected += 1
-            h *= max(0.2, 0.9 * err ** -0.2)
+            h *= max(0.2, 0.9 * err ** -0.2) if err == err else 0.2
+            if h < 1e-14:
+                break
     return steps, rejected, nfev
