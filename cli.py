@@ -5,6 +5,7 @@
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
+    rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
 
 Exit codes: 0 success, 2 bad input, 1 run-time failure.
 """
@@ -162,8 +163,10 @@ def build_parser():
     p.set_defaults(func=cmd_blocks)
 
     from .core.report import add_parser as add_report_parser
+    from .core.sweep import add_parser as add_sweep_parser
 
     add_report_parser(sub)
+    add_sweep_parser(sub)
     return ap
 
 

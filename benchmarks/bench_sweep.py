@@ -21,7 +21,11 @@ shared machine it tells how many cores were actually free, i.e. the best speed-u
 Target of issue 5: 2 workers give at least 1.8x the throughput of 1 (on this 2-core
 machine, with nothing else running on it).
 
-Run: ``python benchmarks/bench_sweep.py [--runs 16] [--solve 0.4] [--executors dask,pool]``
+Each configuration is measured ``--repeat`` times (2) and the best kept: the machine is
+shared, and another process computing during a measurement halves it.
+
+Run: ``python benchmarks/bench_sweep.py [--runs 24] [--solve 0.4] [--executors dask,pool]
+[--repeat 2]``
 """
 import argparse
 import os
@@ -144,10 +148,12 @@ def table(rows):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--runs", type=int, default=16, help="runs per measurement (even)")
+    ap.add_argument("--runs", type=int, default=24, help="runs per measurement (even)")
     ap.add_argument("--solve", type=float, default=0.4, help="target solve time per run, s")
     ap.add_argument("--executors", default="dask,pool")
     ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="measurements per configuration; the best is kept (noisy machines)")
     a = ap.parse_args()
     executors = [e for e in a.executors.split(",") if e]
     if "dask" in executors and not sweep.have_dask():
@@ -168,16 +174,23 @@ def main():
         rows = []
         for ex in executors:
             for w in [int(x) for x in a.workers.split(",")]:
-                rows.append(measure(folder, study_path, ex, w))
-                print(f"  {ex} x{w}: {rows[-1]['per_min']:.1f} runs/min", file=sys.stderr)
+                tries = []
+                for _ in range(max(1, a.repeat)):
+                    tries.append(measure(folder, study_path, ex, w))
+                    print(f"  {ex} x{w}: {tries[-1]['per_min']:.1f} runs/min",
+                          file=sys.stderr)
+                rows.append(max(tries, key=lambda r: r["per_min"]))
         print(table(rows))
         print(f"client process RSS (numba, h5py, dask client): "
               f"{max(r['client_rss'] for r in rows):.0f} MiB")
         for ex in executors:
             r = {x["workers"]: x["per_min"] for x in rows if x["executor"] == ex}
+            sv = {x["workers"]: x["solve"] for x in rows if x["executor"] == ex}
             if 1 in r and 2 in r:
                 print(f"{ex}: 2 workers / 1 worker = {r[2] / r[1]:.2f}x (target >= 1.8x; "
-                      f"the machine offered {cores:.2f} effective cores in the control)")
+                      f"the machine offered {cores:.2f} effective cores in the control; "
+                      f"solve time per run with 2 workers / with 1: {sv[2] / sv[1]:.2f}, "
+                      f"above 1 where the CPUs were shared with other work)")
         print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 

@@ -781,8 +781,13 @@ def cmd_report(args):
             raise ModelError(str(exc), "--window", None, "window") from None
         if not window > 0:
             raise ModelError("must be positive", "--window", None, "window")
-    text, figures = make_report(args.result, args.output, window=window,
-                                per_revolution=args.per_revolution, engine=args.engine)
+    from .study_report import is_study_archive, make_study_report
+
+    if Path(args.result).is_file() and is_study_archive(args.result):
+        text, figures = make_study_report(args.result, args.output)
+    else:
+        text, figures = make_report(args.result, args.output, window=window,
+                                    per_revolution=args.per_revolution, engine=args.engine)
     print(text, end="")
     out = next(iter(figures.values())).parent if figures else args.output
     print(f"\nreport written: {Path(out) / 'summary.md'}")
