@@ -1656,25 +1656,3 @@ def cmd_sweep(args):
         print(f"rattle: {res.failed} of {res.n_runs} runs failed; their errors are in "
               f"/summary/error of {res.path}", file=sys.stderr)
     return 1 if res.failed else 0
-
-
-def main(argv=None):
-    """``python -m rattle.core.sweep STUDY.yaml ...`` (the same as ``rattle sweep``)."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="rattle")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    args = ap.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except RattleError as exc:
-        print(f"rattle: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("rattle: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
