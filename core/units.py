@@ -5,6 +5,7 @@ model written in SI numbers never pays for it) and converted to the SI unit that
 declares. Angles are dimensionless in pint, so ``"5 deg"`` converts to radians and ``"1000 rpm"``
 to rad/s.
 """
+import functools
 import math
 import re
 
@@ -44,23 +45,29 @@ def to_si(value, unit):
         return float(text)  # "1e-3" written as a string
     except ValueError:
         pass
+    return _text_to_si(text, unit)
+
+
+@functools.lru_cache(maxsize=4096)
+def _text_to_si(text, unit):
+    """Cached: a study loads the same model (the same strings) hundreds of times."""
     ureg = registry()
     try:
         m = _NUMBER_UNIT.match(text)
         # "80 degC": offset units cannot be multiplied out of a string, so split them off
         q = ureg.Quantity(float(m.group(1)), m.group(2)) if m else ureg.Quantity(text)
     except Exception as exc:  # pint raises several types for bad text
-        raise ValueError(f"cannot read {value!r} as a quantity ({exc})") from None
+        raise ValueError(f"cannot read {text!r} as a quantity ({exc})") from None
     target = unit if unit not in ("", "1", None) else "dimensionless"
     try:
         mag = q.to(target).magnitude
     except Exception:
         raise UnitMismatch(
-            f"{value!r} has units of {q.dimensionality}, expected {unit_label(unit)}"
+            f"{text!r} has units of {q.dimensionality}, expected {unit_label(unit)}"
         ) from None
     mag = float(mag)
     if math.isnan(mag):
-        raise ValueError(f"{value!r} is not a number")
+        raise ValueError(f"{text!r} is not a number")
     return mag
 
 

@@ -26,7 +26,8 @@ class LineList(list):
         return lines[index] if 0 <= index < len(lines) else self.line
 
 
-class _Loader(yaml.SafeLoader):
+# libyaml's parser when present (5x faster: it matters for sweeps), same safe constructors
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     pass
 
 

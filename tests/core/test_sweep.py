@@ -369,7 +369,7 @@ def test_resume_after_the_process_was_killed(folder):
         """, "killed.yaml")
     out = folder / "killed.h5"
     part = folder / "killed.h5.part"
-    proc = subprocess.Popen([sys.executable, "-m", "rattle.core.sweep", str(path), "-o",
+    proc = subprocess.Popen([sys.executable, "-m", "rattle", "sweep", str(path), "-o",
                              str(out), "--no-dask", "--workers", "2", "--quiet"],
                             start_new_session=True)
     n = 0
