@@ -1,0 +1,300 @@
+"""The study archive of ``rattle sweep`` (written by the client only) and its reader.
+
+Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
+``ARCHIVE.h5`` when every run is done)::
+
+    /                      attrs: format (rattle-study/1), rattle_version, created,
+                                  study_name, model_name, n_runs, n_done, complete, status
+    /study                 attrs: fingerprint, design, n_points, n_runs, ensemble_size,
+                                  ensemble_seed, perturb_path, perturb_scale, perturb_unit,
+                                  metrics, save_series, lhs_n, lhs_seed (lhs only)
+    /study/yaml            the study file's text; attr file
+    /study/model_yaml      the base model file's text; attrs: file, overrides (the fixed ones)
+    /study/points/PATH     (n_points,) the design: each varied parameter in SI, attr unit
+    /summary/COLUMN        (n_runs,) one dataset per column, one row per finished run:
+        run_id, point, member           int64
+        PATH                            each varied parameter, SI (attr unit); text for
+                                        choice / text parameters, JSON for lists / tables
+        perturbation                    the ensemble offset of perturb.path (attr unit)
+        status                          "ok" or "failed"
+        error                           the error message of a failed run ("" if ok)
+        wall_time, solve_time           s: the whole task in the worker, and the solve
+        steps                           solver steps (-1 if failed)
+        cache                           "hit" when the worker loaded the compiled system
+                                        from numba's on-disk cache, "miss" if it compiled
+        worker, worker_rss              pid and resident memory (B) of the worker process
+        PAIR.METRIC                     rattle metrics (rattle.core.analysis.flat_metrics),
+                                        attr unit; NaN where a run failed
+        final.DOF.omega                 final speed of every degree of freedom
+    /runs/NNNN/...         only with save_series: time, signals/BLOCK/OUTPUT (attr unit)
+                           and events/PAIR/{time, flank, velocity} of run NNNN
+
+Rows are appended (and flushed) the moment each run ends, in the order the runs finish;
+the complete archive is sorted by run_id. ``--resume`` opens ``ARCHIVE.h5.part``, keeps
+every row (status ok or failed) and runs only the run_ids that are missing. Read the
+summary with :func:`load_summary` (numpy arrays; ``.to_frame()`` for pandas), or with
+plain h5py: ``{k: f["summary"][k][()] for k in f["summary"]}``. While a study runs, HDF5
+file locking keeps readers out of the ``.part`` file; ``HDF5_USE_FILE_LOCKING=FALSE`` lets
+you peek.
+"""
+import datetime as _dt
+import json
+import math
+
+from .errors import ModelError
+from .study import COLUMN_DOC, FORMAT, INT_COLUMNS, TEXT_COLUMNS, _column_value
+from .sweep_exec import METRIC_UNITS
+
+
+class Archive:
+    """The study archive, open for appending rows (see the module doc for the layout)."""
+
+    def __init__(self, f, path):
+        self.f = f
+        self.path = str(path)
+        self.summary = f["summary"] if f.mode == "r" else f.require_group("summary")
+        self.columns = {k: self.summary[k] for k in self.summary}
+        self.n = min((ds.shape[0] for ds in self.columns.values()), default=0)
+        for ds in self.columns.values():  # a row torn by a killed process is dropped
+            if ds.shape[0] != self.n and f.mode != "r":
+                ds.resize((self.n,))
+        self.width = max(4, len(str(max(int(f.attrs.get("n_runs", 1)) - 1, 1))))
+
+    @classmethod
+    def create(cls, path, study, version, metric_units):
+        """A new archive for ``study`` with the columns known before the first run."""
+        import h5py
+        import numpy as np
+
+        try:
+            f = h5py.File(path, "w")
+        except OSError as exc:
+            raise ModelError(f"cannot create the archive: {exc}", str(path), None,
+                             "--output") from None
+        f.attrs["format"] = FORMAT
+        f.attrs["rattle_version"] = version
+        f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        f.attrs["study_name"] = study.name
+        f.attrs["model_name"] = study.model_name
+        f.attrs["n_runs"] = study.n_runs
+        f.attrs["n_done"] = 0
+        f.attrs["complete"] = False
+        f.attrs["status"] = "running"
+        sg = f.create_group("study")
+        y = sg.create_dataset("yaml", data=study.text)
+        y.attrs["description"] = "text of the study file"
+        y.attrs["file"] = study.file
+        ens = study.ensemble
+        attrs = {"fingerprint": study.fingerprint(), "design": study.design,
+                 "n_points": study.n_points, "n_runs": study.n_runs,
+                 "ensemble_size": ens.size, "ensemble_seed": ens.seed,
+                 "perturb_path": ens.path or "", "perturb_scale": ens.scale,
+                 "perturb_unit": ens.unit, "metrics": json.dumps(study.metrics),
+                 "save_series": json.dumps(study.save_series)}
+        if study.design == "lhs":
+            attrs.update(lhs_n=study.options["n"], lhs_seed=study.options["seed"])
+        for k, v in attrs.items():
+            sg.attrs[k] = v
+        m = sg.create_dataset("model_yaml", data=study.model_text)
+        m.attrs["description"] = "text of the base model file"
+        m.attrs["file"] = study.model_file
+        m.attrs["overrides"] = list(study.fixed)
+        pg = sg.create_group("points")
+        for j, p in enumerate(study.params):
+            vals = [_column_value(p, pt[j]) for pt in study.points]
+            data = np.asarray(vals, dtype=float) if _numeric(vals) else \
+                np.asarray([str(v) for v in vals], dtype=h5py.string_dtype())
+            ds = pg.create_dataset(p.path, data=data)
+            ds.attrs["unit"] = p.unit
+            ds.attrs["description"] = f"design values of {p.path} (SI)"
+        self = cls(f, path)
+        for name, (unit, doc) in COLUMN_DOC.items():
+            self._column(name, unit, doc, "i8" if name in INT_COLUMNS else
+                         ("str" if name in TEXT_COLUMNS else "f8"))
+        for j, p in enumerate(study.params):
+            numeric = _numeric([_column_value(p, pt[j]) for pt in study.points])
+            self._column(p.path, p.unit, f"varied parameter {p.path} (SI)",
+                         "f8" if numeric else "str")
+        if ens.path:
+            self._column("perturbation", ens.unit, f"ensemble offset of {ens.path}", "f8")
+        for name, unit in metric_units.items():
+            self._column(name, unit, "rattle metric (rattle.core.analysis)", "f8")
+        f.flush()
+        return self
+
+    @classmethod
+    def open(cls, path, study, mode="a"):
+        """Reopen an archive of the same study: to resume it (mode "a"), or to read it."""
+        import h5py
+
+        try:
+            f = h5py.File(path, mode)
+        except OSError as exc:
+            raise ModelError(f"cannot open the archive to resume it ({exc}); it may be "
+                             f"damaged or open in another process", str(path)) from None
+        if f.attrs.get("format") != FORMAT or "study" not in f:
+            f.close()
+            raise ModelError("not a rattle study archive", str(path))
+        if f["study"].attrs.get("fingerprint") != study.fingerprint():
+            f.close()
+            raise ModelError("the archive was written by a different study (its design, "
+                             "model or options changed): --resume needs the same study; "
+                             "write to another -o ARCHIVE, or delete this one",
+                             str(path))
+        self = cls(f, path)
+        if mode != "r":
+            f.attrs["status"] = "running"
+        return self
+
+    def done(self):
+        """run_ids already in the archive (status ok or failed)."""
+        if self.n == 0 or "run_id" not in self.columns:
+            return set()
+        ids = self.columns["run_id"][()]
+        st = self.columns["status"].asstr()[()]
+        return {int(i) for i, s in zip(ids, st) if s in ("ok", "failed")}
+
+    def failed(self):
+        """How many rows have status failed."""
+        if self.n == 0:
+            return 0
+        return int(sum(s == "failed" for s in self.columns["status"].asstr()[()]))
+
+    def _column(self, name, unit, doc, dtype):
+        import h5py
+        import numpy as np
+
+        if name in self.columns:
+            return self.columns[name]
+        dt = h5py.string_dtype() if dtype == "str" else dtype
+        fill = "" if dtype == "str" else (-1 if dtype == "i8" else math.nan)
+        ds = self.summary.create_dataset(name, shape=(self.n,), maxshape=(None,), dtype=dt,
+                                         chunks=(256,))
+        if self.n:
+            ds[:] = np.full(self.n, fill, dtype=object if dtype == "str" else dtype)
+        ds.attrs["unit"] = unit
+        ds.attrs["description"] = doc
+        self.columns[name] = ds
+        return ds
+
+    def add(self, row, series=None):
+        """Append one finished run (and its series) and flush: nothing is lost after."""
+        rid = int(row["run_id"])
+        if series is not None:
+            self._write_series(rid, row, series)
+        for name, v in row.items():
+            if name not in self.columns:
+                kind = "str" if isinstance(v, str) else "f8"
+                unit = METRIC_UNITS.get(name.rpartition(".")[2], "")
+                self._column(name, unit, "rattle metric (rattle.core.analysis)", kind)
+        n = self.n
+        for name, ds in self.columns.items():
+            v = row.get(name)
+            if v is None:
+                v = "" if ds.dtype.kind == "O" else (-1 if ds.dtype.kind == "i" else math.nan)
+            ds.resize((n + 1,))
+            ds[n] = v
+        self.n = n + 1
+        self.f.attrs["n_done"] = self.n
+        self.f.flush()
+
+    def run_group(self, run_id):
+        return f"runs/{run_id:0{self.width}d}"
+
+    def _write_series(self, rid, row, series):
+        from .results import _split
+
+        name = self.run_group(rid)
+        if name in self.f:
+            del self.f[name]
+        g = self.f.require_group(name)
+        g.attrs["run_id"] = rid
+        g.attrs["point"] = int(row["point"])
+        g.attrs["member"] = int(row["member"])
+        opts = dict(compression="gzip", compression_opts=4, shuffle=True)
+        ds = g.create_dataset("time", data=series["time"], **opts)
+        ds.attrs["unit"] = "s"
+        for sig, arr in series["signals"].items():
+            blk, out = _split(sig)
+            ds = g.require_group("signals").require_group(blk).create_dataset(out, data=arr,
+                                                                               **opts)
+            ds.attrs["unit"] = series["units"].get(sig, "")
+        for pair, ev in series["events"].items():
+            eg = g.require_group("events").require_group(pair)
+            for k, unit in (("time", "s"), ("flank", "1"), ("velocity", "m/s")):
+                eg.create_dataset(k, data=ev[k]).attrs["unit"] = unit
+
+    def drop_orphan_series(self):
+        """Delete /runs groups of runs that have no summary row (killed mid-write)."""
+        if "runs" not in self.f:
+            return
+        done = self.done()
+        for key in list(self.f["runs"]):
+            if int(key) not in done:
+                del self.f["runs"][key]
+
+    def sort(self):
+        """Reorder every summary column by run_id."""
+        import numpy as np
+
+        if self.n < 2:
+            return
+        order = np.argsort(self.columns["run_id"][()], kind="stable")
+        if np.all(order == np.arange(self.n)):
+            return
+        for ds in self.columns.values():
+            ds[...] = ds[()][order]
+
+    def close(self, status, complete=False):
+        f = self.f
+        if complete:
+            self.sort()
+        f.attrs["status"] = status
+        f.attrs["complete"] = bool(complete)
+        f.attrs["n_done"] = self.n
+        f.close()
+
+
+def _numeric(values):
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+class Summary(dict):
+    """The summary table: {column: numpy array}, in run_id order; ``units``; a DataFrame."""
+
+    units: dict
+    attrs: dict
+
+    def to_frame(self):
+        """The table as a pandas DataFrame (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_frame() needs pandas (pip install pandas); the table is "
+                              "also this dict of numpy arrays") from None
+        return pd.DataFrame(dict(self))
+
+
+def load_summary(path, frame=False):
+    """Read an archive's summary table: a :class:`Summary` (dict of numpy arrays, sorted by
+    run_id, with ``.units`` and ``.attrs``), or a pandas DataFrame when ``frame=True``."""
+    import h5py
+    import numpy as np
+
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("format") != FORMAT:
+            raise ModelError("not a rattle study archive", str(path))
+        out = Summary()
+        out.units = {}
+        for k, ds in f["summary"].items():
+            if ds.dtype.kind == "O":
+                out[k] = np.array(ds.asstr()[()], dtype=str)
+            else:
+                out[k] = ds[()]
+            out.units[k] = str(ds.attrs.get("unit", ""))
+        out.attrs = dict(f.attrs)
+    if "run_id" in out and out["run_id"].size:
+        order = np.argsort(out["run_id"], kind="stable")
+        for k in list(out):
+            out[k] = out[k][order]
+    return out.to_frame() if frame else out
