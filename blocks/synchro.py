@@ -10,11 +10,11 @@ Engaged in ``spline`` mode it is a stiff torsional spring-damper (spline complia
 only the oil film between the gear bore and the shaft (or hub) couples them: a Petroff
 (Couette) viscous drag.
 """
-import math
 
 import numpy as np
 from numba import njit
 
+from .drag import journal_coefficient
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal
 
 MODES = ("rigid", "spline")
@@ -52,13 +52,9 @@ def synchronizer_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
 
 
 def petroff_coefficient(length, radius, gap, films=1.0):
-    """Viscous coefficient per unit viscosity of journal films (Petroff, PHYSICS.md sec. 5).
-
-    One film of length L, radius R and radial gap j sheared at Delta_omega carries
-    T = 2 pi eta L R^3 Delta_omega / j, so c = n 2 pi eta L R^3 / j; returns c / eta [m^3]
-    (N m s/rad per Pa s). The seed's eq. 11 equals n = 2 films.
-    """
-    return films * 2.0 * math.pi * length * radius**3 / gap
+    """Viscous coefficient per unit viscosity of ``films`` journal films (Petroff,
+    PHYSICS.md sec. 5): c / eta = n 2 pi L R^3 / j [m^3]. The seed's eq. 11 equals n = 2."""
+    return films * journal_coefficient(length, radius, gap)
 
 
 def _as_bool(raw):
