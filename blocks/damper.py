@@ -26,7 +26,7 @@ fast.
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param, ParamError, State
 
@@ -38,7 +38,7 @@ P_MODEL, P_EPS, P_KH, P_BETA, P_KLEFT, P_KRIGHT, P_CSTOP, P_N, P_IZERO = range(9
 HEAD = 9
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def characteristic(phi, p):
     """Spring torque, spring energy, hysteresis-torque level, stage and stop penetration.
 
@@ -96,7 +96,7 @@ def characteristic(phi, p):
     return T, V, Th, stage, 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def elastoplastic_alpha(z, phidot, z_ss, beta):
     """alpha(z, phidot) of the elasto-plastic law (Dupont et al. 2002), in [0, 1].
 
@@ -115,7 +115,7 @@ def elastoplastic_alpha(z, phidot, z_ss, beta):
     return 0.5 * (1.0 + math.sin(math.pi * (az - 0.5 * (z_ba + z_ss)) / (z_ss - z_ba)))
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def clutch_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]

@@ -8,7 +8,7 @@ power T * (relative speed) is never negative.
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal
 
@@ -31,7 +31,7 @@ def palmgren_low_torque(f0, d_m, low_speed):
     return 1e3 * f0 * PALMGREN_LIMIT ** (2.0 / 3.0) * d_m**3
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def palmgren_magnitude(nu_n, c_high, T_low):
     """|T| (N m) for nu n_r = nu_n (m^2/s rpm, >= 0): c_high (nu n_r)^(2/3) with
     c_high = 1e3 f0 d_m^3 at and above 2e-3 (seed eq. 9), T_low below it (eq. 10)."""
@@ -40,7 +40,7 @@ def palmgren_magnitude(nu_n, c_high, T_low):
     return T_low
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def bearing_drag_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     g = ports[0]
     s = ports[1]
@@ -116,7 +116,7 @@ def disc_coefficient(R_o, R_i, h):
     return math.pi * (R_o**4 - R_i**4) / (2.0 * h)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def oil_shear_drag_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     g = ports[0]
     o = ports[1]
@@ -226,7 +226,7 @@ def churning_coefficients(omega, nu, R, B, h, V0, g):
     return Fr, Re, Re_c, c_lam, c_turb
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def churning_magnitude(aw, nu, rho, p):
     """|T_ch| (N m) at |omega| = aw > 0 and the turbulent weight s in [0, 1].
 
@@ -261,7 +261,7 @@ def churning_magnitude(aw, nu, rho, p):
     return T, s
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def churning_drag_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     g = ports[0]
     hsg = ports[1]

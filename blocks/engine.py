@@ -2,7 +2,7 @@
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal, State
 from .sources import interp_table, parse_table
@@ -16,7 +16,7 @@ E_MODE, E_TORQUE, E_PHASING, E_OMEGA_P, E_FIRINGS, E_HLOAD, E_N, E_M, E_K = rang
 E_HEAD = 9
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def bracket(xq, p, start, n):
     """Interval and weight of a piecewise-linear lookup in the x values p[start:start+n].
 
@@ -38,7 +38,7 @@ def bracket(xq, p, start, n):
     return lo, (xq - x0) / (p[start + hi] - x0)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def engine_torque(t, theta_e, omega_e, throttle, p):
     """Mean and pulsating engine torque (T_m, T_p) in N m, seed eq. 1-3 corrected.
 
@@ -83,7 +83,7 @@ def engine_torque(t, theta_e, omega_e, throttle, p):
     return T_m, T_p
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def engine_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     T_m, T_p = engine_torque(t, theta[a], omega[a], u[0], p)
@@ -244,7 +244,7 @@ S_MODE, S_OMEGA, S_OMEGA0, S_OMEGA1, S_T0, S_T1, S_K, S_C, S_WN, S_ZETA, S_N = r
 S_HEAD = 11
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def reference_speed(t, p):
     """omega_ref(t) in rad/s: constant, table of t (linear, held at the ends), or a ramp
     omega0 -> omega1 over t0..t1 (held before and after)."""
@@ -262,7 +262,7 @@ def reference_speed(t, p):
     return p[S_OMEGA0] + (p[S_OMEGA1] - p[S_OMEGA0]) * (t - t0) / (t1 - t0)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def tracking_gains(p):
     """(k, c) of the tracking coupling: given, or from the flange inertia J (last entry of
     p): k = J w_n^2, c = 2 zeta sqrt(k J)."""
@@ -276,7 +276,7 @@ def tracking_gains(p):
     return k, c
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def speed_source_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     w_ref = reference_speed(t, p)

@@ -2,7 +2,7 @@
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param
 
@@ -11,7 +11,7 @@ COUPLINGS = ("full", "one_way")
 SEED, NO_PULL, ELASTO_BACKLASH = 0, 1, 2
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def dead_zone(X, half):
     """f(X) of seed eq. 7: X - b/2 above the gap, X + b/2 below it, 0 inside."""
     if X >= half:
@@ -21,7 +21,7 @@ def dead_zone(X, half):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def mesh_force(X, Xd, half, k, c, law):
     """Mesh force F along the line of action and its spring part, for one contact law.
 
@@ -53,7 +53,7 @@ def mesh_force(X, Xd, half, k, c, law):
     return Fc + max(Fc, Fd), Fc
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]
@@ -81,7 +81,7 @@ def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     e[2] = one_way * F * Ra * omega[a]
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def gear_mesh_clearance(theta, omega, ports, p):
     a = ports[0]
     b = ports[1]

@@ -6,7 +6,7 @@ so that one temperature changes all of them consistently.
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Output, Param, ParamError, Signal
 
@@ -28,20 +28,20 @@ def walther_constants(nu_40, nu_100):
     return A, B
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def walther_viscosity(T, A, B):
     """Kinematic viscosity (m^2/s) at T (K): nu_cSt = 10^(10^(A - B log10 T)) - 0.7."""
     return (10.0 ** (10.0 ** (A - B * math.log10(T))) - 0.7) * 1e-6
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def oil_density(T, rho_ref, T_rho_ref, expansion):
     """Density (kg/m^3) with a constant volumetric expansion coefficient (1/K):
     rho = rho_ref / (1 + expansion (T - T_rho_ref)) (mass conserved, volume grows linearly)."""
     return rho_ref / (1.0 + expansion * (T - T_rho_ref))
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def oil_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     T = u[0]
     nu = walther_viscosity(T, p[0], p[1])

@@ -1,13 +1,13 @@
 """Torque source: constant, or a table of time or of speed."""
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param, ParamError
 
 MODES = ("constant", "time_table", "speed_table")
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def interp_table(xq, p, start, n):
     """Piecewise-linear table lookup, held constant beyond the ends.
 
@@ -32,7 +32,7 @@ def interp_table(xq, p, start, n):
     return y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def torque_source_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     mode = int(p[0])

@@ -2,12 +2,12 @@
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param, ParamError
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def spring_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]

@@ -12,7 +12,7 @@ only the oil film between the gear bore and the shaft (or hub) couples them: a P
 """
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from .drag import journal_coefficient
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal
@@ -23,7 +23,7 @@ _TRUE = ("true", "yes", "on", "1", "1.0", "engaged")
 _FALSE = ("false", "no", "off", "0", "0.0", "open", "none")
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def synchronizer_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     """Spline-engaged: T = k (theta_hub - theta_gear) + c_spline (omega_hub - omega_gear).
     Open: T = c (omega_hub - omega_gear), c = c_open + G eta (Petroff film).

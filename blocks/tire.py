@@ -18,7 +18,7 @@ except sigma1, see :data:`SIGMA1_NOTE`.
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal, State, TRANS
 
@@ -39,14 +39,14 @@ sigma1: default 0.5 s/m, not the nominal 4.9487 s/m. The sigma1 term adds F_n si
     which limits an explicit solver's step. Chrono uses 1 s/m."""
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def stribeck(vr, mu_c, mu_s, v_s, lam):
     """g(v_r) = mu_c + (mu_s - mu_c) exp(-|v_r / v_s|^lambda) (eq. 21 with the absolute
     value that print drops; finite at v_r = 0 for any lambda > 0)."""
     return mu_c + (mu_s - mu_c) * math.exp(-(abs(vr / v_s) ** lam))
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def kappa_ss_factor(a):
     """kappa_ss L = (1 - e^-a) / (1 - (1 - e^-a) / a), a = L / Z (PHYSICS.md section 7).
 
@@ -59,14 +59,14 @@ def kappa_ss_factor(a):
     return em / (1.0 - em / a)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def rolling_moment(f_rr, Fn, r, w, w_eps):
     """Rolling-resistance moment f F_n r tanh(omega / omega_eps), opposing the rotation
     (eq. 31 corrected: T = F_x r + f F_z r); tanh regularises sign(omega) at standstill."""
     return f_rr * Fn * r * math.tanh(w / w_eps)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def slip_ratio(vr, wr, v, v_eps):
     """Slip ratio, reporting only (eq. 24): driving v_r / (omega r) where |omega r| >= |v|,
     braking (v - omega r) / v = -v_r / v otherwise (the printed braking form has the sign
@@ -78,7 +78,7 @@ def slip_ratio(vr, wr, v, v_eps):
     return -vr / v
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def lugre_tire_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     """v_r = omega r - v; lumped: dzbar/dt = v_r - (C0 + kappa |omega r|) zbar,
     mu = sigma0 zbar + sigma1 dzbar/dt + sigma2 v_r; distributed: per element

@@ -14,12 +14,12 @@ given twice.
 import math
 
 import numpy as np
-from numba import njit
+from ..core.jit import jit, jit_nrt
 
 from ..core.block import Block, Flange, Output, Param, ParamError, State, TRANS
 
 
-@njit(cache=True, error_model="numpy")
+@jit_nrt
 def axle_loads(m, g, grade, a, L_a, L_b, H):
     """Front and rear axle loads from the moment balance about the contact points.
 
@@ -36,7 +36,7 @@ def axle_loads(m, g, grade, a, L_a, L_b, H):
     return (L_b * normal - along) / wheelbase, (L_a * normal + along) / wheelbase
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def vehicle_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     """Force -F_w - m g sin(grade) on the body, F_w = 1/2 rho_a C_D A v |v|;
     d v_f/dt = a_est = (v - v_f) / tau_pitch; outputs the axle loads at a_est."""

@@ -1,29 +1,37 @@
-"""Generate one system module per topology: the right-hand side, the clearance function and
-the integration loop, in one file that numba compiles once and caches on disk.
+"""Generate the system module of a layout: its right-hand side and clearance function.
 
-The generated text depends only on the topology (block types, connections, offsets and
-lengths), never on parameter values: a new value reuses the cached machine code. The file
-name is a hash of the text and of the kernels' source files, so an edited kernel compiles
-afresh. Cache directory: ``$RATTLE_CACHE_DIR`` or ``~/.cache/rattle``.
+The generated text names the kernel of each *group* (a run of blocks of one type at one
+signal level, see :mod:`rattle.core.ixtable`) and nothing else of the model: no block or
+model names, no counts, offsets or connections. Those live in the layout's index table,
+read at run time. So one compiled system serves every model with the same sequence of block
+types: all gears of a gearbox (an engaged synchroniser only changes which bodies share a
+degree of freedom), renamed blocks, more or fewer blocks of a type, other connections, and
+every parameter value.
+
+The kernels are not copied into the text: each is its own numba function, compiled once per
+machine and cached on disk; LLVM inlines them into the rhs when it links them. The rhs is
+compiled without reference counting (``_nrt=False``): kernels only read and write views into
+the system's arrays (:func:`rattle.core.views.view`), owned by the caller.
+
+The file name is a hash of the text and of the kernels' source files, so an edited kernel
+compiles afresh. Cache directory: ``$RATTLE_CACHE_DIR`` or ``~/.cache/rattle``. The
+integration loop is compiled separately, once per method (:mod:`rattle.core.loops`).
 """
 import hashlib
 import importlib.util
 import os
 import sys
 import time
-from pathlib import Path
 
 from . import registry
-from .block import ROT
+from .ixtable import CGW, GW, HEADER, RW
+from .loops import cache_root
 
-SOLVER_DIR = Path(__file__).parent / "solvers"
-STEPPERS = {"dopri5": "dopri5.py", "rk4": "rk4.py"}
-CODEGEN_VERSION = "1"
+CODEGEN_VERSION = "3"
 
 
 def cache_dir():
-    root = os.environ.get("RATTLE_CACHE_DIR") or Path.home() / ".cache" / "rattle"
-    path = Path(root) / "systems"
+    path = cache_root() / "systems"
     path.mkdir(parents=True, exist_ok=True)
     return path
 
@@ -38,112 +46,131 @@ def _kernel_ref(func):
     return mod, py.__name__, path
 
 
-def _body_lines(lay, indent="    "):
-    lines = []
-    nd = lay.ndof
-    for i, b in enumerate(lay.bodies):
-        d = lay.body_dof[i]
-        if d < 0:
-            lines.append(f"{indent}theta[{i}] = 0.0")
-            lines.append(f"{indent}omega[{i}] = 0.0")
+def _kernel_aliases(lay):
+    """Import lines of the kernels and clearance functions, the alias of each, and the
+    hashes of their source files."""
+    lines, refs, hashes = [], {}, []
+    for func in [k for k, _ in lay.groups] + [c for c, _ in lay.cgroups]:
+        if id(func) in refs:
+            continue
+        mod, attr, path = _kernel_ref(func)
+        alias = f"_k{len(refs)}"
+        refs[id(func)] = alias
+        lines.append(f"{alias} = load_kernel({mod!r}, {attr!r}, {path!r})")
+        hashes.append(registry.kernel_source_hash(func))
+    return lines, refs, hashes
+
+
+_JIT = '@njit(cache=True, error_model="numpy", _nrt=False)'
+
+_HEAD = """\
+import numpy as np
+from numba import njit
+from rattle.core.registry import load_kernel
+from rattle.core.views import view
+
+{header}
+RW = {rw}
+GW = {gw}
+CGW = {cgw}
+"""
+
+# the arguments of a kernel call for the block whose row of the index table starts at r
+_CALL_ARGS = ("t, theta, omega, view(ix, ix[r], ix[r + 1]), view(p, ix[r + 2], ix[r + 3]), "
+              "view(s, ix[r + 4], ix[r + 5]), view(ds, ix[r + 4], ix[r + 5]), "
+              "view(U, ix[r + 6], ix[r + 7]), view(Y, ix[r + 8], ix[r + 9]), tau, "
+              "view(E, ix[r + 10], 3)")
+
+# body positions and speeds from the DOFs: theta_body = ratio * q (p[i] is body i's ratio)
+_BODIES = """\
+    nb = ix[IX_NB]
+    nd = ix[IX_ND]
+    bd = ix[IX_BDOF]
+    theta = W[0:nb]
+    omega = W[nb:2 * nb]
+    for i in range(nb):
+        d = ix[bd + i]
+        if d >= 0:
+            theta[i] = p[i] * s[d]
+            omega[i] = p[i] * s[nd + d]
         else:
-            lines.append(f"{indent}theta[{i}] = p[{lay.p_ratio + i}] * s[{d}]")
-            lines.append(f"{indent}omega[{i}] = p[{lay.p_ratio + i}] * s[{nd + d}]")
-    return lines
+            theta[i] = 0.0
+            omega[i] = 0.0"""
+
+_MOTION = """\
+    # equations of motion: dq/dt = v, M dv/dt = sum over the DOF's bodies of ratio * tau
+    for d in range(nd):
+        ds[d] = s[nd + d]
+        ds[nd + d] = 0.0
+    for i in range(nb):
+        d = ix[bd + i]
+        if d >= 0:
+            ds[nd + d] += p[i] * tau[i]
+    for d in range(nd):
+        ds[nd + d] *= p[nb + d]
+    # energy ledger: work supplied and energy dissipated are states; kinetic and stored
+    # energy are outputs
+    supplied = 0.0
+    dissipated = 0.0
+    stored = 0.0
+    for k in range(ix[IX_NE]):
+        stored += E[3 * k]
+        dissipated += E[3 * k + 1]
+        supplied += E[3 * k + 2]
+    led = ix[IX_LEDGER]
+    ds[led] = supplied
+    ds[led + 1] = dissipated
+    kinetic = 0.0
+    for d in range(nd):
+        kinetic += p[nb + nd + d] * s[nd + d] * s[nd + d]
+    ws = ix[IX_W_SYS]
+    W[ws] = 0.5 * kinetic
+    W[ws + 1] = stored
+    W[ws + 2] = s[led]
+    W[ws + 3] = s[led + 1]
+"""
 
 
-def generate_source(lay, method):
-    """The text of the system module for this layout and stepper."""
-    nb = len(lay.bodies)
-    nd = lay.ndof
-    head = [
-        f"# Generated by rattle (codegen {CODEGEN_VERSION}). Do not edit: the name is a hash.",
-        f"# model: {lay.model.name}; bodies {nb}; dofs {nd}; states {lay.n_states}",
-        "import math",
-        "import numpy as np",
-        "from numba import njit",
-        "from rattle.core.registry import load_kernel",
-        "",
-    ]
-    refs = {}
-    kern_hashes = []
-    for kb in lay.kernels:
-        cls = kb.spec.cls
-        for func in (cls.kernel, cls.clearance_kernel):
-            if func is None or id(func) in refs:
-                continue
-            mod, attr, path = _kernel_ref(func)
-            alias = f"_k{len(refs)}"
-            refs[id(func)] = alias
-            head.append(f"{alias} = load_kernel({mod!r}, {attr!r}, {path!r})  # {cls.name}")
-            kern_hashes.append(registry.kernel_source_hash(func))
-    head.append("")
-    for j, kb in enumerate(lay.kernels):
-        ports = ", ".join(str(i) for i in kb.ports)
-        head.append(f"P{j} = np.array([{ports}], dtype=np.int64)  # {kb.name}")
-    head += ["", f"NCL = {len(lay.clearances)}", f"NS = {lay.n_states}", ""]
-
-    def views(indent="    "):
-        return [
-            f"{indent}theta = W[{lay.w_theta}:{lay.w_theta + nb}]",
-            f"{indent}omega = W[{lay.w_omega}:{lay.w_omega + nb}]",
-        ]
-
-    rhs = ['@njit(cache=True, error_model="numpy")', "def rhs(t, s, p, ds, W):"]
-    rhs += views()
-    rhs += [
-        f"    tau = W[{lay.w_tau}:{lay.w_tau + nb}]",
-        f"    Y = W[{lay.w_Y}:{lay.w_Y + lay.nY}]",
-        f"    U = W[{lay.w_U}:{lay.w_U + lay.nU}]",
-        f"    E = W[{lay.w_E}:{lay.w_E + lay.nE}]",
-    ]
-    rhs += _body_lines(lay)
-    rhs.append(f"    for i in range({nb}):")
-    rhs.append("        tau[i] = 0.0")
-    for j, kb in enumerate(lay.kernels):
-        for ui, yi in kb.wires:
-            rhs.append(f"    U[{ui}] = Y[{yi}]")
-        alias = refs[id(kb.spec.cls.kernel)]
-        rhs.append(
-            f"    {alias}(t, theta, omega, P{j}, p[{kb.p_off}:{kb.p_off + kb.p_len}], "
-            f"s[{kb.x_off}:{kb.x_off + kb.x_len}], ds[{kb.x_off}:{kb.x_off + kb.x_len}], "
-            f"U[{kb.u_off}:{kb.u_off + kb.u_len}], Y[{kb.y_off}:{kb.y_off + kb.y_len}], tau, "
-            f"E[{kb.e_off}:{kb.e_off + 3}])  # {kb.name}")
-    for d in lay.dofs:
-        terms = " + ".join(
-            f"p[{lay.p_ratio + lay.body_index[b]}] * tau[{lay.body_index[b]}]" for b in d.bodies)
-        rhs.append(f"    ds[{d.index}] = s[{nd + d.index}]")
-        rhs.append(f"    ds[{nd + d.index}] = ({terms}) * p[{lay.p_invm + d.index}]")
-    p_in = " + ".join(f"E[{kb.e_off + 2}]" for kb in lay.kernels) or "0.0"
-    p_diss = " + ".join(f"E[{kb.e_off + 1}]" for kb in lay.kernels) or "0.0"
-    stored = " + ".join(f"E[{kb.e_off}]" for kb in lay.kernels) or "0.0"
-    ke = " + ".join(f"p[{lay.p_mass + d.index}] * s[{nd + d.index}] ** 2" for d in lay.dofs)
-    rhs += [
-        f"    ds[{lay.ledger}] = {p_in}",
-        f"    ds[{lay.ledger + 1}] = {p_diss}",
-        f"    W[{lay.w_sys}] = 0.5 * ({ke or '0.0'})",
-        f"    W[{lay.w_sys + 1}] = {stored}",
-        f"    W[{lay.w_sys + 2}] = s[{lay.ledger}]",
-        f"    W[{lay.w_sys + 3}] = s[{lay.ledger + 1}]",
-        "",
-    ]
-    cl = ['@njit(cache=True, error_model="numpy")', "def clearances(t, s, p, W, X, V, H):"]
-    if lay.clearances:
-        cl += views()
-        cl += _body_lines(lay)
-        for c, j in enumerate(lay.clearances):
-            kb = lay.kernels[j]
-            alias = refs[id(kb.spec.cls.clearance_kernel)]
-            cl.append(f"    X[{c}], V[{c}], H[{c}] = {alias}(theta, omega, P{j}, "
-                      f"p[{kb.p_off}:{kb.p_off + kb.p_len}])  # {kb.name}")
+def generate_source(lay):
+    """The text of the system module of this layout, and its hash."""
+    imports, refs, kern_hashes = _kernel_aliases(lay)
+    header = "\n".join(f"IX_{name.upper()} = {i}" for i, name in enumerate(HEADER))
+    lines = [f"# Generated by rattle (codegen {CODEGEN_VERSION}). Do not edit: the name is a "
+             "hash.", _HEAD.format(header=header, rw=RW, gw=GW, cgw=CGW), *imports, "", ""]
+    lines += [_JIT, "def rhs(t, s, p, ds, W, ix):", _BODIES,
+              "    tau = W[2 * nb:3 * nb]",
+              "    Y = W[ix[IX_W_Y]:ix[IX_W_Y] + ix[IX_NY]]",
+              "    U = W[ix[IX_W_U]:ix[IX_W_U] + ix[IX_NU]]",
+              "    E = W[ix[IX_W_E]:ix[IX_W_E] + 3 * ix[IX_NE]]",
+              "    for i in range(nb):",
+              "        tau[i] = 0.0",
+              "    g = ix[IX_GROUPS]"]
+    for func, members in lay.groups:
+        cls = lay.kernels[members[0]].spec.cls
+        lines += [f"    # {cls.name}: signal wires into the group, then each block",
+                  "    for w in range(ix[g + 2], ix[g + 3], 2):",
+                  "        U[ix[w]] = Y[ix[w + 1]]",
+                  "    r = ix[g + 1]",
+                  "    for j in range(ix[g]):",
+                  f"        {refs[id(func)]}({_CALL_ARGS})",
+                  "        r += RW",
+                  "    g += GW"]
+    lines += [_MOTION, "", _JIT, "def clearances(t, s, p, W, ix, X, V, H):"]
+    if lay.cgroups:
+        lines += [_BODIES, "    c = 0", "    g = ix[IX_CGROUPS]"]
+        for func, members in lay.cgroups:
+            cls = lay.kernels[members[0]].spec.cls
+            lines += [f"    # {cls.name}",
+                      "    r = ix[g + 1]",
+                      "    for j in range(ix[g]):",
+                      f"        X[c], V[c], H[c] = {refs[id(func)]}(theta, omega, "
+                      "view(ix, ix[r], ix[r + 1]), view(p, ix[r + 2], ix[r + 3]))",
+                      "        c += 1",
+                      "        r += RW",
+                      "    g += CGW"]
     else:
-        cl.append("    return")
-    cl.append("")
-    body = "\n".join(head + rhs + cl)
-    stepper = (SOLVER_DIR / STEPPERS[method]).read_text()
-    loop = (SOLVER_DIR / "loop.py").read_text()
-    text = "\n".join([body, "# ---- stepper: " + STEPPERS[method], stepper,
-                      "# ---- integration loop: loop.py", loop])
+        lines.append("    return")
+    text = "\n".join(lines) + "\n"
     digest = hashlib.sha1(("\n".join(kern_hashes) + text).encode()).hexdigest()[:20]
     return text, digest
 
@@ -151,9 +178,9 @@ def generate_source(lay, method):
 _loaded = {}
 
 
-def system_module(lay, method):
-    """Import (writing it first if needed) the compiled system module for this layout."""
-    text, digest = generate_source(lay, method)
+def system_module(lay):
+    """Import (writing it first if needed) the system module of this layout, uncompiled."""
+    text, digest = generate_source(lay)
     if digest in _loaded:
         return _loaded[digest]
     path = cache_dir() / f"sys_{digest}.py"
@@ -170,17 +197,15 @@ def system_module(lay, method):
     return module
 
 
-def compile_system(calls):
-    """Compile (or load from numba's cache) each ``(dispatcher, example_args)``.
-
-    Returns (seconds, loaded_from_cache).
-    """
-    from numba import typeof
+def compile_system(module):
+    """Compile (or load from numba's cache) the rhs and clearances of a system module with
+    the signatures the loop calls them with. Returns (seconds, loaded_from_cache)."""
+    from .loops import CLEARANCES_SIG, RHS_SIG
 
     t0 = time.perf_counter()
     hits = misses = 0
-    for func, args in calls:
-        func.compile(tuple(typeof(a) for a in args))
+    for func, sig in ((module.rhs, RHS_SIG), (module.clearances, CLEARANCES_SIG)):
+        func.compile(sig.args)
         hits += sum(func.stats.cache_hits.values())
         misses += sum(func.stats.cache_misses.values())
     return time.perf_counter() - t0, misses == 0 and hits > 0

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from . import loops
 from .codegen import compile_system, system_module
 from .errors import SolverError
 from .graph import build_graph
@@ -56,11 +57,25 @@ def _recorded(lay, record):
 
 
 def prepare(model):
-    """Graph, layout and compiled module of a model (compiles or loads from the cache)."""
+    """Graph, layout and system module of a model (see :func:`compile_model`)."""
     sg = build_graph(model)
     lay = build_layout(sg)
-    module = system_module(lay, model.solver["method"])
-    return lay, module
+    return lay, system_module(lay)
+
+
+def compile_model(module, method):
+    """Compile (or load from the caches) a system module and the loop of ``method``.
+
+    A loop never compiled on this machine compiles in a second process meanwhile.
+    Returns (loop module, seconds, everything loaded from the caches).
+    """
+    t0 = time.perf_counter()
+    background = loops.start_background(method)
+    _, system_cached = compile_system(module)
+    if background is not None:
+        background.wait()
+    loop, _, loop_cached = loops.load(method)
+    return loop, time.perf_counter() - t0, system_cached and loop_cached
 
 
 def simulate(model, out=None, progress=False, t_end=None, version=None, log=None):
@@ -83,7 +98,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     y = initial_state(lay)
     p = lay.p.copy()
     W = initial_work(lay)
-    K = np.zeros((mod.NK, n))
+    loop, compile_s, cached = compile_model(mod, sv["method"])
+    K = np.zeros((loop.NK, n))
     atol, rel = tolerances(lay, sv)
     hmax, contact = max_step(lay, sv)
     t0, t1 = sc["t_start"], sc["t_end"]
@@ -114,6 +130,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     ctx[L.CTX_HMAX] = hmax
     ctx[L.CTX_HMIN] = 1e-14 * max(1.0, abs(t1))
     ctx[L.CTX_RTOL] = sv["rtol"]
+    ctx[L.CTX_ERROLD] = 1e-4
+    ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
     istat = np.zeros(L.NSTAT, dtype=np.int64)
     cfg = np.zeros(L.NCFG)
     cfg[L.CFG_SAFETY] = 0.9
@@ -121,6 +139,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     cfg[L.CFG_FACMAX] = 5.0
     cfg[L.CFG_CHATTER] = sv["chatter"]
     cfg[L.CFG_XTOL] = sv["event_xtol"]
+    cfg[L.CFG_BETA] = 0.0
+    cfg[L.CFG_PEAKS] = 1.0
     ncl = len(lay.clearances)
     per_step = int(min(hmax, h0) / dt) + 2 if math.isfinite(hmax) else 2
     nbuf = max(sv["chunk"], 4 * per_step)
@@ -141,17 +161,17 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     cls = np.zeros((max(ncl, 1), 4))
     peak_max = np.full(lay.nY, -np.inf)
     peak_min = np.full(lay.nY, np.inf)
-    adv_args = (ctx, istat, cfg, y, K, p, W, atol, rel, out_t, out_y, out_sig, rec_idx,
-                ev_t, ev_pair, ev_flank, ev_v, cl, cls, peak_max, peak_min, lay.w_Y, lay.nY)
-    compile_s, cached = compile_system([
-        (mod.start, (t0, y, p, W, K)),
-        (mod.init_clearances, (t0, y, p, W, cl, cfg)),
-        (mod.advance, adv_args),
-    ])
-    mod.start(t0, y, p, W, K)
+    ix = lay.ix
+    wk = np.zeros((L.NWK, n))
+    wc = np.zeros((L.NWC, max(ncl, 1)))
+    D = np.zeros((loop.ND, n))
+    adv_args = (mod.rhs, mod.clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
+                D, out_t, out_y, out_sig, rec_idx, ev_t, ev_pair, ev_flank, ev_v, cl, cls,
+                peak_max, peak_min)
+    loop.start(mod.rhs, t0, y, p, W, ix, K)
     istat[L.ST_RHS] += 1
     if ncl:
-        mod.init_clearances(t0, y, p, W, cl, cfg)
+        loop.init_clearances(mod.clearances, t0, y, p, W, ix, cl, cfg, wc)
 
     writer = None
     part = None
@@ -177,7 +197,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     try:
         while True:
             t_before = ctx[L.CTX_T]
-            status = mod.advance(*adv_args)
+            status = loop.advance(*adv_args)
             m = istat[L.ST_NSAMP]
             if status == L.STATUS_BUFFER and m == 0 and ctx[L.CTX_T] == t_before:
                 raise RuntimeError("internal error: the solver made no progress")

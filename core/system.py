@@ -18,6 +18,7 @@ import numpy as np
 
 from .block import Body, Constraint, ROT
 from .errors import ModelError
+from .ixtable import build_table, canonical_order, clearance_groups, kernel_groups
 
 
 @dataclass
@@ -79,6 +80,9 @@ class Layout:
     p_invm: int
     p_mass: int
     signals: dict = field(default_factory=dict)  # name -> Signal
+    groups: list = field(default_factory=list)  # (kernel, [kernel index]) per call site
+    cgroups: list = field(default_factory=list)  # (clearance kernel, [kernel index])
+    ix: np.ndarray = None  # the index table the generated system reads (ixtable.py)
 
     @property
     def model(self):
@@ -124,7 +128,8 @@ def build_layout(sg):
     kernels = []
     u_off = y_off = e_off = 0
     y_index = {}  # (block, output) -> Y index
-    for name in sg.order:
+    order, level = canonical_order(model, sg.order)
+    for name in order:
         spec = model.blocks[name]
         cls = spec.cls
         packed = np.asarray(cls.pack(spec.values), dtype=np.float64).ravel()
@@ -170,7 +175,9 @@ def build_layout(sg):
     w_E = w_U + u_off
     w_sys = w_E + e_off
     nW = w_sys + 4
-    clearances = [i for i, kb in enumerate(kernels) if kb.spec.cls.clearance_kernel is not None]
+    groups = kernel_groups(kernels, level)
+    cgroups = clearance_groups(kernels, groups)
+    clearances = [i for _, members in cgroups for i in members]
     lay = Layout(graph=sg, bodies=bodies, body_index=body_index, body_kind=body_kind,
                  body_ratio=body_ratio, body_dof=body_dof, ndof=ndof, dofs=sg.free_dofs,
                  kernels=kernels, clearances=clearances, n_states=n_states,
@@ -178,7 +185,8 @@ def build_layout(sg):
                  p=np.concatenate(p_parts) if p_parts else np.zeros(0), nW=nW,
                  w_theta=w_theta, w_omega=w_omega, w_tau=w_tau, w_Y=w_Y, nY=y_off, w_U=w_U,
                  nU=u_off, w_E=w_E, nE=e_off, w_sys=w_sys, ledger=ledger, p_ratio=p_ratio,
-                 p_invm=p_invm, p_mass=p_mass)
+                 p_invm=p_invm, p_mass=p_mass, groups=groups, cgroups=cgroups)
+    lay.ix = build_table(lay)
     for kb in kernels:
         for j, out in enumerate(kb.spec.cls.outputs):
             lay.signals[f"{kb.name}.{out.name}"] = Signal(

@@ -1,2 +1,3 @@
-"""Integration templates: a stepper (dopri5.py, rk4.py) and the loop (loop.py). The code
-generator copies them into each system module so numba compiles them with its rhs."""
+"""Integration templates: a stepper (dopri5.py, rk4.py) and the loop (loop.py).
+:mod:`rattle.core.loops` joins a stepper and the loop into one module per method, compiled
+once for every model; the model's rhs is passed in as a first-class function."""

@@ -1,14 +1,14 @@
 """Dormand-Prince 5(4) stepper with Hairer's 4th-order dense output (``contd5``).
 
-This file is a *template*: the code generator copies it into each system module, next to the
-generated ``rhs(t, y, p, dy, W)``, so that numba compiles the stepper with the right-hand side
-inlined and caches both on disk. Do not import it to run it.
+This file is a *template*: :mod:`rattle.core.loops` puts it with ``loop.py`` into the loop
+module of this stepper, compiled once for all models and cached on disk; the model's
+``rhs(t, y, p, dy, W, ix)`` is an argument. Do not import it to run it.
 
 Interface shared by every stepper (see ``loop.py``):
 
 ``ADAPTIVE``, ``NSTAGE_EVALS`` (rhs calls per step), ``LAST`` (row of ``K`` holding
 f(t+h, y_new), reused as the next step's first stage: FSAL),
-``stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr)``,
+``stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr)``,
 ``stepper_dense_prep(y, ynew, h, K, D)``, ``stepper_dense(D, s, out)`` with s in [0, 1].
 """
 import numpy as np
@@ -40,32 +40,32 @@ D1, D3, D4, D5, D6, D7 = (
 )
 
 
-@njit(cache=True, error_model="numpy")
-def stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     """One DOPRI5 step from (t, y) with K[0] = f(t, y); fills ynew, yerr and K[1..6]."""
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
-    rhs(t + C2 * h, ytmp, p, K[1], W)
+    rhs(t + C2 * h, ytmp, p, K[1], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (A31 * K[0, i] + A32 * K[1, i])
-    rhs(t + C3 * h, ytmp, p, K[2], W)
+    rhs(t + C3 * h, ytmp, p, K[2], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (A41 * K[0, i] + A42 * K[1, i] + A43 * K[2, i])
-    rhs(t + C4 * h, ytmp, p, K[3], W)
+    rhs(t + C4 * h, ytmp, p, K[3], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (A51 * K[0, i] + A52 * K[1, i] + A53 * K[2, i] + A54 * K[3, i])
-    rhs(t + C5 * h, ytmp, p, K[4], W)
+    rhs(t + C5 * h, ytmp, p, K[4], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (
             A61 * K[0, i] + A62 * K[1, i] + A63 * K[2, i] + A64 * K[3, i] + A65 * K[4, i]
         )
-    rhs(t + h, ytmp, p, K[5], W)
+    rhs(t + h, ytmp, p, K[5], W, ix)
     for i in range(n):
         ynew[i] = y[i] + h * (
             A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i] + A76 * K[5, i]
         )
-    rhs(t + h, ynew, p, K[6], W)
+    rhs(t + h, ynew, p, K[6], W, ix)
     for i in range(n):
         yerr[i] = h * (
             E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
@@ -73,7 +73,7 @@ def stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr):
         )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def stepper_dense_prep(y, ynew, h, K, D):
     """Coefficients of the continuous extension over the step just accepted."""
     n = y.size
@@ -90,7 +90,7 @@ def stepper_dense_prep(y, ynew, h, K, D):
         )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def stepper_dense(D, s, out):
     """y(t + s h), s in [0, 1]."""
     s1 = 1.0 - s

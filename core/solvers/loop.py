@@ -1,17 +1,27 @@
 """The compiled integration loop: steps, error control, dense sampling and contact events.
 
-A template (copied into each generated system module after a stepper). It needs the names
-the generator and the stepper define: ``rhs``, ``clearances``, ``NCL`` (number of clearance
-elements), ``stepper_step``, ``stepper_dense_prep``, ``stepper_dense``, ``ADAPTIVE``,
-``NSTAGE_EVALS``, ``LAST``.
+A template: :mod:`rattle.core.loops` puts it after a stepper and the index table's header
+(``IX_*``, see ``ixtable.py``) into one module per stepper, compiled once for every model.
+It needs the stepper's ``stepper_step``, ``stepper_dense_prep``, ``stepper_dense``,
+``ADAPTIVE``, ``NSTAGE_EVALS``, ``LAST``. The model's compiled ``rhs`` and ``clearances``
+arrive as first-class function arguments (a call through a pointer), so that no model's
+code is compiled into the loop.
 
 ``advance`` runs until the output buffers are nearly full or the end time is reached, then
 returns to Python, which writes the chunk and advances the progress bar: no Python per step.
+It allocates nothing (the caller passes every work array) and is compiled without numba's
+reference counting and without the GIL, so a writer thread can store the previous chunk
+while the next one is integrated.
 
-Error control. With ``sc_i = atol_i + rtol * rel_i * max(|y_i|, |y_new_i|)`` the step is
-accepted when the RMS of ``err_i / sc_i`` is <= 1. Positions have ``rel_i = 0`` and
-``atol_i = rtol * (nominal position scale)``, so that a shaft angle of 1e3 rad is controlled
-as tightly as one of 1e-3 rad: what matters is the twist and the mesh displacement.
+Error control (Hairer & Wanner's DOPRI5). With ``sc_i = atol_i + rtol * rel_i *
+max(|y_i|, |y_new_i|)`` the step is accepted when the RMS of ``err_i / sc_i`` over the
+controlled states (``ctx[CTX_NCTRL]`` of them; a state with ``atol_i = inf`` is outside the
+norm) is <= 1. Positions have ``rel_i = 0`` and ``atol_i = rtol * (nominal position
+scale)``, so that a shaft angle of 1e3 rad is controlled as tightly as one of 1e-3 rad: what
+matters is the twist and the mesh displacement. The new step is
+``h_new = h * clip(safety * err^-(0.2 - 0.75 beta) * err_old^beta, facmin, facmax)``: the
+PI (Lund-stabilised) controller of Hairer's code with ``beta = cfg[CFG_BETA]`` (0: the
+classical I controller); after a rejection the step does not grow.
 
 Contact events. For each clearance element (X, Xdot, half gap H) the region is +1 (X >= H),
 -1 (X <= -H) or 0 (gap). A change of region within a step is located on the dense output
@@ -27,15 +37,21 @@ from numba import njit
 
 # ctx (float64 array)
 CTX_T, CTX_H, CTX_TEND, CTX_TSAMPLE0, CTX_DT, CTX_HMAX, CTX_HMIN, CTX_RTOL = 0, 1, 2, 3, 4, 5, 6, 7
-NCTX = 8
+CTX_ERROLD, CTX_NCTRL = 8, 9
+NCTX = 10
 # istat (int64 array)
 ST_STEPS, ST_REJECTED, ST_RHS, ST_EVENTS, ST_NSAMP, ST_NEV, ST_SAMPLE_K, ST_FAIL_STATE = (
     0, 1, 2, 3, 4, 5, 6, 7)
 ST_LOCATE = 8
 NSTAT = 9
 # cfg (float64 array)
-CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL = 0, 1, 2, 3, 4
-NCFG = 5
+CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL, CFG_BETA, CFG_PEAKS = 0, 1, 2, 3, 4, 5, 6
+NCFG = 7
+# work arrays: wk (NWK x n) rows, wc (NWC x max(ncl, 1)) rows
+WK_YTMP, WK_YNEW, WK_YERR, WK_DTMP = 0, 1, 2, 3
+NWK = 4
+WC_XN, WC_VN, WC_HN, WC_XC, WC_VC, WC_HC = 0, 1, 2, 3, 4, 5
+NWC = 6
 # per-clearance state cl (float64, NCL x 6): region, armed_pos, armed_neg, t_last, X_last, V_last
 # per-clearance stats cls (float64, NCL x 4): impacts_pos, impacts_neg, t_contact_pos, t_contact_neg
 
@@ -46,7 +62,7 @@ STATUS_STEP_TOO_SMALL = -1
 STATUS_NONFINITE = -2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _region(X, H):
     if X >= H:
         return 1.0
@@ -55,8 +71,8 @@ def _region(X, H):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
-def _locate(target, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc, xtol, istat):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _locate(clearances, target, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc, xtol, istat):
     """Root of X_i(s) = target for s in [0, 1] (X_i(0) = Xa, X_i(1) = Xb), Illinois method.
 
     Returns s and Xdot_i at the root.
@@ -74,7 +90,7 @@ def _locate(target, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc, xtol, istat):
         else:
             s = (a * fb - b * fa) / (fb - fa)
         stepper_dense(D, s, ytmp)
-        clearances(t + s * h, ytmp, p, W, Xc, Vc, Hc)
+        clearances(t + s * h, ytmp, p, W, ix, Xc, Vc, Hc)
         istat[ST_LOCATE] += 1
         fs = Xc[i] - target
         v = Vc[i]
@@ -95,14 +111,14 @@ def _locate(target, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc, xtol, istat):
     return s, v
 
 
-@njit(cache=True, error_model="numpy")
-def init_clearances(t, y, p, W, cl, cfg):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def init_clearances(clearances, t, y, p, W, ix, cl, cfg, wc):
     """Regions and arming of every clearance element at the initial state."""
-    Xc = np.empty(max(NCL, 1))
-    Vc = np.empty(max(NCL, 1))
-    Hc = np.empty(max(NCL, 1))
-    clearances(t, y, p, W, Xc, Vc, Hc)
-    for i in range(NCL):
+    Xc = wc[WC_XC]
+    Vc = wc[WC_VC]
+    Hc = wc[WC_HC]
+    clearances(t, y, p, W, ix, Xc, Vc, Hc)
+    for i in range(ix[IX_NCL]):
         H = Hc[i]
         delta = cfg[CFG_CHATTER] * 2.0 * H
         cl[i, 0] = _region(Xc[i], H)
@@ -113,7 +129,7 @@ def init_clearances(t, y, p, W, cl, cfg):
         cl[i, 5] = Vc[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _close_contact(i, region, t_event, cl, cls):
     """Book the time spent in the region that ends at t_event."""
     if region > 0.0:
@@ -123,7 +139,7 @@ def _close_contact(i, region, t_event, cl, cls):
     cl[i, 3] = t_event
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
     """Element i crosses the boundary of ``flank`` (+1 / -1) at t_ev: entry or exit."""
     entering = cl[i, 0] != flank
@@ -148,12 +164,12 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
             cls[i, 1] += 1.0
 
 
-@njit(cache=True, error_model="numpy")
-def _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _events(clearances, t, h, y, ynew, D, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
             ev_t, ev_pair, ev_flank, ev_v):
-    clearances(t + h, ynew, p, W, Xn, Vn, Hn)
+    clearances(t + h, ynew, p, W, ix, Xn, Vn, Hn)
     xtol_f = cfg[CFG_XTOL]
-    for i in range(NCL):
+    for i in range(ix[IX_NCL]):
         H = Hn[i]
         if H <= 0.0:
             continue
@@ -168,10 +184,10 @@ def _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, 
             s_neg = -1.0
             v_neg = 0.0
             if (r_old == 1.0) != (r_new == 1.0):
-                s_pos, v_pos = _locate(H, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc,
+                s_pos, v_pos = _locate(clearances, H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
                                        xtol_f * H, istat)
             if (r_old == -1.0) != (r_new == -1.0):
-                s_neg, v_neg = _locate(-H, Xa, Xb, i, t, h, D, p, W, ytmp, Xc, Vc, Hc,
+                s_neg, v_neg = _locate(clearances, -H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
                                        xtol_f * H, istat)
             if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
                 _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
@@ -191,11 +207,11 @@ def _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, 
         cl[i, 5] = Vn[i]
 
 
-@njit(cache=True, error_model="numpy")
-def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
+@njit(cache=True, error_model="numpy", _nrt=False, nogil=True)
+def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc, D,
             out_t, out_y, out_sig, rec_idx,
             ev_t, ev_pair, ev_flank, ev_v,
-            cl, cls, peak_max, peak_min, y_off, n_y):
+            cl, cls, peak_max, peak_min):
     """Integrate until the end time or until the output buffers are nearly full.
 
     Returns a status: 1 done, 0 sample buffer full, 2 event buffer full, -1 step size too
@@ -204,18 +220,20 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
     n = y.size
     nbuf = out_t.size
     nevbuf = ev_t.size
-    ytmp = np.empty(n)
-    ynew = np.empty(n)
-    yerr = np.empty(n)
-    D = np.empty((ND, n))
-    Xn = np.empty(max(NCL, 1))
-    Vn = np.empty(max(NCL, 1))
-    Hn = np.empty(max(NCL, 1))
-    Xc = np.empty(max(NCL, 1))
-    Vc = np.empty(max(NCL, 1))
-    Hc = np.empty(max(NCL, 1))
-    dtmp = np.empty(n)
+    ncl = ix[IX_NCL]
+    ytmp = wk[WK_YTMP]
+    ynew = wk[WK_YNEW]
+    yerr = wk[WK_YERR]
+    dtmp = wk[WK_DTMP]
+    Xn = wc[WC_XN]
+    Vn = wc[WC_VN]
+    Hn = wc[WC_HN]
+    Xc = wc[WC_XC]
+    Vc = wc[WC_VC]
+    Hc = wc[WC_HC]
     nrec = rec_idx.size
+    y_off = ix[IX_W_Y]
+    n_y = ix[IX_NY] if cfg[CFG_PEAKS] > 0.0 else 0
 
     t = ctx[CTX_T]
     h = ctx[CTX_H]
@@ -224,16 +242,19 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
     hmax = ctx[CTX_HMAX]
     hmin = ctx[CTX_HMIN]
     rtol = ctx[CTX_RTOL]
+    n_ctrl = ctx[CTX_NCTRL]
     safety = cfg[CFG_SAFETY]
     facmin = cfg[CFG_FACMIN]
     facmax = cfg[CFG_FACMAX]
+    beta = cfg[CFG_BETA]
+    expo = 0.2 - 0.75 * beta
     status = STATUS_DONE
     t_eps = 1e-12 * max(1.0, abs(t_end))
 
     # a sample due at the current time (the first one) is the state itself
     t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
     while t_next <= t + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
-        rhs(t, y, p, dtmp, W)
+        rhs(t, y, p, dtmp, W, ix)
         m = istat[ST_NSAMP]
         out_t[m] = t
         for i in range(n):
@@ -253,14 +274,14 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
         if room < int(min(h, hmax) / dt) + 2:
             status = STATUS_BUFFER
             break
-        if nevbuf - istat[ST_NEV] < 2 * NCL + 1:
+        if nevbuf - istat[ST_NEV] < 2 * ncl + 1:
             status = STATUS_EVENTS_FULL
             break
         if h > hmax:
             h = hmax
         if t + h > t_end:
             h = t_end - t
-        stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr)
+        stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr)
         istat[ST_RHS] += NSTAGE_EVALS
         err = 0.0
         if ADAPTIVE:
@@ -274,14 +295,14 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
                 if not (q2 <= worst):  # also catches NaN
                     worst = q2
                     iworst = i
-            err = math.sqrt(err / n)
+            err = math.sqrt(err / n_ctrl)
             if not (err <= 1.0):
                 istat[ST_REJECTED] += 1
                 if math.isfinite(err):
-                    fac = max(facmin, safety * err ** -0.2)
+                    fac = max(facmin, safety * err ** -expo)
                 else:
                     fac = facmin
-                h = h * fac
+                h = h * min(fac, 1.0)
                 last_rejected = True
                 if h < hmin:
                     istat[ST_FAIL_STATE] = iworst
@@ -304,9 +325,9 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
             if v < peak_min[j]:
                 peak_min[j] = v
         stepper_dense_prep(y, ynew, h, K, D)
-        if NCL > 0:
-            _events(t, h, y, ynew, D, p, W, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
-                    ev_t, ev_pair, ev_flank, ev_v)
+        if ncl > 0:
+            _events(clearances, t, h, y, ynew, D, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg,
+                    istat, ev_t, ev_pair, ev_flank, ev_v)
         # samples inside (t, t + h]
         t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
         while t_next <= t + h + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
@@ -314,7 +335,7 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
             if s > 1.0:
                 s = 1.0
             stepper_dense(D, s, ytmp)
-            rhs(t_next, ytmp, p, dtmp, W)
+            rhs(t_next, ytmp, p, dtmp, W, ix)
             m = istat[ST_NSAMP]
             out_t[m] = t_next
             for i in range(n):
@@ -332,9 +353,11 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
             if err == 0.0:
                 fac = facmax
             else:
-                fac = min(facmax, max(facmin, safety * err ** -0.2))
+                fac = safety * err ** -expo * ctx[CTX_ERROLD] ** beta
+                fac = min(facmax, max(facmin, fac))
             if last_rejected and fac > 1.0:
                 fac = 1.0
+            ctx[CTX_ERROLD] = max(err, 1e-4)
             h = h * fac
             last_rejected = False
     ctx[CTX_T] = t
@@ -342,7 +365,7 @@ def advance(ctx, istat, cfg, y, K, p, W, atol, rel,
     return status
 
 
-@njit(cache=True, error_model="numpy")
-def start(t, y, p, W, K):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def start(rhs, t, y, p, W, ix, K):
     """First stage f(t0, y0) (later steps reuse the last stage: FSAL)."""
-    rhs(t, y, p, K[0], W)
+    rhs(t, y, p, K[0], W, ix)

@@ -1,6 +1,6 @@
 """Classical fixed-step Runge-Kutta 4 with cubic Hermite dense output.
 
-A template like ``dopri5.py`` (copied into each generated system module). The step size is
+A template like ``dopri5.py`` (the loop module of method rk4). The step size is
 fixed (``solver.step``); there is no error estimate.
 """
 import numpy as np
@@ -14,26 +14,26 @@ ND = 4
 LAST = 4
 
 
-@njit(cache=True, error_model="numpy")
-def stepper_step(t, y, h, p, W, K, ytmp, ynew, yerr):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     """One RK4 step from (t, y) with K[0] = f(t, y); K[4] = f(t + h, ynew)."""
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + 0.5 * h * K[0, i]
-    rhs(t + 0.5 * h, ytmp, p, K[1], W)
+    rhs(t + 0.5 * h, ytmp, p, K[1], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + 0.5 * h * K[1, i]
-    rhs(t + 0.5 * h, ytmp, p, K[2], W)
+    rhs(t + 0.5 * h, ytmp, p, K[2], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * K[2, i]
-    rhs(t + h, ytmp, p, K[3], W)
+    rhs(t + h, ytmp, p, K[3], W, ix)
     for i in range(n):
         ynew[i] = y[i] + h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
         yerr[i] = 0.0
-    rhs(t + h, ynew, p, K[4], W)
+    rhs(t + h, ynew, p, K[4], W, ix)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def stepper_dense_prep(y, ynew, h, K, D):
     n = y.size
     for i in range(n):
@@ -43,7 +43,7 @@ def stepper_dense_prep(y, ynew, h, K, D):
         D[3, i] = h * K[4, i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def stepper_dense(D, s, out):
     """Cubic Hermite interpolation between the step's end points."""
     s2 = s * s
