@@ -118,7 +118,7 @@ def lugre_tire_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
         # j L/N < zeta' < (j+1) L/N from the front of the patch. Bristles enter at the
         # front when omega r >= 0 and at the back when the wheel rolls backwards.
         n = int(p[14])
-        h = L / n
+        inv_h = n / L  # 1 / element length: one division, not one per element
         second = p[15] < 0.5
         mu = 0.0
         stored = 0.0
@@ -136,7 +136,7 @@ def lugre_tire_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
                     flux_out = c * (1.5 * z - 0.5 * z1)
             else:
                 flux_out = c * z
-            zdot = vr - C0 * z - (flux_out - flux_in) / h
+            zdot = vr - C0 * z - (flux_out - flux_in) * inv_h
             dx[j] = zdot
             wj = p[N_HEAD + j]  # exact share of the normal load on element j
             mu += wj * (sigma0 * z + sigma1 * zdot)

@@ -1,36 +1,26 @@
-"""The integer index table of a layout: where every body, block and signal wire lives in
-the system's arrays.
+"""The evaluation order of a layout's blocks and the integer index table its system reads.
 
-The generated system (:mod:`rattle.core.codegen`) reads every offset and count from this
-table at run time, so its text depends only on *which block types* are evaluated in *which
-order of signal levels*, never on names, counts, connections or the gear engaged: the
-reference gearbox compiles once for all its gears, and a renamed block or a second copy of
-a model reuses the machine code.
+Two things keep the generated system (:mod:`rattle.core.codegen`) shared between models:
+
+- The evaluation order is canonical: by signal level, then block type, then the model's
+  order. So the text does not depend on the order in which a file lists its blocks.
+- Which bodies a block acts on, and which degree of freedom (DOF) each body belongs to, are
+  data: this table, read at run time. So the text does not depend on the connections, nor on
+  the gear a gearbox is in (engaging another synchroniser only changes which bodies share a
+  DOF). Offsets into the parameter, state and output arrays stay literal constants in the
+  text: they let LLVM fold every address, which makes the rhs about 20 % faster than reading
+  them from here too.
 
 Layout of the table (int64)::
 
-    header      HEADER fields (number of bodies, DOFs, states, offsets into W, ...)
+    header      HEADER fields
     bdof[nb]    the DOF of every body (-1: fixed)
-    ports       the body index of every port of every kernel block
-    wires       (u index, Y index) pairs, grouped by kernel group
-    groups      per kernel group: count, first row, first wire, end of wires
-    cgroups     per clearance group: count, first row
-    rows        per kernel block: ROW fields
-
-A *group* is a run of blocks of one type at one signal level: one call site, one inlined
-copy of the kernel in the compiled right-hand side.
+    ports       the body index of every port of every kernel block, block by block
 """
 import numpy as np
 
-HEADER = ("nb", "nd", "ns", "w_Y", "nY", "w_U", "nU", "w_E", "nE", "w_sys", "ledger",
-          "bdof", "ncl", "groups", "cgroups")
+HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports")
 IX = {name: i for i, name in enumerate(HEADER)}
-ROW = ("ports", "nports", "p_off", "p_len", "x_off", "x_len", "u_off", "u_len", "y_off",
-       "y_len", "e_off")
-R = {name: i for i, name in enumerate(ROW)}
-RW = len(ROW)
-GW = 4  # group header: count, first row, first wire, end of wires
-CGW = 2  # clearance group header: count, first row
 
 
 def signal_levels(model, order):
@@ -47,8 +37,7 @@ def canonical_order(model, order):
     """The evaluation order: by signal level, then block type, then the given order.
 
     Blocks of one level never read each other's outputs, so any order within a level is
-    right; sorting by type makes the groups, and with them the generated text, independent
-    of the order in which the model file lists its blocks.
+    right. Returns (order, level of each block).
     """
     level = signal_levels(model, order)
     pos = {n: i for i, n in enumerate(order)}
@@ -77,39 +66,26 @@ def clearance_groups(kernels, groups):
 
 def build_table(lay):
     """The int64 index table of a layout (see the module docstring)."""
-    nb = len(lay.bodies)
-    head = dict(nb=nb, nd=lay.ndof, ns=lay.n_states, w_Y=lay.w_Y, nY=lay.nY, w_U=lay.w_U,
-                nU=lay.nU, w_E=lay.w_E, nE=len(lay.kernels), w_sys=lay.w_sys,
-                ledger=lay.ledger, ncl=len(lay.clearances))
     ix = [0] * len(HEADER)
+    ix[IX["nb"]] = len(lay.bodies)
+    ix[IX["nd"]] = lay.ndof
+    ix[IX["ns"]] = lay.n_states
+    ix[IX["ncl"]] = len(lay.clearances)
+    ix[IX["w_Y"]] = lay.w_Y
+    ix[IX["nY"]] = lay.nY
     ix[IX["bdof"]] = len(ix)
     ix += list(lay.body_dof)
-    port_at = []
+    ix[IX["ports"]] = len(ix)
     for kb in lay.kernels:
-        port_at.append(len(ix))
         ix += list(kb.ports)
-    wires = []
-    for _, members in lay.groups:
-        lo = len(ix)
-        for i in members:
-            for ui, yi in lay.kernels[i].wires:
-                ix += [ui, yi]
-        wires.append((lo, len(ix)))
-    ix[IX["groups"]] = len(ix)
-    gh = len(ix)
-    ix += [0] * (GW * len(lay.groups))
-    ix[IX["cgroups"]] = len(ix)
-    cgh = len(ix)
-    ix += [0] * (CGW * len(lay.cgroups))
-    row_at = {}
-    for i, kb in enumerate(lay.kernels):
-        row_at[i] = len(ix)
-        ix += [port_at[i], len(kb.ports), kb.p_off, kb.p_len, kb.x_off, kb.x_len, kb.u_off,
-               kb.u_len, kb.y_off, kb.y_len, kb.e_off]
-    for g, (_, members) in enumerate(lay.groups):
-        ix[gh + GW * g:gh + GW * (g + 1)] = [len(members), row_at[members[0]], *wires[g]]
-    for g, (_, members) in enumerate(lay.cgroups):
-        ix[cgh + CGW * g:cgh + CGW * (g + 1)] = [len(members), row_at[members[0]]]
-    for name, value in head.items():
-        ix[IX[name]] = value
     return np.asarray(ix, dtype=np.int64)
+
+
+def port_slices(lay):
+    """Text of the slice of the table holding each kernel block's port bodies."""
+    at = int(lay.ix[IX["ports"]])
+    out = []
+    for kb in lay.kernels:
+        out.append(f"ix[{at}:{at + len(kb.ports)}]")
+        at += len(kb.ports)
+    return out

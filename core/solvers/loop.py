@@ -165,8 +165,10 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _events(clearances, t, h, y, ynew, D, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat,
-            ev_t, ev_pair, ev_flank, ev_v):
+def _events(clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc,
+            Hc, cl, cls, cfg, istat, ev_t, ev_pair, ev_flank, ev_v):
+    """Regions of every clearance element at the end of the step; a change of region is
+    located on the dense output (prepared here on first need). Returns dense_ready."""
     clearances(t + h, ynew, p, W, ix, Xn, Vn, Hn)
     xtol_f = cfg[CFG_XTOL]
     for i in range(ix[IX_NCL]):
@@ -176,6 +178,9 @@ def _events(clearances, t, h, y, ynew, D, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc, Hc
         r_old = cl[i, 0]
         r_new = _region(Xn[i], H)
         if r_new != r_old:
+            if not dense_ready:
+                stepper_dense_prep(y, ynew, h, K, D)
+                dense_ready = True
             Xa = cl[i, 4]
             Xb = Xn[i]
             # crossings of +H and of -H within the step, in time order
@@ -205,6 +210,7 @@ def _events(clearances, t, h, y, ynew, D, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc, Hc
             cl[i, 2] = 1.0
         cl[i, 4] = Xn[i]
         cl[i, 5] = Vn[i]
+    return dense_ready
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, nogil=True)
@@ -309,12 +315,15 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
                     status = STATUS_STEP_TOO_SMALL
                     break
                 continue
+        total = 0.0
         for i in range(n):
-            if not math.isfinite(ynew[i]):
-                istat[ST_FAIL_STATE] = i
-                status = STATUS_NONFINITE
-                break
-        if status == STATUS_NONFINITE:
+            total += ynew[i]
+        if not math.isfinite(total):  # a nan or inf anywhere makes the sum non-finite
+            for i in range(n):
+                if not math.isfinite(ynew[i]):
+                    istat[ST_FAIL_STATE] = i
+                    break
+            status = STATUS_NONFINITE
             break
         istat[ST_STEPS] += 1
         # W now holds the outputs at (t + h, ynew): the last stage was evaluated there
@@ -324,13 +333,18 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
                 peak_max[j] = v
             if v < peak_min[j]:
                 peak_min[j] = v
-        stepper_dense_prep(y, ynew, h, K, D)
+        # the dense output is prepared only for a step that needs it (an event or a sample)
+        dense_ready = False
         if ncl > 0:
-            _events(clearances, t, h, y, ynew, D, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg,
-                    istat, ev_t, ev_pair, ev_flank, ev_v)
+            dense_ready = _events(clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, ytmp,
+                                  Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev_t, ev_pair,
+                                  ev_flank, ev_v)
         # samples inside (t, t + h]
         t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
         while t_next <= t + h + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
+            if not dense_ready:
+                stepper_dense_prep(y, ynew, h, K, D)
+                dense_ready = True
             s = (t_next - t) / h
             if s > 1.0:
                 s = 1.0
