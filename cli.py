@@ -1,6 +1,6 @@
 """The ``rattle`` command line.
 
-    rattle run [MODEL] [-o OUT.h5] [--set PATH=VALUE ...] [--t-end T] [--quiet]
+    rattle run [MODEL] [-o OUT.h5] [--set PATH=VALUE ...] [--t-end T] [--quiet] [--compression C]
     rattle validate MODEL [--set ...]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
@@ -48,7 +48,8 @@ def cmd_run(args):
     progress = not args.quiet and sys.stderr.isatty()
     if not args.quiet:
         print(f"rattle {__version__}: running {model.file} -> {out}", file=sys.stderr)
-    res = simulate(model, out=out, progress=progress, t_end=t_end)
+    res = simulate(model, out=out, progress=progress, t_end=t_end, keep=False,
+                   compression=args.compression)
     if not args.quiet:
         print(summary(res))
     return 0
@@ -80,8 +81,9 @@ def summary(res):
         f"solver {st['method']}: {st['steps']} steps ({st['rejected']} rejected), "
         f"{st['rhs_evaluations']} rhs evaluations, {st['events']} impacts located")
     lines.append(
-        f"time: solve {st['solve_time']:.3f} s, compile/cache {st['compile_time']:.3f} s "
-        f"({st['cache']}), wall {st['wall_time']:.3f} s")
+        f"time: solve {st['solve_time']:.3f} s, write {st.get('write_time', 0.0):.3f} s "
+        f"(in parallel), compile/cache {st['compile_time']:.3f} s ({st['cache']}), wall "
+        f"{st['wall_time']:.3f} s")
     if res.path:
         lines.append(f"written: {res.path}")
     return "\n".join(lines)
@@ -144,6 +146,9 @@ def build_parser():
     p.add_argument("-o", "--output", help="result file (HDF5); default MODELNAME.h5")
     p.add_argument("--t-end", help="end time, e.g. 0.5 or '500 ms'")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--compression", choices=("gzip", "lzf", "none"), default="gzip",
+                   help="HDF5 compression of the samples (default gzip, level 1; lzf needs "
+                   "h5py to read; none: 1.7x larger files)")
     add_set(p)
     p.set_defaults(func=cmd_run)
 

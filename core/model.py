@@ -48,7 +48,7 @@ SOLVER_FIELDS = {
     "step": ("s", None, 0.0, True),
     "max_step": ("s", None, 0.0, True),
     "first_step": ("s", None, 0.0, True),
-    "max_step_fraction": ("1", 0.2, 0.0, True),
+    "max_step_fraction": ("1", 0.2, 0.0, False),  # 0: no contact step cap
     "angle_scale": ("rad", 1e-3, 0.0, True),
     "length_scale": ("m", 1e-3, 0.0, True),
     "speed_scale": ("rad/s", 1.0, 0.0, True),
@@ -57,8 +57,19 @@ SOLVER_FIELDS = {
     "event_xtol": ("1", 1e-6, 0.0, True),
     "chunk": ("1", 4096, 16, False),
     "max_events": ("1", 65536, 16, False),
+    "beta": ("1", 0.04, 0.0, False),  # PI step control (Hairer); 0: I control
 }
-METHODS = ("dopri5", "rk4")
+# solver settings that are words: name -> (choices, default)
+SOLVER_CHOICES = {
+    "method": (("dopri5", "rk4"), "dopri5"),
+    # speeds and internal states: atol + rtol max(|y|, |y_new|) (relative) or atol alone
+    "speed_error": (("relative", "absolute"), "relative"),
+    # the energy ledger's two states: outside the error norm, or in it (scale 1 J)
+    "ledger_error": (("excluded", "in_norm"), "excluded"),
+    # true peaks (max / min over every accepted step) of every block output
+    "peaks": (("on", "off"), "on"),
+}
+METHODS = SOLVER_CHOICES["method"][0]
 
 
 @dataclass
@@ -361,8 +372,9 @@ def _parse_section(raw, fields, errs, section, file_line):
     if not isinstance(raw, dict):
         errs.add(f"'{section}' must be a mapping", file_line, section)
         return {k: v[1] for k, v in fields.items()}
+    choices = SOLVER_CHOICES if section == "solver" else {}
     for key in raw:
-        if key not in fields and not (section == "solver" and key == "method"):
+        if key not in fields and key not in choices:
             errs.add(f"unknown {section} setting {key!r}{_suggest(key, list(fields))}",
                      raw.line_of(key) if isinstance(raw, LineDict) else None, f"{section}.{key}")
     for key, (unit, default, low, low_open) in fields.items():
@@ -383,13 +395,19 @@ def _parse_section(raw, fields, errs, section, file_line):
                      line, f"{section}.{key}")
             continue
         out[key] = v
+    for key, (allowed, default) in choices.items():
+        value = raw.get(key, default)
+        value = default if value is None else value
+        if isinstance(value, bool) and key == "peaks":
+            value = "on" if value else "off"  # YAML reads on/off as booleans
+        if value not in allowed:
+            errs.add(f"unknown {key} {value!r}; one of {', '.join(allowed)}",
+                     raw.line_of(key) if isinstance(raw, LineDict) else None,
+                     f"solver.{key}")
+            value = default
+        out[key] = value
     if section == "solver":
-        method = raw.get("method", "dopri5")
-        if method not in METHODS:
-            errs.add(f"unknown method {method!r}; one of {', '.join(METHODS)}",
-                     raw.line_of("method") if isinstance(raw, LineDict) else None,
-                     "solver.method")
-        out["method"] = method
+        method = out["method"]
         if method == "rk4" and out.get("step") is None:
             errs.add("method rk4 needs a fixed step (solver.step)",
                      raw.line_of("method") if isinstance(raw, LineDict) else None,

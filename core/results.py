@@ -23,10 +23,23 @@ The file is created with ``complete = False`` and marked complete only at the en
 """
 from dataclasses import dataclass, field
 import datetime as _dt
+import queue
+import threading
+import time
 
 import numpy as np
 
 FORMAT = "rattle-result/1"
+
+#: HDF5 filters per compression choice. gzip level 1 with byte shuffling is the default: as
+#: small as level 4 (within 1 %), faster to write than lzf, and every HDF5 reader (MATLAB,
+#: netCDF, h5py) has its filter; lzf is h5py's own (see benchmarks/README.md).
+COMPRESSION = {
+    "gzip": dict(compression="gzip", compression_opts=1, shuffle=True),
+    "lzf": dict(compression="lzf", shuffle=True),
+    "none": {},
+}
+DEFAULT_COMPRESSION = "gzip"
 
 
 def _split(name):
@@ -35,11 +48,26 @@ def _split(name):
 
 
 class ResultWriter:
-    def __init__(self, path, model, layout, recorded, version, chunk):
+    """Writes a result file chunk by chunk; :meth:`submit` hands a chunk to a writer thread.
+
+    The integration loop runs without the GIL, so while it computes the next chunk the
+    thread stores (and compresses) the previous one: writing is off the solve path. The
+    queue is bounded, so a slow disk holds the solver back instead of filling the memory.
+    """
+
+    def __init__(self, path, model, layout, recorded, version, chunk, compression=None,
+                 scenario=None):
         import h5py
 
         self.path = path
-        self.f = h5py.File(path, "w")
+        self.write_time = 0.0
+        self.error = None
+        self._queue = None
+        self._thread = None
+        # HDF5 keeps up to 1 MB of chunks per dataset by default, and partly written chunks
+        # of extensible datasets were seen to pile up far beyond it (the RSS grew with the
+        # run's length): a cache of four chunks per dataset keeps the memory flat
+        self.f = h5py.File(path, "w", rdcc_nbytes=4 * 8 * max(16, chunk), rdcc_w0=1.0)
         f = self.f
         f.attrs["format"] = FORMAT
         f.attrs["rattle_version"] = version
@@ -47,10 +75,11 @@ class ResultWriter:
         f.attrs["model_name"] = model.name
         f.attrs["complete"] = False
         f.attrs["status"] = "running"
-        f.attrs["t_start"] = model.scenario["t_start"]
-        f.attrs["t_end"] = model.scenario["t_end"]
-        opts = dict(maxshape=(None,), chunks=(max(16, chunk),), compression="gzip",
-                    compression_opts=4, shuffle=True)
+        scenario = scenario or model.scenario  # the effective one (--t-end)
+        f.attrs["t_start"] = scenario["t_start"]
+        f.attrs["t_end"] = scenario["t_end"]
+        opts = dict(maxshape=(None,), chunks=(max(16, chunk),),
+                    **COMPRESSION[compression or DEFAULT_COMPRESSION])
         self.time = f.create_dataset("time", shape=(0,), dtype="f8", **opts)
         self.time.attrs["unit"] = "s"
         self.time.attrs["description"] = "time axis of the samples"
@@ -111,6 +140,48 @@ class ResultWriter:
                 ds.attrs["description"] = prm.doc
         f.flush()
 
+    # ---- the writer thread -----------------------------------------------------------
+    def start(self, depth=4):
+        """Start the writer thread; at most ``depth`` chunks wait in its queue."""
+        self._queue = queue.Queue(maxsize=depth)
+        self._thread = threading.Thread(target=self._work, name="rattle-writer", daemon=True)
+        self._thread.start()
+
+    def _work(self):
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            if self.error is not None:
+                continue  # drain: the main thread reports the first error
+            t0 = time.perf_counter()
+            try:
+                self.append(*item[0])
+                self.append_events(*item[1])
+            except BaseException as exc:  # e.g. disk full: reported by the main thread
+                self.error = exc
+            self.write_time += time.perf_counter() - t0
+
+    def submit(self, samples, events):
+        """Queue one chunk: ``samples`` = (t, states, signals), ``events`` = (t, pair, flank,
+        velocity); the arrays must not be reused by the caller (pass copies)."""
+        if self._thread is None:
+            t0 = time.perf_counter()
+            self.append(*samples)
+            self.append_events(*events)
+            self.write_time += time.perf_counter() - t0
+            return
+        self._queue.put((samples, events))
+
+    def drain(self):
+        """Wait until every queued chunk is written; raise the writer's error, if any."""
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        if self.error is not None:
+            raise self.error
+
     @staticmethod
     def _append(ds, data):
         n = ds.shape[0]
@@ -136,6 +207,7 @@ class ResultWriter:
         self.f.flush()
 
     def finish(self, status, solver_attrs, peaks, contact_stats, complete, masses=()):
+        self.drain()
         f = self.f
         sg = f.require_group("solver")
         for k, v in solver_attrs.items():
@@ -157,6 +229,10 @@ class ResultWriter:
 
     def close(self):
         try:
+            if self._thread is not None:
+                self._queue.put(None)
+                self._thread.join()
+                self._thread = None
             self.f.close()
         except Exception:
             pass

@@ -1,6 +1,12 @@
-"""Run a model: build the graph and layout, load the compiled system, integrate chunk by
-chunk, write the HDF5 file (if asked) and return the results in memory."""
-from dataclasses import dataclass, field
+"""Run a model: build the graph and layout, load the compiled system and loop, integrate
+chunk by chunk, hand each chunk to the HDF5 writer thread (if a file is asked for), and
+return the results.
+
+Timing: ``solve_time`` is the time spent in the compiled loop alone; ``write_time`` the
+writer thread's time (it overlaps the solve); ``compile_time`` compiling or loading the
+machine code; ``wall_time`` the whole call.
+"""
+from dataclasses import dataclass
 import math
 import os
 import sys
@@ -10,7 +16,7 @@ import numpy as np
 
 from . import loops
 from .codegen import compile_system, system_module
-from .errors import SolverError
+from .errors import ModelError, SolverError
 from .graph import build_graph
 from .solvers import loop as L
 from .system import build_layout, initial_state, initial_work, max_step, tolerances
@@ -18,7 +24,8 @@ from .system import build_layout, initial_state, initial_work, max_step, toleran
 
 @dataclass
 class RunResult:
-    """What a run produced, in memory (the HDF5 file holds the same)."""
+    """What a run produced. ``time``, ``signals`` and ``states`` are in memory, or, for a
+    run with ``keep=False``, read from its file when first asked for (:class:`FileSeries`)."""
 
     model: object
     layout: object
@@ -38,6 +45,48 @@ class RunResult:
         return self.states[name]
 
 
+class FileSeries(dict):
+    """A mapping name -> array that reads each dataset from a result file on first access."""
+
+    def __init__(self, path, group, names):
+        super().__init__()
+        self._path, self._group, self._names = path, group, list(names)
+
+    def __missing__(self, name):
+        if name not in self._names:
+            raise KeyError(name)
+        import h5py
+
+        from .results import _split
+
+        head, tail = _split(name)
+        with h5py.File(self._path, "r") as f:
+            value = f[f"{self._group}/{head}/{tail}"][()]
+        self[name] = value
+        return value
+
+    def __contains__(self, name):
+        return name in self._names
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self):
+        return len(self._names)
+
+    def keys(self):
+        return list(self._names)
+
+    def items(self):
+        return [(n, self[n]) for n in self._names]
+
+    def values(self):
+        return [self[n] for n in self._names]
+
+    def get(self, name, default=None):
+        return self[name] if name in self._names else default
+
+
 def _recorded(lay, record):
     if record == "all":
         return [s for n, s in lay.signals.items()
@@ -46,8 +95,6 @@ def _recorded(lay, record):
     for name in record:
         if name not in lay.signals:
             import difflib
-
-            from .errors import ModelError
 
             close = difflib.get_close_matches(name, list(lay.signals), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -78,201 +125,248 @@ def compile_model(module, method):
     return loop, time.perf_counter() - t0, system_cached and loop_cached
 
 
-def simulate(model, out=None, progress=False, t_end=None, version=None, log=None):
+class Integration:
+    """The arrays of one run of the compiled loop (see solvers/loop.py for their layout)."""
+
+    def __init__(self, lay, mod, loop, sv, t0, t1, dt, recorded):
+        n = lay.n_states
+        ncl = len(lay.clearances)
+        self.lay, self.mod, self.loop = lay, mod, loop
+        self.warnings = []
+        self.y = initial_state(lay)
+        self.p = lay.p.copy()
+        self.W = initial_work(lay)
+        self.K = np.zeros((loop.NK, n))
+        atol, rel = tolerances(lay, sv)
+        hmax, contact = max_step(lay, sv)
+        self.contact = contact
+        if sv["method"] == "rk4":
+            # a fixed step is the user's choice: honour it, but say when it skips contacts
+            h0 = sv["step"]
+            if h0 > hmax:
+                self.warnings.append(
+                    f"fixed step {h0:g} s exceeds the contact step cap {hmax:g} s "
+                    f"(max_step_fraction of the shortest contact); contacts may be missed or "
+                    f"unstable")
+            hmax = h0
+        else:
+            h0 = sv["first_step"] or min(hmax, 1e-5 * max(1.0, t1 - t0), dt)
+        hmax = min(hmax, t1 - t0)
+        per_step = int(min(hmax, h0) / dt) + 2 if math.isfinite(hmax) else 2
+        total = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
+        nbuf = min(max(sv["chunk"], 4 * per_step), total + 2)
+        self.hmax = hmax
+        ctx = np.zeros(L.NCTX)
+        ctx[L.CTX_T] = t0
+        ctx[L.CTX_H] = h0
+        ctx[L.CTX_TEND] = t1
+        ctx[L.CTX_TSAMPLE0] = t0
+        ctx[L.CTX_DT] = dt
+        # a step may never span more samples than the buffer holds
+        ctx[L.CTX_HMAX] = min(hmax, max(nbuf - 3, 1) * dt)
+        ctx[L.CTX_HMIN] = 1e-14 * max(1.0, abs(t1))
+        ctx[L.CTX_RTOL] = sv["rtol"]
+        ctx[L.CTX_ERROLD] = 1e-4
+        ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
+        cfg = np.zeros(L.NCFG)
+        cfg[L.CFG_SAFETY] = 0.9
+        cfg[L.CFG_FACMIN] = 0.2
+        cfg[L.CFG_FACMAX] = 10.0
+        cfg[L.CFG_CHATTER] = sv["chatter"]
+        cfg[L.CFG_XTOL] = sv["event_xtol"]
+        cfg[L.CFG_BETA] = sv["beta"]
+        cfg[L.CFG_PEAKS] = 1.0 if sv["peaks"] == "on" else 0.0
+        self.ctx, self.cfg = ctx, cfg
+        self.istat = np.zeros(L.NSTAT, dtype=np.int64)
+        self.out_t = np.zeros(nbuf)
+        self.out_y = np.zeros((nbuf, n))
+        self.out_sig = np.zeros((nbuf, len(recorded)))
+        rec_idx = np.array([s.w_index for s in recorded], dtype=np.int64)
+        nev = max(sv["max_events"], 2 * ncl + 2)
+        self.ev_t = np.zeros(nev)
+        self.ev_pair = np.zeros(nev, dtype=np.int64)
+        self.ev_flank = np.zeros(nev, dtype=np.int64)
+        self.ev_v = np.zeros(nev)
+        self.cl = np.zeros((max(ncl, 1), 6))
+        self.cls = np.zeros((max(ncl, 1), 4))
+        self.peak_max = np.full(lay.nY, -np.inf)
+        self.peak_min = np.full(lay.nY, np.inf)
+        wk = np.zeros((L.NWK, n))
+        self.wc = np.zeros((L.NWC, max(ncl, 1)))
+        D = np.zeros((loop.ND, n))
+        self.args = (mod.rhs, mod.clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
+                     self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
+                     self.out_sig, rec_idx, self.ev_t, self.ev_pair, self.ev_flank, self.ev_v,
+                     self.cl, self.cls, self.peak_max, self.peak_min)
+        loop.start(mod.rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
+        self.istat[L.ST_RHS] += 1
+        if ncl:
+            loop.init_clearances(mod.clearances, t0, self.y, self.p, self.W, lay.ix, self.cl,
+                                 cfg, self.wc)
+
+    def advance(self):
+        """Integrate until the buffers fill or the run ends; returns the loop's status."""
+        return self.loop.advance(*self.args)
+
+    def take_chunk(self):
+        """Copies of the samples and events of the last chunk; empties the buffers."""
+        m = int(self.istat[L.ST_NSAMP])
+        k = int(self.istat[L.ST_NEV])
+        samples = (self.out_t[:m].copy(), self.out_y[:m].copy(), self.out_sig[:m].copy())
+        events = (self.ev_t[:k].copy(), self.ev_pair[:k].copy(), self.ev_flank[:k].copy(),
+                  self.ev_v[:k].copy())
+        self.istat[L.ST_NSAMP] = 0
+        self.istat[L.ST_NEV] = 0
+        return samples, events
+
+    def failure(self, status):
+        i = int(self.istat[L.ST_FAIL_STATE])
+        t = self.ctx[L.CTX_T]
+        why = ("step size fell below the minimum" if status == L.STATUS_STEP_TOO_SMALL
+               else "a state became non-finite (NaN or inf)")
+        lay = self.lay
+        return SolverError(f"solver failed at t = {t:.9g} s: {why}; worst state: "
+                           f"{lay.state_names[i]} = {self.y[i]:.6g} {lay.state_units[i]}",
+                           time=t, state=lay.state_names[i])
+
+    def close_contacts(self):
+        """A contact still open at the end counts up to the final time."""
+        t = self.ctx[L.CTX_T]
+        for c in range(len(self.lay.clearances)):
+            if self.cl[c, 0] > 0.0:
+                self.cls[c, 2] += t - self.cl[c, 3]
+            elif self.cl[c, 0] < 0.0:
+                self.cls[c, 3] += t - self.cl[c, 3]
+
+    def peaks(self):
+        out = {}
+        for kb in self.lay.kernels:
+            for j, o in enumerate(kb.spec.cls.outputs):
+                mx, mn = self.peak_max[kb.y_off + j], self.peak_min[kb.y_off + j]
+                out[f"{kb.name}.{o.name}"] = (float(mx), float(mn)) if mx >= mn else (None, None)
+        return out
+
+
+def _progress_bar(model, t0, t1):
+    from tqdm import tqdm
+
+    return tqdm(total=t1 - t0, unit="s", unit_scale=False, desc=model.name,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s "
+                "[{elapsed}<{remaining}]", file=sys.stderr, leave=False)
+
+
+def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
+             compression=None):
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
 
     The file is first written as ``OUT.part`` and renamed when the run completes, so an
-    earlier result of the same name survives a failed run.
+    earlier result of the same name survives a failed run. ``keep=False`` (with ``out``)
+    keeps no copy of the samples in memory: the result's signals and states are read from
+    the file when asked for, and the memory stays flat however long the run.
+    ``compression``: ``gzip`` (level 1, the default), ``lzf`` or ``none``.
     """
     from .. import __version__
 
     version = version or __version__
+    keep = keep or out is None
     t_wall0 = time.perf_counter()
-    sc = model.scenario
+    sc = dict(model.scenario)
     sv = model.solver
     if t_end is not None:
-        sc = dict(sc, t_end=t_end)
-    lay, mod = prepare(model)
-    recorded = _recorded(lay, model.record)
-    n = lay.n_states
-    y = initial_state(lay)
-    p = lay.p.copy()
-    W = initial_work(lay)
-    loop, compile_s, cached = compile_model(mod, sv["method"])
-    K = np.zeros((loop.NK, n))
-    atol, rel = tolerances(lay, sv)
-    hmax, contact = max_step(lay, sv)
+        sc["t_end"] = t_end
     t0, t1 = sc["t_start"], sc["t_end"]
     if not t1 > t0:
-        from .errors import ModelError
-
         raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", model.file,
                          None, "scenario.t_end")
-    dt = 1.0 / sc["sample_rate"]
-    warnings = []
-    if sv["method"] == "rk4":
-        # a fixed step is the user's choice: honour it, but say when it skips contacts
-        h0 = sv["step"]
-        if h0 > hmax:
-            warnings.append(f"fixed step {h0:g} s exceeds the contact step cap {hmax:g} s "
-                            f"(max_step_fraction of the shortest contact); contacts may be "
-                            f"missed or unstable")
-        hmax = h0
-    else:
-        h0 = sv["first_step"] or min(hmax, 1e-5 * max(1.0, t1 - t0), dt)
-    hmax = min(hmax, t1 - t0)
-    ctx = np.zeros(L.NCTX)
-    ctx[L.CTX_T] = t0
-    ctx[L.CTX_H] = h0
-    ctx[L.CTX_TEND] = t1
-    ctx[L.CTX_TSAMPLE0] = t0
-    ctx[L.CTX_DT] = dt
-    ctx[L.CTX_HMAX] = hmax
-    ctx[L.CTX_HMIN] = 1e-14 * max(1.0, abs(t1))
-    ctx[L.CTX_RTOL] = sv["rtol"]
-    ctx[L.CTX_ERROLD] = 1e-4
-    ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
-    istat = np.zeros(L.NSTAT, dtype=np.int64)
-    cfg = np.zeros(L.NCFG)
-    cfg[L.CFG_SAFETY] = 0.9
-    cfg[L.CFG_FACMIN] = 0.2
-    cfg[L.CFG_FACMAX] = 5.0
-    cfg[L.CFG_CHATTER] = sv["chatter"]
-    cfg[L.CFG_XTOL] = sv["event_xtol"]
-    cfg[L.CFG_BETA] = 0.0
-    cfg[L.CFG_PEAKS] = 1.0
+    lay, mod = prepare(model)
+    recorded = _recorded(lay, model.record)
+    loop, compile_s, cached = compile_model(mod, sv["method"])
+    run = Integration(lay, mod, loop, sv, t0, t1, 1.0 / sc["sample_rate"], recorded)
     ncl = len(lay.clearances)
-    per_step = int(min(hmax, h0) / dt) + 2 if math.isfinite(hmax) else 2
-    nbuf = max(sv["chunk"], 4 * per_step)
-    total = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
-    nbuf = min(nbuf, total + 2)
-    # a step may never span more samples than the buffer holds
-    ctx[L.CTX_HMAX] = min(ctx[L.CTX_HMAX], max(nbuf - 3, 1) * dt)
-    out_t = np.zeros(nbuf)
-    out_y = np.zeros((nbuf, n))
-    rec_idx = np.array([s.w_index for s in recorded], dtype=np.int64)
-    out_sig = np.zeros((nbuf, len(recorded)))
-    nev = max(sv["max_events"], 2 * ncl + 2)
-    ev_t = np.zeros(nev)
-    ev_pair = np.zeros(nev, dtype=np.int64)
-    ev_flank = np.zeros(nev, dtype=np.int64)
-    ev_v = np.zeros(nev)
-    cl = np.zeros((max(ncl, 1), 6))
-    cls = np.zeros((max(ncl, 1), 4))
-    peak_max = np.full(lay.nY, -np.inf)
-    peak_min = np.full(lay.nY, np.inf)
-    ix = lay.ix
-    wk = np.zeros((L.NWK, n))
-    wc = np.zeros((L.NWC, max(ncl, 1)))
-    D = np.zeros((loop.ND, n))
-    adv_args = (mod.rhs, mod.clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
-                D, out_t, out_y, out_sig, rec_idx, ev_t, ev_pair, ev_flank, ev_v, cl, cls,
-                peak_max, peak_min)
-    loop.start(mod.rhs, t0, y, p, W, ix, K)
-    istat[L.ST_RHS] += 1
-    if ncl:
-        loop.init_clearances(mod.clearances, t0, y, p, W, ix, cl, cfg, wc)
 
-    writer = None
-    part = None
+    writer = part = None
     if out is not None:
         from .results import ResultWriter
 
         part = str(out) + ".part"
-        writer = ResultWriter(part, model, lay, recorded, version, nbuf)
-    chunks_t, chunks_y, chunks_s = [], [], []
+        writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
+                              compression, scenario=sc)
+        writer.start()
+    chunks = []
     events = [[] for _ in range(ncl)]
-    bar = None
-    for w in warnings:
+    for w in run.warnings:
         print(f"rattle: warning: {w}", file=sys.stderr)
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=t1 - t0, unit="s", unit_scale=False, desc=model.name,
-                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s "
-                   "[{elapsed}<{remaining}]", file=sys.stderr, leave=False)
-    t_solve0 = time.perf_counter()
-    status = None
+    bar = _progress_bar(model, t0, t1) if progress else None
+    t_solve = 0.0
     failure = None
     try:
         while True:
-            t_before = ctx[L.CTX_T]
-            status = loop.advance(*adv_args)
-            m = istat[L.ST_NSAMP]
-            if status == L.STATUS_BUFFER and m == 0 and ctx[L.CTX_T] == t_before:
+            t_before = run.ctx[L.CTX_T]
+            ts = time.perf_counter()
+            status = run.advance()
+            t_solve += time.perf_counter() - ts
+            if (status == L.STATUS_BUFFER and run.istat[L.ST_NSAMP] == 0
+                    and run.ctx[L.CTX_T] == t_before):
                 raise RuntimeError("internal error: the solver made no progress")
-            k = istat[L.ST_NEV]
-            ct, cy, cs = out_t[:m].copy(), out_y[:m].copy(), out_sig[:m].copy()
-            chunks_t.append(ct)
-            chunks_y.append(cy)
-            chunks_s.append(cs)
+            samples, evs = run.take_chunk()
+            if keep:
+                chunks.append(samples)
             if writer:
-                writer.append(ct, cy, cs)
-                writer.append_events(ev_t[:k], ev_pair[:k], ev_flank[:k], ev_v[:k])
-            for j in range(k):
-                events[ev_pair[j]].append((ev_t[j], ev_flank[j], ev_v[j]))
-            istat[L.ST_NSAMP] = 0
-            istat[L.ST_NEV] = 0
+                writer.submit(samples, evs)
+            for t_ev, pair, flank, v in zip(*evs):
+                events[pair].append((t_ev, flank, v))
             if bar is not None:
-                bar.update(ctx[L.CTX_T] - t0 - bar.n)
+                bar.update(run.ctx[L.CTX_T] - t0 - bar.n)
             if status == L.STATUS_DONE:
                 break
             if status < 0:
-                i = int(istat[L.ST_FAIL_STATE])
-                why = ("step size fell below the minimum" if status == L.STATUS_STEP_TOO_SMALL
-                       else "a state became non-finite (NaN or inf)")
-                failure = SolverError(
-                    f"solver failed at t = {ctx[L.CTX_T]:.9g} s: {why}; worst state: "
-                    f"{lay.state_names[i]} = {y[i]:.6g} {lay.state_units[i]}",
-                    time=ctx[L.CTX_T], state=lay.state_names[i])
+                failure = run.failure(status)
                 break
     except KeyboardInterrupt:
         failure = KeyboardInterrupt()
     finally:
         if bar is not None:
             bar.close()
-    t_solve = time.perf_counter() - t_solve0
-    # a contact still open at the end counts up to the final time
-    for c in range(ncl):
-        if cl[c, 0] > 0.0:
-            cls[c, 2] += ctx[L.CTX_T] - cl[c, 3]
-        elif cl[c, 0] < 0.0:
-            cls[c, 3] += ctx[L.CTX_T] - cl[c, 3]
-    wall = time.perf_counter() - t_wall0
+    run.close_contacts()
+    write_s = 0.0
+    if writer:
+        try:
+            writer.drain()
+        except OSError as exc:
+            failure = failure or SolverError(f"writing {part} failed: {exc}",
+                                             time=run.ctx[L.CTX_T], state="")
+        write_s = writer.write_time
     stats = {
-        "method": sv["method"], "rtol": sv["rtol"], "max_step": hmax,
-        "shortest_contact": contact if math.isfinite(contact) else None,
-        "steps": int(istat[L.ST_STEPS]), "rejected": int(istat[L.ST_REJECTED]),
-        "rhs_evaluations": int(istat[L.ST_RHS]), "events": int(istat[L.ST_EVENTS]),
-        "event_locator_evaluations": int(istat[L.ST_LOCATE]),
-        "solve_time": t_solve, "compile_time": compile_s, "cache": "hit" if cached else "miss",
-        "wall_time": wall, "t_final": float(ctx[L.CTX_T]), "states": n,
-        "dofs": lay.ndof, "chatter": sv["chatter"], "warnings": "; ".join(warnings),
+        "method": sv["method"], "rtol": sv["rtol"], "max_step": run.hmax,
+        "shortest_contact": run.contact if math.isfinite(run.contact) else None,
+        "steps": int(run.istat[L.ST_STEPS]), "rejected": int(run.istat[L.ST_REJECTED]),
+        "rhs_evaluations": int(run.istat[L.ST_RHS]), "events": int(run.istat[L.ST_EVENTS]),
+        "event_locator_evaluations": int(run.istat[L.ST_LOCATE]),
+        "solve_time": t_solve, "write_time": write_s, "compile_time": compile_s,
+        "cache": "hit" if cached else "miss", "wall_time": time.perf_counter() - t_wall0,
+        "t_final": float(run.ctx[L.CTX_T]), "states": lay.n_states, "dofs": lay.ndof,
+        "chatter": sv["chatter"], "beta": sv["beta"], "speed_error": sv["speed_error"],
+        "ledger_error": sv["ledger_error"], "max_step_fraction": sv["max_step_fraction"],
+        "peaks": sv["peaks"], "warnings": "; ".join(run.warnings),
     }
-    peaks = {}
-    for kb in lay.kernels:
-        for j, o in enumerate(kb.spec.cls.outputs):
-            mx, mn = peak_max[kb.y_off + j], peak_min[kb.y_off + j]
-            peaks[f"{kb.name}.{o.name}"] = (float(mx), float(mn)) if mx >= mn else (None, None)
-    tt = np.concatenate(chunks_t) if chunks_t else np.zeros(0)
-    yy = np.concatenate(chunks_y) if chunks_y else np.zeros((0, n))
-    ss = np.concatenate(chunks_s) if chunks_s else np.zeros((0, len(recorded)))
+    peaks = run.peaks()
     ev = {}
     for c, i in enumerate(lay.clearances):
         arr = np.array(events[c]).reshape(-1, 3)
         ev[lay.kernels[i].name] = {
             "time": arr[:, 0], "flank": arr[:, 1].astype(np.int8), "velocity": arr[:, 2],
-            "impacts_drive": int(cls[c, 0]), "impacts_coast": int(cls[c, 1]),
-            "time_contact_drive": float(cls[c, 2]), "time_contact_coast": float(cls[c, 3]),
+            "impacts_drive": int(run.cls[c, 0]), "impacts_coast": int(run.cls[c, 1]),
+            "time_contact_drive": float(run.cls[c, 2]),
+            "time_contact_coast": float(run.cls[c, 3]),
         }
     if writer:
-        complete = failure is None
-        msg = "complete" if complete else f"failed: {failure}"
         from .analysis import pair_masses
 
+        complete = failure is None
         masses = pair_masses(lay)
-        writer.finish(msg, stats, [peaks.get(s.name, (None, None)) for s in recorded],
-                      [cls[c] for c in range(ncl)], complete,
+        writer.finish("complete" if complete else f"failed: {failure}", stats,
+                      [peaks.get(s.name, (None, None)) for s in recorded],
+                      [run.cls[c] for c in range(ncl)], complete,
                       [masses[lay.kernels[i].name] for i in lay.clearances])
         if complete:
             os.replace(part, out)
@@ -281,10 +375,21 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, log=None
     if failure is not None:
         failure.partial = part
         raise failure
-    return RunResult(
-        model=model, layout=lay, time=tt,
-        signals={s.name: ss[:, j] for j, s in enumerate(recorded)},
-        units={**{s.name: s.unit for s in recorded},
-               **dict(zip(lay.state_names, lay.state_units))},
-        states={nm: yy[:, j] for j, nm in enumerate(lay.state_names)},
-        events=ev, stats=stats, peaks=peaks, path=str(out) if out else None, final_state=y.copy())
+    units = {**{s.name: s.unit for s in recorded}, **dict(zip(lay.state_names, lay.state_units))}
+    if keep:
+        tt = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0)
+        yy = np.concatenate([c[1] for c in chunks]) if chunks else np.zeros((0, lay.n_states))
+        ss = (np.concatenate([c[2] for c in chunks]) if chunks
+              else np.zeros((0, len(recorded))))
+        signals = {s.name: ss[:, j] for j, s in enumerate(recorded)}
+        states = {nm: yy[:, j] for j, nm in enumerate(lay.state_names)}
+    else:
+        import h5py
+
+        with h5py.File(out, "r") as f:
+            tt = f["time"][()]
+        signals = FileSeries(str(out), "signals", [s.name for s in recorded])
+        states = FileSeries(str(out), "states", lay.state_names)
+    return RunResult(model=model, layout=lay, time=tt, signals=signals, units=units,
+                     states=states, events=ev, stats=stats, peaks=peaks,
+                     path=str(out) if out else None, final_state=run.y.copy())

@@ -279,11 +279,20 @@ def _spread_speed(sg, body, omega0):
 
 
 def tolerances(lay, solver):
-    """Per-state absolute scales and relative flags for the error test (see loop.py)."""
+    """Per-state absolute scales and relative weights of the error test (see loop.py).
+
+    Positions: absolute, ``rtol`` times a nominal scale (a fraction of the backlash angle of
+    an attached pair, else ``angle_scale`` / ``length_scale``), never relative to |theta|:
+    absolute angles grow without bound, what matters is the twist and the mesh
+    displacement. Speeds and internal states: ``rtol (scale + max(|y|, |y_new|))`` with
+    ``speed_error: relative`` (the default), ``rtol scale`` with ``absolute``. The two
+    ledger states are outside the norm (``atol = inf``) unless ``ledger_error: in_norm``.
+    """
     rtol = solver["rtol"]
     n = lay.n_states
     atol = np.zeros(n)
-    rel = np.ones(n)
+    rel = np.zeros(n)
+    relative = 1.0 if solver.get("speed_error", "relative") == "relative" else 0.0
     pos_scale = {}
     for kb in lay.kernels:
         sc = kb.spec.cls.position_scale(kb.spec.values)
@@ -299,13 +308,17 @@ def tolerances(lay, solver):
             if b in pos_scale:
                 scale = min(scale, pos_scale[b] / abs(d.ratios[b]))
         atol[d.index] = rtol * scale
-        rel[d.index] = 0.0
         atol[lay.ndof + d.index] = rtol * solver["speed_scale"]
-        rel[lay.ndof + d.index] = 0.0
+        rel[lay.ndof + d.index] = relative
     for kb in lay.kernels:
         for j, st in enumerate(kb.states):
             atol[kb.x_off + j] = rtol * st.scale * solver["state_scale"]
-    atol[lay.ledger:] = rtol * 1.0
+            rel[kb.x_off + j] = relative
+    if solver.get("ledger_error", "excluded") == "in_norm":
+        atol[lay.ledger:] = rtol * 1.0
+        rel[lay.ledger:] = 1.0
+    else:
+        atol[lay.ledger:] = math.inf
     return atol, rel
 
 
@@ -323,6 +336,6 @@ def max_step(lay, solver):
         dur = kb.spec.cls.contact_duration(kb.spec.values, *inert[:2])
         if dur:
             shortest = min(shortest, dur)
-    if shortest < math.inf:
+    if shortest < math.inf and solver["max_step_fraction"] > 0.0:
         cap = min(cap, solver["max_step_fraction"] * shortest)
     return cap, shortest

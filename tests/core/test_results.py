@@ -67,7 +67,7 @@ def test_plain_h5py_finds_everything(tmp_path):
         assert f["model/parameters/mesh/k"].attrs["unit"] == "N/m"
         assert f["solver"].attrs["method"] == "dopri5"
         assert f.attrs["rattle_version"]
-        assert f["signals/mesh/force"].compression == "gzip"
+        assert f["signals/mesh/force"].compression == "gzip"  # every HDF5 reader has it
 
 
 def test_solver_failure_exit_code_and_partial_file(tmp_path, capsys):
