@@ -10,6 +10,7 @@ import time
 import numpy as np
 from numba import njit
 
+from rattle.core.jit import materialize
 from rattle.core.model import load_model
 from rattle.core.run import prepare
 from rattle.core.system import initial_state, initial_work
@@ -17,7 +18,7 @@ from rattle.models import builtin
 
 
 def make_loop(kernel):
-    @njit
+    @njit(error_model="numpy", _nrt=False)  # as the generated rhs: no reference counts
     def loop(n, t, s, ds, p, W, ports, p0, p1, x0, x1, u0, u1, y0, y1, e0, th0, nb):
         theta = W[th0:th0 + nb]
         omega = W[th0 + nb:th0 + 2 * nb]
@@ -35,12 +36,12 @@ def main():
     p = lay.p.copy()
     W = initial_work(lay)
     ds = np.zeros_like(s)
-    mod.rhs(0.0, s, p, ds, W)
+    mod.rhs(0.0, s, p, ds, W, lay.ix)
     nb = len(lay.bodies)
     rows = []
     loops = {}
     for kb in lay.kernels:
-        k = kb.spec.cls.kernel
+        k = materialize(kb.spec.cls.kernel)
         if k not in loops:
             loops[k] = make_loop(k)
         args = (0.0, s, p, ds, p, W.copy(), np.array(kb.ports, dtype=np.int64), kb.p_off,

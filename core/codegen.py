@@ -25,7 +25,8 @@ import time
 
 from . import registry
 from .ixtable import HEADER, port_slices
-from .loops import cache_root
+from .cachedir import cache_root
+from .jit import materialize
 
 CODEGEN_VERSION = "3"
 
@@ -187,6 +188,7 @@ def system_module(lay):
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)  # atomic: parallel workers never see half a file
+    materialize()  # the kernels' module globals must be numba dispatchers from here on
     name = f"rattle_sys_{digest}"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)

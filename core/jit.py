@@ -12,11 +12,85 @@
 
 Plugin blocks should use it too (``from rattle.core.jit import jit``); a kernel compiled
 with plain ``njit`` works, only slower.
-"""
-from numba import njit
 
-jit = njit(cache=True, error_model="numpy", _nrt=False)
+numba itself is imported only when compiled code is first needed: ``rattle validate``,
+``graph`` and ``blocks`` never pay its import (0.15 s). Until then a decorated function is
+a :class:`LazyJit`; :func:`materialize` turns every one into its numba dispatcher, in the
+modules that hold it, before anything is compiled (numba resolves a kernel's helpers through
+its module's globals).
+"""
+import sys
+
+_created = []  # every LazyJit, in creation order
+_done = False
+
+
+class LazyJit:
+    """A function to be compiled by numba with ``options``, once compiled code is needed.
+
+    Calling it, or asking for any dispatcher attribute, materializes all of them."""
+
+    def __init__(self, func, options):
+        self.py_func = func
+        self.options = options
+        self.dispatcher = None
+        self.__name__ = func.__name__
+        self.__qualname__ = func.__qualname__
+        self.__module__ = func.__module__
+        self.__doc__ = func.__doc__
+        self.__wrapped__ = func
+        _created.append(self)
+
+    def __call__(self, *args, **kwargs):
+        return materialize(self)(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(materialize(self), name)
+
+    def __repr__(self):
+        return f"<rattle jit {self.__module__}.{self.__qualname__}>"
+
+
+def materialize(obj=None):
+    """Replace every :class:`LazyJit` by its numba dispatcher in the modules that hold it;
+    return the dispatcher of ``obj`` (or ``obj`` itself if it is not lazy)."""
+    global _done
+    if _created and not (_done and all(lz.dispatcher is not None for lz in _created)):
+        from numba import njit
+
+        for lz in _created:
+            if lz.dispatcher is None:
+                lz.dispatcher = njit(**lz.options)(lz.py_func)
+        modules = {lz.__module__ for lz in _created}
+        modules.update(name for name in sys.modules
+                       if name.startswith(("rattle.", "rattle_plugin_")))
+        for name in modules:
+            module = sys.modules.get(name)
+            space = getattr(module, "__dict__", None)
+            if not space:
+                continue
+            for key, value in list(space.items()):
+                if isinstance(value, LazyJit):
+                    space[key] = value.dispatcher
+        _done = True
+    if isinstance(obj, LazyJit):
+        return obj.dispatcher
+    return obj
+
+
+def _decorator(**options):
+    def decorate(func):
+        if _done:  # numba is loaded already: no need to wait
+            from numba import njit
+
+            return njit(**options)(func)
+        return LazyJit(func, options)
+
+    return decorate
+
+
+jit = _decorator(cache=True, error_model="numpy", _nrt=False)
 
 #: for a scalar helper that Python code also calls element-wise on whole arrays (numba then
 #: allocates the result, which needs reference counting); from a kernel it costs the same
-jit_nrt = njit(cache=True, error_model="numpy")
+jit_nrt = _decorator(cache=True, error_model="numpy")

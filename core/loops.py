@@ -22,6 +22,7 @@ from pathlib import Path
 from numba import types
 from numba.core.types import FunctionType
 
+from .cachedir import cache_root
 from .ixtable import HEADER
 
 SOLVER_DIR = Path(__file__).parent / "solvers"
@@ -45,11 +46,6 @@ _ADVANCE = (RHS, CLEARANCES, _a1, _i1, _a1, _a1, _a2, _a1, _a1, _i1, _a1, _a1, _
             _a1, _a2, _a2, _i1, _a1, _i1, _i1, _a1, _a2, _a2, _a1, _a1)
 _START = (RHS, _f8, _a1, _a1, _a1, _i1, _a2)
 _INIT_CLEARANCES = (CLEARANCES, _f8, _a1, _a1, _a1, _i1, _a2, _a1, _a2)
-
-
-def cache_root():
-    root = os.environ.get("RATTLE_CACHE_DIR") or Path.home() / ".cache" / "rattle"
-    return Path(root)
 
 
 def loop_source(method):

@@ -132,10 +132,13 @@ def load_plugin(spec, base_dir, file=None, line=None, field="plugins"):
 
 def load_kernel(module_name, attr, path=""):
     """Used by generated system modules to import a kernel (a plugin file by its path)."""
+    from .jit import materialize
+
     if path:
         module = import_plugin_file(path)
     else:
         module = importlib.import_module(module_name)
+    materialize()
     return getattr(module, attr)
 
 

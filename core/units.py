@@ -1,13 +1,21 @@
 """Quantities with units in model files: ``"0.08 mm"``, ``"1000 rpm"``, ``"6.5e-4 kg m^2"``.
 
-Plain numbers are taken as SI. Strings are parsed with pint (imported on first use, so that a
-model written in SI numbers never pays for it) and converted to the SI unit that the field
-declares. Angles are dimensionless in pint, so ``"5 deg"`` converts to radians and ``"1000 rpm"``
-to rad/s.
+Plain numbers are taken as SI. Strings are parsed with pint and converted to the SI unit
+that the field declares. Angles are dimensionless in pint, so ``"5 deg"`` converts to radians
+and ``"1000 rpm"`` to rad/s.
+
+pint needs about half a second to start, so conversions are remembered: in memory, and on
+disk in the cache directory (``units.json``, keyed by the text, the target unit and pint's
+version). A model whose strings were all read before never imports pint.
 """
+import atexit
 import functools
+import json
 import math
+import os
 import re
+
+from .cachedir import cache_root
 
 _NUMBER_UNIT = re.compile(r"^([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg[CF]|degree_(?:Celsius|Fahrenheit)|°[CF])$")
 
@@ -48,9 +56,66 @@ def to_si(value, unit):
     return _text_to_si(text, unit)
 
 
+_DISK = None  # (text, unit) -> SI value, as read from and written to units.json
+_DISK_NEW = False
+
+
+def _disk_path():
+    return cache_root() / "units.json"
+
+
+def _pint_version():
+    from importlib import metadata
+
+    try:
+        return metadata.version("pint")
+    except metadata.PackageNotFoundError:  # pragma: no cover
+        return "?"
+
+
+def _disk():
+    global _DISK
+    if _DISK is None:
+        _DISK = {}
+        try:
+            data = json.loads(_disk_path().read_text())
+            if data.get("pint") == _pint_version():
+                _DISK = {tuple(k.split("\x00", 1)): v for k, v in data["values"].items()}
+        except (OSError, ValueError, KeyError, AttributeError):
+            pass  # no cache, or an unreadable one: start afresh
+    return _DISK
+
+
+@atexit.register
+def _save_disk():
+    if not _DISK_NEW:
+        return
+    try:
+        path = _disk_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"pint": _pint_version(), "values": {
+            f"{t}\x00{u}": v for (t, u), v in _DISK.items()}}))
+        os.replace(tmp, path)  # atomic: concurrent runs never read half a file
+    except OSError:
+        pass  # a read-only home: the cache is an optimisation only
+
+
 @functools.lru_cache(maxsize=4096)
 def _text_to_si(text, unit):
     """Cached: a study loads the same model (the same strings) hundreds of times."""
+    global _DISK_NEW
+    known = _disk().get((text, unit or ""))
+    if known is not None:
+        return known
+    mag = _pint_to_si(text, unit)
+    if len(_DISK) < 100_000:
+        _DISK[(text, unit or "")] = mag
+        _DISK_NEW = True
+    return mag
+
+
+def _pint_to_si(text, unit):
     ureg = registry()
     try:
         m = _NUMBER_UNIT.match(text)
