@@ -44,6 +44,11 @@ drifts (about 3 standard errors: some 8 % of an impact count, 20-30 % of an RMS 
 with the default sizes), so two pooled checks with more power follow: all grid runs
 against the reference, and each setting's main effect (the half of the full-factorial
 grid at one level against the other half, 64 runs against 64 with the default sizes).
+The RMS force is intermittent (a few hard impacts dominate it) and its z understates the
+real scatter: two 36-member reference ensembles of the same settings (members 1-36 and
+37-72) once differed by z = 4.2 in the mesh5 RMS force, while their impact counts agreed
+within |z| < 1. Impact counts are the sharper test; read an RMS failure near |z| = 3 as
+noise unless related candidates drift the same way.
 
 Cost: rhs evaluations, steps and the rejected fraction (rejected / attempted steps) are
 exact counts, unaffected by the load of a shared machine; solve times are stored in the
@@ -410,6 +415,8 @@ def main():
     args.md = args.md or f"/tmp/convergence{suffix}_table.md"
     if args.k_ref < 2 or args.k < 2:
         ap.error("ensembles need at least 2 members (sample standard deviations)")
+    if args.k_check > args.k_ref:
+        ap.error("--k-check compares reference members 1..K_CHECK: it cannot exceed --k-ref")
 
     import numba
 

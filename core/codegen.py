@@ -126,6 +126,39 @@ def _ledger(lay):
             f"    W[{ws + 3}] = s[{led + 1}]"]
 
 
+def switchable(model):
+    """Does a block of this model switch between a constraint and a kernel with its values
+    (a synchroniser: engaged or not)? Then which bodies share a DOF is data (the index
+    table), so that one compiled system serves every state of the switch; otherwise the DOF
+    map is written into the text, which makes a small model's rhs faster."""
+    from .block import Block
+
+    base = Block.constraint_ratio.__func__
+    return any(spec.cls.kernel is not None
+               and getattr(spec.cls.constraint_ratio, "__func__", None) is not base
+               for spec in model.blocks.values())
+
+
+def _literal_bodies(lay):
+    lines = [f"    nb = {len(lay.bodies)}", "    theta = W[0:nb]", "    omega = W[nb:2 * nb]"]
+    for i, d in enumerate(lay.body_dof):
+        if d < 0:
+            lines += [f"    theta[{i}] = 0.0", f"    omega[{i}] = 0.0"]
+        else:
+            lines += [f"    theta[{i}] = p[{i}] * s[{d}]",
+                      f"    omega[{i}] = p[{i}] * s[{lay.ndof + d}]"]
+    return "\n".join(lines)
+
+
+def _literal_motion(lay):
+    nd, nb = lay.ndof, len(lay.bodies)
+    lines = ["    # equations of motion: dq/dt = v, M dv/dt = sum of ratio * tau over the bodies"]
+    for d in range(nd):
+        force = " + ".join(f"p[{i}] * tau[{i}]" for i, bd in enumerate(lay.body_dof) if bd == d)
+        lines += [f"    ds[{d}] = s[{nd + d}]", f"    ds[{nd + d}] = ({force}) * p[{nb + d}]"]
+    return "\n".join(lines)
+
+
 def _views(kb):
     """Arguments of a kernel call: constant views into the system's arrays."""
     x = f"{kb.x_off}:{kb.x_off + kb.x_len}"
@@ -143,7 +176,9 @@ def generate_source(lay):
     # ports are data (the index table), so that moving a block to other bodies, or
     # engaging another synchroniser of a gearbox, keeps the text
     port_at = port_slices(lay)
-    lines += ["", _JIT, "def rhs(t, s, p, ds, W, ix):", _BODIES,
+    literal = not switchable(lay.model)
+    bodies = _literal_bodies(lay) if literal else _BODIES
+    lines += ["", _JIT, "def rhs(t, s, p, ds, W, ix):", bodies,
               "    tau = W[2 * nb:3 * nb]",
               f"    Y = W[{lay.w_Y}:{lay.w_Y + lay.nY}]",
               f"    U = W[{lay.w_U}:{lay.w_U + lay.nU}]",
@@ -156,10 +191,11 @@ def generate_source(lay):
             kb = lay.kernels[j]
             lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
             lines.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
-    lines += [_MOTION.rstrip("\n"), *_ledger(lay), "", _JIT,
+    motion = _literal_motion(lay) if literal else _MOTION.rstrip("\n")
+    lines += [motion, *_ledger(lay), "", _JIT,
               "def clearances(t, s, p, W, ix, X, V, H):"]
     if lay.cgroups:
-        lines += [_BODIES]
+        lines += [bodies]
         c = 0
         for func, members in lay.cgroups:
             for j in members:

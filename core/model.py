@@ -14,7 +14,7 @@ Layout of a model file::
       steady: {body: flywheel, omega: 1000 rpm}   # every body at its kinematic speed
       hub: {theta: 0.001}                          # or per body (theta, omega)
     scenario: {t_end: 1 s, sample_rate: 10 kHz}
-    solver: {method: dopri5, rtol: 1e-6}
+    solver: {method: dopri5, rtol: 1e-7}
     record: all                                    # or a list of block.output names
 
 Every error names the file, the line and the field.
@@ -44,11 +44,12 @@ SCENARIO_FIELDS = {
 }
 
 SOLVER_FIELDS = {
-    "rtol": ("1", 1e-6, 0.0, True),
+    "rtol": ("1", 1e-7, 0.0, True),  # chosen by benchmarks/convergence.py
     "step": ("s", None, 0.0, True),
     "max_step": ("s", None, 0.0, True),
     "first_step": ("s", None, 0.0, True),
-    "max_step_fraction": ("1", 0.2, 0.0, False),  # 0: no contact step cap
+    # > 0: cap the step at this fraction of the shortest contact (0: no cap, the default)
+    "max_step_fraction": ("1", 0.0, 0.0, False),
     "angle_scale": ("rad", 1e-3, 0.0, True),
     "length_scale": ("m", 1e-3, 0.0, True),
     "speed_scale": ("rad/s", 1.0, 0.0, True),

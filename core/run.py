@@ -342,6 +342,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         "steps": int(run.istat[L.ST_STEPS]), "rejected": int(run.istat[L.ST_REJECTED]),
         "rhs_evaluations": int(run.istat[L.ST_RHS]), "events": int(run.istat[L.ST_EVENTS]),
         "event_locator_evaluations": int(run.istat[L.ST_LOCATE]),
+        "contact_changes": int(run.istat[L.ST_CROSSINGS]),
         "solve_time": t_solve, "write_time": write_s, "compile_time": compile_s,
         "cache": "hit" if cached else "miss", "wall_time": time.perf_counter() - t_wall0,
         "t_final": float(run.ctx[L.CTX_T]), "states": lay.n_states, "dofs": lay.ndof,

@@ -44,4 +44,6 @@ blocks:
 initial:
   steady: {body: flywheel, omega: 1500 rpm}
 scenario: {t_end: 0.2 s, sample_rate: 20 kHz}
-solver: {method: dopri5, rtol: 1e-6}
+# rattle's default error control (rtol 1e-7, speeds relative, no contact step cap),
+# chosen by the convergence study of the reference launch (benchmarks/convergence.py)
+solver: {method: dopri5}

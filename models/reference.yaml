@@ -198,4 +198,6 @@ initial:
   steady: {body: flywheel, omega: 1000 rpm}
 
 scenario: {t_end: 1.6 s, sample_rate: 10 kHz}
-solver: {method: dopri5, rtol: 1e-6}
+# rattle's default error control (rtol 1e-7, speeds relative, no contact step cap),
+# chosen by the convergence study of the reference launch (benchmarks/convergence.py)
+solver: {method: dopri5}

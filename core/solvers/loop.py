@@ -42,8 +42,8 @@ NCTX = 10
 # istat (int64 array)
 ST_STEPS, ST_REJECTED, ST_RHS, ST_EVENTS, ST_NSAMP, ST_NEV, ST_SAMPLE_K, ST_FAIL_STATE = (
     0, 1, 2, 3, 4, 5, 6, 7)
-ST_LOCATE = 8
-NSTAT = 9
+ST_LOCATE, ST_CROSSINGS = 8, 9
+NSTAT = 10
 # cfg (float64 array)
 CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL, CFG_BETA, CFG_PEAKS = 0, 1, 2, 3, 4, 5, 6
 NCFG = 7
@@ -143,6 +143,7 @@ def _close_contact(i, region, t_event, cl, cls):
 def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
     """Element i crosses the boundary of ``flank`` (+1 / -1) at t_ev: entry or exit."""
     entering = cl[i, 0] != flank
+    istat[ST_CROSSINGS] += 1  # every change of contact state, entries and exits
     _close_contact(i, cl[i, 0], t_ev, cl, cls)
     if not entering:
         cl[i, 0] = 0.0

@@ -24,8 +24,15 @@ blocks:
     backlash: 1.0e-4
   drag: {type: torque_source, torque: -0.08, connect: {flange: idler}}
 scenario: {t_end: 0.01, sample_rate: 10000}
-solver: {rtol: 1e-9}
+solver: {rtol: 1e-9, speed_error: absolute, max_step_fraction: 0.2}
 """
+# The precise settings (README, Numerics): these tests check single impacts against the
+# closed form to 1e-7 of the impact velocity Xdot = R_a omega_a - R_b omega_b, a difference
+# of pitch-line speeds ~75x larger. The defaults aim at impact statistics: relative speed
+# control leaves an Xdot error of about rtol R |omega| (3e-9 m/s here, 8e-8 of Xdot), and
+# without a step cap the flight is one long step whose dense output is read at the impact
+# (2.6e-7 of Xdot). speed_error absolute (1 rad/s) and a cap of 0.2 contact durations
+# resolve Xdot itself.
 
 
 def flight_initial(V0, X0, omega_p=100.0, Rp=0.03, Rg=0.04):

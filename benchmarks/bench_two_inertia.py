@@ -1,0 +1,221 @@
+"""The two-inertia rattle benchmark: rattle against scipy's solve_ivp and a hand-written
+numba DOPRI5, on the smallest model that rattles.
+
+Model: J1 = 0.01 and J2 = 0.001 kg m^2, base radii 30 mm, total backlash 0.1 mm, mesh
+k = 1e8 N/m and c = 200 N s/m (seed law); drive T1 = 20 + 15 sin(2 pi 50 t) N m on J1,
+drag T2 = -0.1 tanh(omega_2 / 1 rad/s) N m on J2; from rest; 1 s. Converged answer (PHYSICS
+notes of the project, and the tight run below): omega_1(1 s) = 1809.1032 rad/s, 117 contact
+changes (entries and exits).
+
+It measures, in one process (medians of ``--repeat``):
+- rattle's compiled loop (``simulate``, no file; ``solve_time`` is the integration alone);
+- a tight rattle run (rtol 1e-10): omega_1 and the contact changes of the converged answer;
+- ``scipy.integrate.solve_ivp`` RK45 with a numba-compiled right-hand side, rtol 1e-6 and
+  rattle's absolute tolerances (how a careful user would call it);
+- a hand-written numba DOPRI5 of the same equations with rattle's error test (no events,
+  no output): the floor for any framework.
+Figures of bdsim (4.4 s) and PathSim (2.7 s) on this model are from the project's earlier
+measurement; they are quoted, not rerun (neither is a dependency).
+
+Run: ``python benchmarks/bench_two_inertia.py [--repeat 7]``
+"""
+import argparse
+import math
+import os
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OMEGA1_REF = 1809.1032  # rad/s at t = 1 s
+CHANGES_REF = 117
+BDSIM_S, PATHSIM_S = 4.4, 2.7  # earlier measurement, same model
+
+MODEL = """\
+rattle: 1
+name: two_inertia
+plugins: [{plugin}]
+blocks:
+  J1: {{type: inertia, J: 0.01 kg m^2}}
+  J2: {{type: inertia, J: 0.001 kg m^2}}
+  mesh:
+    type: gear_mesh
+    connect: {{a: J1, b: J2}}
+    base_radius_a: 30 mm
+    base_radius_b: 30 mm
+    k: 1e8 N/m
+    c: 200 N s/m
+    backlash: 0.1 mm
+    law: seed
+  drive: {{type: sine_torque, connect: {{flange: J1}}, T0: 20 N m, A: 15 N m, f: 50 Hz}}
+  drag: {{type: tanh_drag, connect: {{flange: J2}}, T_c: 0.1 N m, omega_eps: 1 rad/s}}
+scenario: {{t_end: 1 s, sample_rate: 1 kHz}}
+solver: {{rtol: {rtol}}}
+"""
+
+J1, J2, R, HALF, K_M, C_M = 0.01, 0.001, 0.03, 0.05e-3, 1e8, 200.0
+
+
+def _numba_parts():
+    from numba import njit
+
+    @njit(cache=True, error_model="numpy")
+    def rhs(t, y, dy):
+        """y = (theta1, theta2, omega1, omega2); seed law F = k f(X) + c Xdot in contact."""
+        X = R * (y[0] - y[1])
+        Xd = R * (y[2] - y[3])
+        if X >= HALF:
+            F = K_M * (X - HALF) + C_M * Xd
+        elif X <= -HALF:
+            F = K_M * (X + HALF) + C_M * Xd
+        else:
+            F = 0.0
+        dy[0] = y[2]
+        dy[1] = y[3]
+        dy[2] = (20.0 + 15.0 * math.sin(2.0 * math.pi * 50.0 * t) - F * R) / J1
+        dy[3] = (F * R - 0.1 * math.tanh(y[3])) / J2
+
+    @njit(cache=True, error_model="numpy")
+    def f_ivp(t, y):
+        dy = np.empty(4)
+        rhs(t, y, dy)
+        return dy
+
+    @njit(cache=True, error_model="numpy")
+    def dopri5(y, t1, h, rtol, atol, rel, beta):
+        """Hand-written DOPRI5 with rattle's error test and PI control; returns steps."""
+        n = 4
+        k1 = np.empty(n)
+        k2 = np.empty(n)
+        k3 = np.empty(n)
+        k4 = np.empty(n)
+        k5 = np.empty(n)
+        k6 = np.empty(n)
+        k7 = np.empty(n)
+        yt = np.empty(n)
+        yn = np.empty(n)
+        t = 0.0
+        rhs(t, y, k1)
+        steps = 0
+        errold = 1e-4
+        expo = 0.2 - 0.75 * beta
+        rejected = False
+        while t < t1 - 1e-12:
+            h = min(h, t1 - t)
+            for i in range(n):
+                yt[i] = y[i] + h * 0.2 * k1[i]
+            rhs(t + 0.2 * h, yt, k2)
+            for i in range(n):
+                yt[i] = y[i] + h * (3 / 40 * k1[i] + 9 / 40 * k2[i])
+            rhs(t + 0.3 * h, yt, k3)
+            for i in range(n):
+                yt[i] = y[i] + h * (44 / 45 * k1[i] - 56 / 15 * k2[i] + 32 / 9 * k3[i])
+            rhs(t + 0.8 * h, yt, k4)
+            for i in range(n):
+                yt[i] = y[i] + h * (19372 / 6561 * k1[i] - 25360 / 2187 * k2[i]
+                                    + 64448 / 6561 * k3[i] - 212 / 729 * k4[i])
+            rhs(t + 8 / 9 * h, yt, k5)
+            for i in range(n):
+                yt[i] = y[i] + h * (9017 / 3168 * k1[i] - 355 / 33 * k2[i]
+                                    + 46732 / 5247 * k3[i] + 49 / 176 * k4[i]
+                                    - 5103 / 18656 * k5[i])
+            rhs(t + h, yt, k6)
+            for i in range(n):
+                yn[i] = y[i] + h * (35 / 384 * k1[i] + 500 / 1113 * k3[i] + 125 / 192 * k4[i]
+                                    - 2187 / 6784 * k5[i] + 11 / 84 * k6[i])
+            rhs(t + h, yn, k7)
+            err = 0.0
+            for i in range(n):
+                e = h * (71 / 57600 * k1[i] - 71 / 16695 * k3[i] + 71 / 1920 * k4[i]
+                         - 17253 / 339200 * k5[i] + 22 / 525 * k6[i] - 1 / 40 * k7[i])
+                sc = atol[i] + rtol * rel[i] * max(abs(y[i]), abs(yn[i]))
+                err += (e / sc) ** 2
+            err = math.sqrt(err / n)
+            if err <= 1.0:
+                t += h
+                for i in range(n):
+                    y[i] = yn[i]
+                    k1[i] = k7[i]
+                steps += 1
+                fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -expo
+                                                             * errold ** beta))
+                if rejected:
+                    fac = min(fac, 1.0)
+                errold = max(err, 1e-4)
+                h *= fac
+                rejected = False
+            else:
+                h *= max(0.2, 0.9 * err ** -expo)
+                rejected = True
+        return steps
+
+    return rhs, f_ivp, dopri5
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=7)
+    args = ap.parse_args()
+    from scipy.integrate import solve_ivp
+
+    from rattle.core.model import load_model
+    from rattle.core.run import prepare, simulate
+    from rattle.core.system import tolerances
+
+    plugin = os.path.join(HERE, "two_inertia_blocks.py")
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {}
+        for key, rtol in (("default", "1e-6"), ("tight", "1e-10")):
+            paths[key] = os.path.join(tmp, f"two_inertia_{key}.yaml")
+            with open(paths[key], "w") as fh:
+                fh.write(MODEL.format(plugin=plugin, rtol=rtol))
+        model = load_model(paths["default"])
+        tight = simulate(load_model(paths["tight"]))
+        simulate(model)  # compiles or loads
+        runs = [simulate(model) for _ in range(args.repeat)]
+        lay, _ = prepare(model)
+        atol, rel = tolerances(lay, model.solver)
+    i1 = lay.ndof + lay.body_dof[lay.body_index["J1"]]
+    st = runs[-1].stats
+    t_rattle = statistics.median(r.stats["solve_time"] for r in runs)
+    print(f"tight (rtol 1e-10): omega_1(1 s) = {tight.final_state[i1]:.7f} rad/s "
+          f"(converged {OMEGA1_REF}), {tight.stats['contact_changes']} contact changes "
+          f"(converged {CHANGES_REF}), {tight.stats['steps']} steps")
+    w1 = runs[-1].final_state[i1]
+    print(f"rattle (rtol 1e-6): {st['steps']} steps, {st['rejected']} rejected, "
+          f"{st['rhs_evaluations']} rhs, {st['contact_changes']} contact changes, "
+          f"omega_1 = {w1:.7f} rad/s (rel. error {abs(w1 / OMEGA1_REF - 1):.1e}); solve "
+          f"median {t_rattle * 1e3:.2f} ms ({t_rattle / st['steps'] * 1e9:.0f} ns per step)")
+
+    rhs, f_ivp, dopri5 = _numba_parts()
+    y0 = np.zeros(4)
+    # rattle's state order is (theta1, theta2, omega1, omega2, ledger...): same first four
+    a4, r4 = atol[:4].copy(), rel[:4].copy()
+    f_ivp(0.0, y0)
+    dopri5(y0.copy(), 1e-3, 1e-5, 1e-6, a4, r4, model.solver["beta"])
+    t_hand = []
+    for _ in range(args.repeat):
+        y = y0.copy()
+        t0 = time.perf_counter()
+        steps_hand = dopri5(y, 1.0, 1e-5, 1e-6, a4, r4, model.solver["beta"])
+        t_hand.append(time.perf_counter() - t0)
+    t_hand = statistics.median(t_hand)
+    print(f"hand-written numba DOPRI5 (no events, no output): {steps_hand} steps, omega_1 = "
+          f"{y[2]:.7f} rad/s, median {t_hand * 1e3:.2f} ms")
+    t_ivp = []
+    for _ in range(max(1, args.repeat // 2)):
+        t0 = time.perf_counter()
+        sol = solve_ivp(f_ivp, (0.0, 1.0), y0, method="RK45", rtol=1e-6, atol=a4)
+        t_ivp.append(time.perf_counter() - t0)
+    t_ivp = statistics.median(t_ivp)
+    print(f"solve_ivp RK45 (numba rhs, rtol 1e-6, rattle's atol): {sol.t.size - 1} steps, "
+          f"omega_1 = {sol.y[2, -1]:.7f} rad/s, median {t_ivp:.3f} s")
+    print(f"rattle vs solve_ivp: {t_ivp / t_rattle:.0f}x faster; vs the hand-written loop: "
+          f"{t_rattle / t_hand:.2f}x its time; vs bdsim {BDSIM_S / t_rattle:.0f}x, PathSim "
+          f"{PATHSIM_S / t_rattle:.0f}x (their earlier figures)")
+
+
+if __name__ == "__main__":
+    main()
