@@ -24,6 +24,7 @@ import sys
 import time
 
 from . import registry
+from .graph import movable_bodies
 from .ixtable import HEADER, port_slices
 from .cachedir import cache_root
 from .jit import materialize
@@ -71,36 +72,6 @@ from rattle.core.registry import load_kernel
 {header}
 """
 
-# body positions and speeds from the DOFs: theta_body = ratio * q (p[i] is body i's ratio)
-_BODIES = """\
-    nb = ix[IX_NB]
-    nd = ix[IX_ND]
-    bd = ix[IX_BDOF]
-    theta = W[0:nb]
-    omega = W[nb:2 * nb]
-    for i in range(nb):
-        d = ix[bd + i]
-        if d >= 0:
-            theta[i] = p[i] * s[d]
-            omega[i] = p[i] * s[nd + d]
-        else:
-            theta[i] = 0.0
-            omega[i] = 0.0"""
-
-_MOTION = """\
-    # equations of motion: dq/dt = v, M dv/dt = sum over the DOF's bodies of ratio * tau
-    for d in range(nd):
-        ds[d] = s[nd + d]
-        ds[nd + d] = 0.0
-    for i in range(nb):
-        d = ix[bd + i]
-        if d >= 0:
-            ds[nd + d] += p[i] * tau[i]
-    for d in range(nd):
-        ds[nd + d] *= p[nb + d]
-"""
-
-
 def _tree_sum(terms):
     """A balanced sum: its depth is log2(n), not n, so the adds do not wait on each other."""
     if not terms:
@@ -126,36 +97,43 @@ def _ledger(lay):
             f"    W[{ws + 3}] = s[{led + 1}]"]
 
 
-def switchable(model):
-    """Does a block of this model switch between a constraint and a kernel with its values
-    (a synchroniser: engaged or not)? Then which bodies share a DOF is data (the index
-    table), so that one compiled system serves every state of the switch; otherwise the DOF
-    map is written into the text, which makes a small model's rhs faster."""
-    from .block import Block
-
-    base = Block.constraint_ratio.__func__
-    return any(spec.cls.kernel is not None
-               and getattr(spec.cls.constraint_ratio, "__func__", None) is not base
-               for spec in model.blocks.values())
-
-
-def _literal_bodies(lay):
-    lines = [f"    nb = {len(lay.bodies)}", "    theta = W[0:nb]", "    omega = W[nb:2 * nb]"]
+def _bodies(lay, movable):
+    """Positions and speeds of the bodies from the DOFs: theta = ratio * q (p[i] is body
+    i's ratio). Written out for every body whose DOF never changes; read from the index
+    table for the movable ones (see graph.movable_bodies)."""
+    lines = [f"    nb = {len(lay.bodies)}", f"    nd = {lay.ndof}", "    theta = W[0:nb]",
+             "    omega = W[nb:2 * nb]"]
     for i, d in enumerate(lay.body_dof):
+        if i in movable:
+            continue
         if d < 0:
             lines += [f"    theta[{i}] = 0.0", f"    omega[{i}] = 0.0"]
         else:
             lines += [f"    theta[{i}] = p[{i}] * s[{d}]",
                       f"    omega[{i}] = p[{i}] * s[{lay.ndof + d}]"]
+    if movable:
+        lines += ["    bd = ix[IX_BDOF]",
+                  "    for k in range(ix[IX_MOVABLE], ix[IX_MOVABLE] + ix[IX_NMOVABLE]):",
+                  "        i = ix[k]",
+                  "        theta[i] = p[i] * s[ix[bd + i]]",
+                  "        omega[i] = p[i] * s[nd + ix[bd + i]]"]
     return "\n".join(lines)
 
 
-def _literal_motion(lay):
+def _motion(lay, movable):
+    """dq/dt = v; M dv/dt = sum of ratio * tau over the DOF's bodies (the movable bodies'
+    share added from the index table)."""
     nd, nb = lay.ndof, len(lay.bodies)
-    lines = ["    # equations of motion: dq/dt = v, M dv/dt = sum of ratio * tau over the bodies"]
+    lines = ["    # equations of motion"]
     for d in range(nd):
-        force = " + ".join(f"p[{i}] * tau[{i}]" for i, bd in enumerate(lay.body_dof) if bd == d)
-        lines += [f"    ds[{d}] = s[{nd + d}]", f"    ds[{nd + d}] = ({force}) * p[{nb + d}]"]
+        force = " + ".join(f"p[{i}] * tau[{i}]" for i, bd in enumerate(lay.body_dof)
+                           if bd == d and i not in movable) or "0.0"
+        lines += [f"    ds[{d}] = s[{nd + d}]", f"    ds[{nd + d}] = {force}"]
+    if movable:
+        lines += ["    for k in range(ix[IX_MOVABLE], ix[IX_MOVABLE] + ix[IX_NMOVABLE]):",
+                  "        i = ix[k]",
+                  "        ds[nd + ix[bd + i]] += p[i] * tau[i]"]
+    lines += [f"    ds[{nd + d}] *= p[{nb + d}]" for d in range(nd)]
     return "\n".join(lines)
 
 
@@ -176,8 +154,8 @@ def generate_source(lay):
     # ports are data (the index table), so that moving a block to other bodies, or
     # engaging another synchroniser of a gearbox, keeps the text
     port_at = port_slices(lay)
-    literal = not switchable(lay.model)
-    bodies = _literal_bodies(lay) if literal else _BODIES
+    movable = {lay.body_index[b] for b in movable_bodies(lay.model)}
+    bodies = _bodies(lay, movable)
     lines += ["", _JIT, "def rhs(t, s, p, ds, W, ix):", bodies,
               "    tau = W[2 * nb:3 * nb]",
               f"    Y = W[{lay.w_Y}:{lay.w_Y + lay.nY}]",
@@ -191,8 +169,7 @@ def generate_source(lay):
             kb = lay.kernels[j]
             lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
             lines.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
-    motion = _literal_motion(lay) if literal else _MOTION.rstrip("\n")
-    lines += [motion, *_ledger(lay), "", _JIT,
+    lines += [_motion(lay, movable), *_ledger(lay), "", _JIT,
               "def clearances(t, s, p, W, ix, X, V, H):"]
     if lay.cgroups:
         lines += [bodies]

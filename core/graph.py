@@ -85,6 +85,28 @@ class SystemGraph:
         return "\n".join(lines) + "\n"
 
 
+def switching_blocks(model):
+    """Blocks that are a rigid constraint or a kernel depending on their values (a
+    synchroniser: engaged or open)."""
+    from .block import Block
+
+    base = Block.constraint_ratio.__func__
+    return [name for name, spec in model.blocks.items()
+            if spec.cls.kernel is not None
+            and getattr(spec.cls.constraint_ratio, "__func__", None) is not base]
+
+
+def movable_bodies(model):
+    """Bodies whose degree of freedom depends on the state of a switching block: every port
+    body of such a block but its first (a synchroniser's gear joins its hub's DOF when
+    engaged and has its own when open)."""
+    out = set()
+    for name in switching_blocks(model):
+        spec = model.blocks[name]
+        out.update(spec.connect[p.name] for p in spec.cls.ports[1:])
+    return out
+
+
 def build_graph(model):
     """Check the topology of a model and merge rigidly joined bodies into DOFs."""
     errors = []
@@ -171,7 +193,17 @@ def build_graph(model):
         dofs.append(d)
         for n in names:
             body_dof[n] = d
-    free = [d for d in dofs if d.index >= 0]
+    # DOF numbering: those holding a body that stays where it is whatever a switching
+    # block does (see movable_bodies) first, in file order; then the DOFs of movable bodies
+    # only. Engaging another synchroniser then leaves every number of the first kind alone.
+    movable = movable_bodies(model)
+    order_of = {n: i for i, n in enumerate(bodies)}
+
+    def rank(d):
+        fixed_part = [order_of[b] for b in d.bodies if b not in movable]
+        return (0, min(fixed_part)) if fixed_part else (1, min(order_of[b] for b in d.bodies))
+
+    free = sorted((d for d in dofs if d.index >= 0), key=rank)
     for i, d in enumerate(free):
         d.index = i
     dofs = free + [d for d in dofs if d.index < 0]

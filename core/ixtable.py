@@ -4,22 +4,23 @@ Two things keep the generated system (:mod:`rattle.core.codegen`) shared between
 
 - The evaluation order is canonical: by signal level, then block type, then the model's
   order. So the text does not depend on the order in which a file lists its blocks.
-- Which bodies a block acts on, and which degree of freedom (DOF) each body belongs to, are
-  data: this table, read at run time. So the text does not depend on the connections, nor on
-  the gear a gearbox is in (engaging another synchroniser only changes which bodies share a
-  DOF). Offsets into the parameter, state and output arrays stay literal constants in the
-  text: they let LLVM fold every address, which makes the rhs about 20 % faster than reading
-  them from here too.
+- Which bodies a block acts on, and the DOF of each body that a switching block can move
+  (a synchroniser's gear), are data: this table, read at run time. So the text does not
+  depend on the connections, nor on the gear a gearbox is in. Everything else (offsets into
+  the parameter, state and output arrays, the DOF of every other body) is a literal
+  constant in the text, which lets LLVM fold the addresses: reading them from here too made
+  the reference rhs about 20 % (offsets) and 11 % (the DOF map) slower.
 
 Layout of the table (int64)::
 
     header      HEADER fields
-    bdof[nb]    the DOF of every body (-1: fixed)
+    bdof[nb]    the DOF of every body (a fixed body: 0, with ratio 0 in the parameters)
     ports       the body index of every port of every kernel block, block by block
+    movable     the bodies whose DOF depends on a switching block (graph.movable_bodies)
 """
 import numpy as np
 
-HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports")
+HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports", "movable", "nmovable")
 IX = {name: i for i, name in enumerate(HEADER)}
 
 
@@ -74,10 +75,16 @@ def build_table(lay):
     ix[IX["w_Y"]] = lay.w_Y
     ix[IX["nY"]] = lay.nY
     ix[IX["bdof"]] = len(ix)
-    ix += list(lay.body_dof)
+    ix += [max(d, 0) for d in lay.body_dof]
     ix[IX["ports"]] = len(ix)
     for kb in lay.kernels:
         ix += list(kb.ports)
+    from .graph import movable_bodies
+
+    movable = sorted(lay.body_index[b] for b in movable_bodies(lay.model))
+    ix[IX["movable"]] = len(ix)
+    ix[IX["nmovable"]] = len(movable)
+    ix += movable
     return np.asarray(ix, dtype=np.int64)
 
 
