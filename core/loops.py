@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from numba import types
-from numba.core.types import FunctionType
+from numba.core.types.function_type import FunctionType, WrapperAddressProtocol
 
 from .cachedir import cache_root
 from .ixtable import HEADER
@@ -46,6 +46,26 @@ _ADVANCE = (RHS, CLEARANCES, _a1, _i1, _a1, _a1, _a2, _a1, _a1, _i1, _a1, _a1, _
             _a1, _a2, _a2, _i1, _a1, _i1, _i1, _a1, _a2, _a2, _a1, _a1)
 _START = (RHS, _f8, _a1, _a1, _a1, _i1, _a2)
 _INIT_CLEARANCES = (CLEARANCES, _f8, _a1, _a1, _a1, _i1, _a2, _a1, _a2)
+
+
+class Compiled(WrapperAddressProtocol):
+    """A compiled model function handed to the loop by its address, resolved once.
+
+    Passing the numba dispatcher itself works too, but numba then looks the address up
+    again at every call of the loop (about 0.4 ms: it dominated a sweep run's overhead)."""
+
+    def __init__(self, dispatcher, sig):
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self.dispatcher = dispatcher  # keeps the machine code alive
+        self._sig = sig
+        self._address = _get_wrapper_address(dispatcher, sig)
+
+    def __wrapper_address__(self):
+        return self._address
+
+    def signature(self):
+        return self._sig
 
 
 def loop_source(method):

@@ -194,14 +194,16 @@ class Integration:
         wk = np.zeros((L.NWK, n))
         self.wc = np.zeros((L.NWC, max(ncl, 1)))
         D = np.zeros((loop.ND, n))
-        self.args = (mod.rhs, mod.clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
+        rhs = loops.Compiled(mod.rhs, loops.RHS_SIG)
+        clearances = loops.Compiled(mod.clearances, loops.CLEARANCES_SIG)
+        self.args = (rhs, clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
                      self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
                      self.out_sig, rec_idx, self.ev_t, self.ev_pair, self.ev_flank, self.ev_v,
                      self.cl, self.cls, self.peak_max, self.peak_min)
-        loop.start(mod.rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
+        loop.start(rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
         self.istat[L.ST_RHS] += 1
         if ncl:
-            loop.init_clearances(mod.clearances, t0, self.y, self.p, self.W, lay.ix, self.cl,
+            loop.init_clearances(clearances, t0, self.y, self.p, self.W, lay.ix, self.cl,
                                  cfg, self.wc)
 
     def advance(self):
@@ -256,19 +258,23 @@ def _progress_bar(model, t0, t1):
 
 
 def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
-             compression=None):
+             compression=None, record=None):
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
 
     The file is first written as ``OUT.part`` and renamed when the run completes, so an
     earlier result of the same name survives a failed run. ``keep=False`` (with ``out``)
     keeps no copy of the samples in memory: the result's signals and states are read from
     the file when asked for, and the memory stays flat however long the run.
-    ``compression``: ``gzip`` (level 1, the default), ``lzf`` or ``none``.
+    ``keep="signals"`` keeps the recorded signals but not the state vector (a sweep's
+    worker: its metrics need a few signals of a long run).
+    ``compression``: ``gzip`` (level 1, the default), ``lzf`` or ``none``. ``record``
+    replaces the model's list of recorded signals (names; unknown ones are ignored).
     """
     from .. import __version__
 
     version = version or __version__
-    keep = keep or out is None
+    keep_states = keep is True or (out is None and keep != "signals")
+    keep = keep is not False or out is None
     t_wall0 = time.perf_counter()
     sc = dict(model.scenario)
     sv = model.solver
@@ -279,7 +285,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", model.file,
                          None, "scenario.t_end")
     lay, mod = prepare(model)
-    recorded = _recorded(lay, model.record)
+    recorded = (_recorded(lay, model.record) if record is None
+                else [lay.signals[n] for n in record if n in lay.signals])
     loop, compile_s, cached = compile_model(mod, sv["method"])
     run = Integration(lay, mod, loop, sv, t0, t1, 1.0 / sc["sample_rate"], recorded)
     ncl = len(lay.clearances)
@@ -310,7 +317,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                 raise RuntimeError("internal error: the solver made no progress")
             samples, evs = run.take_chunk()
             if keep:
-                chunks.append(samples)
+                chunks.append(samples if keep_states else (samples[0], None, samples[2]))
             if writer:
                 writer.submit(samples, evs)
             for t_ev, pair, flank, v in zip(*evs):
@@ -379,11 +386,17 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     units = {**{s.name: s.unit for s in recorded}, **dict(zip(lay.state_names, lay.state_units))}
     if keep:
         tt = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0)
-        yy = np.concatenate([c[1] for c in chunks]) if chunks else np.zeros((0, lay.n_states))
         ss = (np.concatenate([c[2] for c in chunks]) if chunks
               else np.zeros((0, len(recorded))))
         signals = {s.name: ss[:, j] for j, s in enumerate(recorded)}
-        states = {nm: yy[:, j] for j, nm in enumerate(lay.state_names)}
+        if keep_states:
+            yy = (np.concatenate([c[1] for c in chunks]) if chunks
+                  else np.zeros((0, lay.n_states)))
+            states = {nm: yy[:, j] for j, nm in enumerate(lay.state_names)}
+        elif out is not None:
+            states = FileSeries(str(out), "states", lay.state_names)
+        else:
+            states = {}
     else:
         import h5py
 

@@ -68,6 +68,17 @@ def metric_units(result):
     return units
 
 
+def _needed_signals(model, task):
+    """The recorded signals a run needs: each clearance pair's force and contact state (the
+    rattle metrics), plus the saved series (all recorded signals for ``save_series: true``)."""
+    which = task.get("series")
+    if which is True:
+        return None  # the model's own record list
+    names = [f"{name}.{o}" for name, spec in model.blocks.items()
+             if spec.cls.clearance_kernel is not None for o in ("force", "contact")]
+    return names + [n for n in (which or ()) if n not in names]
+
+
 def _series(result, which):
     """The time series a run sends back when save_series is on."""
     names = list(result.signals) if which is True else list(which)
@@ -91,7 +102,9 @@ def run_one(task):
     try:
         model = load_model(task["model_file"], text=task["model_text"],
                            overrides=task["overrides"], filename=task["model_file"])
-        res = simulate(model)
+        # keep only what the metrics and the asked series need, not a full copy of a
+        # long run (the state vector and every output at the sample rate)
+        res = simulate(model, keep="signals", record=_needed_signals(model, task))
         out["metrics"] = run_metrics(res, task.get("metrics"))
         out["solve_time"] = float(res.stats["solve_time"])
         out["steps"] = int(res.stats["steps"])
