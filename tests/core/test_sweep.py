@@ -360,9 +360,10 @@ def test_resume_after_the_process_was_killed(folder):
     import subprocess
     import time
 
+    # runs long enough (5 s each) that the study is still going when it is killed
     path = study_file(folder, """\
         model: pair.yaml
-        t_end: 0.3 s
+        t_end: 5 s
         vary:
           mesh.backlash: {linspace: [0.06 mm, 0.14 mm], num: 60}
         metrics: [mesh.impacts, final.*]
