@@ -3,7 +3,7 @@
 The same equations as the framework's generated system (spring-dampers, gear meshes with
 the no_pull law, constant and tabulated torques), written as one flat right-hand side
 with the parameters in a few arrays, and the same DOPRI5 step, error norm (per-state
-absolute scales) and step cap, but no contact-event location and no outputs: what a careful
+absolute scales, PI control) and step cap, but no contact-event location and no outputs: what a careful
 engineer would write by hand for this one model. It measures the framework's overhead.
 """
 import math
@@ -86,9 +86,17 @@ def ivp_rhs(arr, n):
 
 @njit(cache=True, error_model="numpy")
 def dopri5(y, t0, t1, h, hmax, rtol, atol, rel, springs, meshes, consts, tab, eng, ratio, dof,
-           invm, nd, nb):
-    """Integrate in place; returns (steps, rejected, rhs evaluations)."""
+           invm, nd, nb, beta=0.04):
+    """Integrate in place with rattle's error test (states with atol = inf outside the
+    norm) and PI step control; returns (steps, rejected, rhs evaluations)."""
     n = y.size
+    n_ctrl = 0
+    for i in range(n):
+        if math.isfinite(atol[i]):
+            n_ctrl += 1
+    expo = 0.2 - 0.75 * beta
+    errold = 1e-4
+    last_rejected = False
     k1 = np.empty(n)
     k2 = np.empty(n)
     k3 = np.empty(n)
@@ -135,17 +143,24 @@ def dopri5(y, t0, t1, h, hmax, rtol, atol, rel, springs, meshes, consts, tab, en
                      - 17253 / 339200 * k5[i] + 22 / 525 * k6[i] - 1 / 40 * k7[i])
             sc = atol[i] + rtol * rel[i] * max(abs(y[i]), abs(yn[i]))
             err += (e / sc) ** 2
-        err = math.sqrt(err / n)
+        err = math.sqrt(err / n_ctrl)
         if err <= 1.0:
             t += h
             for i in range(n):
                 y[i] = yn[i]
                 k1[i] = k7[i]
             steps += 1
-            h *= min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else 5.0
+            fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -expo
+                                                         * errold ** beta))
+            if last_rejected:
+                fac = min(fac, 1.0)
+            errold = max(err, 1e-4)
+            h *= fac
+            last_rejected = False
         else:
             rejected += 1
-            h *= max(0.2, 0.9 * err ** -0.2) if err == err else 0.2
+            h *= min(1.0, max(0.2, 0.9 * err ** -expo)) if err == err else 0.2
+            last_rejected = True
             if h < 1e-14:
                 break
     return steps, rejected, nfev

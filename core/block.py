@@ -1,8 +1,9 @@
 """Typed base classes of every block, built-in or plugin.
 
 A block type states only its own law, like a Modelica component: its ports, parameters,
-internal states, outputs and a numba-compiled kernel. The system assembler
-(:mod:`rattle.core.codegen`) calls every kernel with constant indices.
+internal states, outputs and a numba-compiled kernel (decorated with
+:data:`rattle.core.jit.jit`). The system assembler (:mod:`rattle.core.codegen`) calls every
+kernel with views into the system's arrays at constant offsets.
 
 Kernel signature (all arrays float64 except ``ports``)::
 

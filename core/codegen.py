@@ -145,6 +145,65 @@ def _views(kb):
             f"E[{kb.e_off}:{kb.e_off + 3}]")
 
 
+def _affine_group(lay, members):
+    """For a group of blocks laid out at equal strides (same parameter, state, input and
+    output lengths, same wiring shape), the start and stride of every offset; else None.
+
+    Such a group is called in a loop over its members instead of one call site each: one
+    inlined copy of the kernel instead of n keeps the rhs small enough for LLVM to compile
+    quickly (the reference rhs: 6 s -> 2 s), at nearly the same speed."""
+    kbs = [lay.kernels[j] for j in members]
+    if len(kbs) < 3:
+        return None
+    first = kbs[0]
+    fields = ("p_off", "x_off", "u_off", "y_off", "e_off")
+    lengths = ("p_len", "x_len", "u_len", "y_len")
+    if any(getattr(kb, f) != getattr(first, f) for kb in kbs for f in lengths):
+        return None
+    if any(len(kb.ports) != len(first.ports) or len(kb.wires) != len(first.wires)
+           for kb in kbs):
+        return None
+    out = {}
+    for f in fields:
+        step = getattr(kbs[1], f) - getattr(first, f)
+        if any(getattr(kb, f) != getattr(first, f) + i * step for i, kb in enumerate(kbs)):
+            return None
+        out[f] = (getattr(first, f), step)
+    wires = []
+    for w in range(len(first.wires)):
+        ys = [kb.wires[w][1] for kb in kbs]
+        ystep = ys[1] - ys[0]
+        if any(y != ys[0] + i * ystep for i, y in enumerate(ys)):
+            return None
+        wires.append((first.wires[w][0] - first.u_off, ys[0], ystep))
+    out["wires"] = wires
+    return out
+
+
+def _loop_call(lay, alias, members, aff, port_first):
+    """A loop over the members of an affine group (see _affine_group)."""
+    kb = lay.kernels[members[0]]
+    npt = len(kb.ports)
+
+    def at(field, length):
+        start, step = aff[field]
+        lo = f"{start} + {step} * j" if step else f"{start}"
+        return f"{lo}:{lo} + {length}"
+
+    lines = [f"    for j in range({len(members)}):"]
+    for du, y0, ystep in aff["wires"]:
+        u0, ustep = aff["u_off"]
+        ui = f"{u0 + du} + {ustep} * j" if ustep else f"{u0 + du}"
+        yi = f"{y0} + {ystep} * j" if ystep else f"{y0}"
+        lines.append(f"        U[{ui}] = Y[{yi}]")
+    x = at("x_off", kb.x_len)
+    lines.append(
+        f"        {alias}(t, theta, omega, ix[{port_first} + {npt} * j:{port_first} + "
+        f"{npt} * j + {npt}], p[{at('p_off', kb.p_len)}], s[{x}], ds[{x}], "
+        f"U[{at('u_off', kb.u_len)}], Y[{at('y_off', kb.y_len)}], tau, E[{at('e_off', 3)}])")
+    return lines
+
+
 def generate_source(lay):
     """The text of the system module of this layout, and its hash."""
     imports, refs, kern_hashes = _kernel_aliases(lay)
@@ -165,6 +224,11 @@ def generate_source(lay):
               "        tau[i] = 0.0"]
     for func, members in lay.groups:
         lines.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
+        aff = _affine_group(lay, members)
+        if aff is not None:
+            first = int(port_at[members[0]].split("[")[1].split(":")[0])
+            lines += _loop_call(lay, refs[id(func)], members, aff, first)
+            continue
         for j in members:
             kb = lay.kernels[j]
             lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
