@@ -100,20 +100,6 @@ def main():
         first = simulate(model)
         print(f"first run: compile/cache {first.stats['compile_time']:.2f} s "
               f"({first.stats['cache']}), solve {first.stats['solve_time']:.3f} s")
-        solves = []
-        for _ in range(args.repeat):
-            r = simulate(model)
-            solves.append(r.stats["solve_time"])
-        st = r.stats
-        print(f"rattle: {st['steps']} steps, {st['rejected']} rejected, {st['rhs_evaluations']} "
-              f"rhs, {st['events']} impacts; solve median {statistics.median(solves):.3f} s "
-              f"(runs: {', '.join(f'{s:.3f}' for s in solves)})")
-        # second `rattle run` of the same topology in a fresh process: compile/cache phase
-        out = subprocess.run([sys.executable, "-m", "rattle", "run", path, "-o",
-                              os.path.join(tmp, "r.h5"), "--set", "clutch.k=720"],
-                             capture_output=True, text=True)
-        line = [l for l in out.stdout.splitlines() if l.startswith("time:")]
-        print("second `rattle run` (fresh process):", line[0] if line else out.stdout + out.stderr)
         lay, _ = prepare(model)
         y0 = initial_state(lay)
         atol, rel = tolerances(lay, model.solver)
@@ -124,17 +110,30 @@ def main():
         args_m = (arr["springs"], arr["meshes"], arr["consts"], arr["tab"], arr["eng"],
                   arr["ratio"], arr["dof"], arr["invm"], arr["nd"], arr["nb"])
         mono.dopri5(y0.copy(), 0.0, 1e-4, 1e-6, hmax, 1e-6, atol, rel, *args_m)  # compile
-        mono_times = []
-        for _ in range(args.repeat):
+        solves, mono_times = [], []
+        for _ in range(args.repeat):  # alternating: the shared machine's speed drifts
+            r = simulate(model)
+            solves.append(r.stats["solve_time"])
             y = y0.copy()
             t0 = time.perf_counter()
             steps, rej, nfev = mono.dopri5(y, 0.0, args.t_end, 1e-6, hmax, 1e-6, atol, rel,
                                            *args_m)
             mono_times.append(time.perf_counter() - t0)
+        st = r.stats
+        print(f"rattle: {st['steps']} steps, {st['rejected']} rejected, {st['rhs_evaluations']} "
+              f"rhs, {st['events']} impacts; solve median / best {statistics.median(solves):.3f}"
+              f" / {min(solves):.3f} s")
         t_mono = statistics.median(mono_times)
         print(f"monolithic numba DOPRI5 (no events, no output): {steps} steps, {rej} rejected, "
-              f"{nfev} rhs; median {t_mono:.3f} s; framework / monolithic = "
-              f"{statistics.median(solves) / t_mono:.2f}")
+              f"{nfev} rhs; median / best {t_mono:.3f} / {min(mono_times):.3f} s; framework / "
+              f"monolithic = {statistics.median(solves) / t_mono:.2f} (medians), "
+              f"{min(solves) / min(mono_times):.2f} (bests)")
+        # second `rattle run` of the same topology in a fresh process: compile/cache phase
+        out = subprocess.run([sys.executable, "-m", "rattle", "run", path, "-o",
+                              os.path.join(tmp, "r.h5"), "--set", "clutch.k=720"],
+                             capture_output=True, text=True)
+        line = [l for l in out.stdout.splitlines() if l.startswith("time:")]
+        print("second `rattle run` (fresh process):", line[0] if line else out.stdout + out.stderr)
         if args.skip_scipy:
             return
         f = mono.ivp_rhs(arr, y0.size)

@@ -1,6 +1,8 @@
 """What the framework costs over a hand-written model, on the reference launch.
 
-In one process, alternating, medians of ``--repeat`` (the machine is shared):
+In one process, alternating run by run, ``--repeat`` times; the median and the best (the
+machine is shared and its speed drifts: the best run estimates the uncontended time, the
+ratios of the bests are the steadiest figure):
 - the monolithic hand-written rhs and DOPRI5 of ``monolithic_reference.py`` (no events,
   no output, no energy ledger), with rattle's error test and step control;
 - rattle's compiled loop (``solve_time``: the integration alone), by default and with what a
@@ -95,12 +97,14 @@ def main():
             times[name].append(t)
             counts[name] = (steps, nfev)
     base = statistics.median(times["monolithic"])
-    print(f"reference launch, {args.t_end} s, rtol {sv['rtol']:g}, median of {args.repeat}:")
+    best = min(times["monolithic"])
+    print(f"reference launch, {args.t_end} s, rtol {sv['rtol']:g}, {args.repeat} runs each "
+          f"(median / best; ratio to the monolithic's median / best):")
     for name, ts in times.items():
-        t = statistics.median(ts)
+        t, b = statistics.median(ts), min(ts)
         steps, nfev = counts[name]
-        print(f"  {name:<56} {t * 1e3:8.1f} ms  {steps:7d} steps {nfev:8d} rhs  "
-              f"{t / base:5.2f}x  ({t / nfev * 1e9:.0f} ns per rhs incl. the step)")
+        print(f"  {name:<56} {t * 1e3:7.1f} / {b * 1e3:7.1f} ms  {steps:7d} steps "
+              f"{nfev:8d} rhs  {t / base:5.2f}x / {b / best:5.2f}x")
 
     p = lay.p.copy()
     W = initial_work(lay)

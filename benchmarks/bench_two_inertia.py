@@ -7,7 +7,8 @@ drag T2 = -0.1 tanh(omega_2 / 1 rad/s) N m on J2; from rest; 1 s. Converged answ
 notes of the project, and the tight run below): omega_1(1 s) = 1809.1032 rad/s, 117 contact
 changes (entries and exits).
 
-It measures, in one process (medians of ``--repeat``):
+It measures, in one process (``--repeat`` runs each, alternating; the median and the best,
+since the shared machine's speed drifts):
 - rattle's compiled loop (``simulate``, no file; ``solve_time`` is the integration alone);
 - a tight rattle run (rtol 1e-10): omega_1 and the contact changes of the converged answer;
 - ``scipy.integrate.solve_ivp`` RK45 with a numba-compiled right-hand side, rtol 1e-6 and
@@ -174,12 +175,29 @@ def main():
         model = load_model(paths["default"])
         tight = simulate(load_model(paths["tight"]))
         simulate(model)  # compiles or loads
-        runs = [simulate(model) for _ in range(args.repeat)]
         lay, _ = prepare(model)
         atol, rel = tolerances(lay, model.solver)
+        rhs, f_ivp, dopri5 = _numba_parts()
+        y0 = np.zeros(4)
+        # rattle's state order is (theta1, theta2, omega1, omega2, ledger...): same first four
+        a4, r4 = atol[:4].copy(), rel[:4].copy()
+        f_ivp(0.0, y0)
+        dopri5(y0.copy(), 1e-3, 1e-5, 1e-6, a4, r4, model.solver["beta"])
+        runs, t_hand, t_ivp = [], [], []
+        for k in range(args.repeat):
+            runs.append(simulate(model))
+            y = y0.copy()
+            t0 = time.perf_counter()
+            steps_hand = dopri5(y, 1.0, 1e-5, 1e-6, a4, r4, model.solver["beta"])
+            t_hand.append(time.perf_counter() - t0)
+            if k % 3 == 0:
+                t0 = time.perf_counter()
+                sol = solve_ivp(f_ivp, (0.0, 1.0), y0, method="RK45", rtol=1e-6, atol=a4)
+                t_ivp.append(time.perf_counter() - t0)
     i1 = lay.ndof + lay.body_dof[lay.body_index["J1"]]
     st = runs[-1].stats
-    t_rattle = statistics.median(r.stats["solve_time"] for r in runs)
+    solves = [r.stats["solve_time"] for r in runs]
+    t_rattle, b_rattle = statistics.median(solves), min(solves)
     print(f"tight (rtol 1e-10): omega_1(1 s) = {tight.final_state[i1]:.7f} rad/s "
           f"(converged {OMEGA1_REF}), {tight.stats['contact_changes']} contact changes "
           f"(converged {CHANGES_REF}), {tight.stats['steps']} steps")
@@ -187,33 +205,16 @@ def main():
     print(f"rattle (rtol 1e-6): {st['steps']} steps, {st['rejected']} rejected, "
           f"{st['rhs_evaluations']} rhs, {st['contact_changes']} contact changes, "
           f"omega_1 = {w1:.7f} rad/s (rel. error {abs(w1 / OMEGA1_REF - 1):.1e}); solve "
-          f"median {t_rattle * 1e3:.2f} ms ({t_rattle / st['steps'] * 1e9:.0f} ns per step)")
-
-    rhs, f_ivp, dopri5 = _numba_parts()
-    y0 = np.zeros(4)
-    # rattle's state order is (theta1, theta2, omega1, omega2, ledger...): same first four
-    a4, r4 = atol[:4].copy(), rel[:4].copy()
-    f_ivp(0.0, y0)
-    dopri5(y0.copy(), 1e-3, 1e-5, 1e-6, a4, r4, model.solver["beta"])
-    t_hand = []
-    for _ in range(args.repeat):
-        y = y0.copy()
-        t0 = time.perf_counter()
-        steps_hand = dopri5(y, 1.0, 1e-5, 1e-6, a4, r4, model.solver["beta"])
-        t_hand.append(time.perf_counter() - t0)
-    t_hand = statistics.median(t_hand)
+          f"median / best {t_rattle * 1e3:.2f} / {b_rattle * 1e3:.2f} ms")
+    h_med, h_best = statistics.median(t_hand), min(t_hand)
     print(f"hand-written numba DOPRI5 (no events, no output): {steps_hand} steps, omega_1 = "
-          f"{y[2]:.7f} rad/s, median {t_hand * 1e3:.2f} ms")
-    t_ivp = []
-    for _ in range(max(1, args.repeat // 2)):
-        t0 = time.perf_counter()
-        sol = solve_ivp(f_ivp, (0.0, 1.0), y0, method="RK45", rtol=1e-6, atol=a4)
-        t_ivp.append(time.perf_counter() - t0)
-    t_ivp = statistics.median(t_ivp)
+          f"{y[2]:.7f} rad/s, median / best {h_med * 1e3:.2f} / {h_best * 1e3:.2f} ms")
+    i_med, i_best = statistics.median(t_ivp), min(t_ivp)
     print(f"solve_ivp RK45 (numba rhs, rtol 1e-6, rattle's atol): {sol.t.size - 1} steps, "
-          f"omega_1 = {sol.y[2, -1]:.7f} rad/s, median {t_ivp:.3f} s")
-    print(f"rattle vs solve_ivp: {t_ivp / t_rattle:.0f}x faster; vs the hand-written loop: "
-          f"{t_rattle / t_hand:.2f}x its time; vs bdsim {BDSIM_S / t_rattle:.0f}x, PathSim "
+          f"omega_1 = {sol.y[2, -1]:.7f} rad/s, median / best {i_med:.3f} / {i_best:.3f} s")
+    print(f"rattle vs solve_ivp: {i_med / t_rattle:.0f}x (medians), {i_best / b_rattle:.0f}x "
+          f"(bests); rattle / hand-written loop: {t_rattle / h_med:.2f}x / "
+          f"{b_rattle / h_best:.2f}x; vs bdsim {BDSIM_S / t_rattle:.0f}x, PathSim "
           f"{PATHSIM_S / t_rattle:.0f}x (their earlier figures)")
 
 
