@@ -160,9 +160,10 @@ def _affine_group(lay, members):
     lengths = ("p_len", "x_len", "u_len", "y_len")
     if any(getattr(kb, f) != getattr(first, f) for kb in kbs for f in lengths):
         return None
-    if any(len(kb.ports) != len(first.ports) or len(kb.wires) != len(first.wires)
-           for kb in kbs):
-        return None
+    shape = [u - first.u_off for u, _ in first.wires]
+    if any(len(kb.ports) != len(first.ports)
+           or [u - kb.u_off for u, _ in kb.wires] != shape for kb in kbs):
+        return None  # the same inputs must be wired in every member
     out = {}
     for f in fields:
         step = getattr(kbs[1], f) - getattr(first, f)
@@ -222,29 +223,41 @@ def generate_source(lay):
               f"    E = W[{lay.w_E}:{lay.w_E + lay.nE}]",
               "    for i in range(nb):",
               "        tau[i] = 0.0"]
+    # an exception in a kernel cannot cross the loop's function pointer: it is caught here
+    # and the loop stops, naming the block (W[w_err] = 1 + its number)
+    lines += ["    k = -1", "    try:"]
+    calls = []
     for func, members in lay.groups:
-        lines.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
+        calls.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
         aff = _affine_group(lay, members)
         if aff is not None:
             first = int(port_at[members[0]].split("[")[1].split(":")[0])
-            lines += _loop_call(lay, refs[id(func)], members, aff, first)
+            loop = _loop_call(lay, refs[id(func)], members, aff, first)
+            calls += [loop[0], f"        k = {members[0]} + j", *loop[1:]]
             continue
         for j in members:
             kb = lay.kernels[j]
-            lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
-            lines.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
+            calls.append(f"    k = {j}")
+            calls += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
+            calls.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
+    lines += ["    " + c for c in calls] or ["        pass"]
+    lines += ["    except Exception:",
+              f"        W[{lay.nW - 1}] = 1.0 + k",
+              "        return"]
     lines += [_motion(lay, movable), *_ledger(lay), "", _JIT,
               "def clearances(t, s, p, W, ix, X, V, H):"]
     if lay.cgroups:
-        lines += [bodies]
+        lines += [bodies, "    k = -1", "    try:"]
         c = 0
         for func, members in lay.cgroups:
             for j in members:
                 kb = lay.kernels[j]
-                lines.append(f"    X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
+                lines.append(f"        k = {j}")
+                lines.append(f"        X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
                              f"{port_at[j]}, "
                              f"p[{kb.p_off}:{kb.p_off + kb.p_len}])")
                 c += 1
+        lines += ["    except Exception:", f"        W[{lay.nW - 1}] = 1.0 + k"]
     else:
         lines.append("    return")
     text = "\n".join(lines) + "\n"

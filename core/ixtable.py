@@ -20,7 +20,8 @@ Layout of the table (int64)::
 """
 import numpy as np
 
-HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports", "movable", "nmovable")
+HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports", "movable", "nmovable",
+          "w_err")
 IX = {name: i for i, name in enumerate(HEADER)}
 
 
@@ -74,6 +75,7 @@ def build_table(lay):
     ix[IX["ncl"]] = len(lay.clearances)
     ix[IX["w_Y"]] = lay.w_Y
     ix[IX["nY"]] = lay.nY
+    ix[IX["w_err"]] = lay.nW - 1
     ix[IX["bdof"]] = len(ix)
     ix += [max(d, 0) for d in lay.body_dof]
     ix[IX["ports"]] = len(ix)

@@ -45,6 +45,10 @@ class LazyJit:
         return materialize(self)(*args, **kwargs)
 
     def __getattr__(self, name):
+        # only for attributes of the dispatcher; never for dunders or before __init__ ran
+        # (copy, pickle and hasattr probes must not recurse or import numba)
+        if name.startswith("__") or "dispatcher" not in self.__dict__:
+            raise AttributeError(name)
         return getattr(materialize(self), name)
 
     def __repr__(self):

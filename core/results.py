@@ -171,16 +171,17 @@ class ResultWriter:
             self.append_events(*events)
             self.write_time += time.perf_counter() - t0
             return
+        if self.error is not None:
+            return  # the writer failed: the main thread reports it and stops the run
         self._queue.put((samples, events))
 
     def drain(self):
-        """Wait until every queued chunk is written; raise the writer's error, if any."""
+        """Wait until every queued chunk is written; return the writer's error, or None."""
         if self._thread is not None:
             self._queue.put(None)
             self._thread.join()
             self._thread = None
-        if self.error is not None:
-            raise self.error
+        return self.error
 
     @staticmethod
     def _append(ds, data):
@@ -228,14 +229,14 @@ class ResultWriter:
         f.close()
 
     def close(self):
+        """Stop the thread and close the file (idempotent; after a failure too)."""
         try:
-            if self._thread is not None:
-                self._queue.put(None)
-                self._thread.join()
-                self._thread = None
-            self.f.close()
-        except Exception:
-            pass
+            self.drain()
+        finally:
+            try:
+                self.f.close()
+            except Exception:  # a file that a full disk left unwritable: nothing to save
+                pass
 
 
 @dataclass

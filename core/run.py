@@ -6,6 +6,7 @@ Timing: ``solve_time`` is the time spent in the compiled loop alone; ``write_tim
 writer thread's time (it overlaps the solve); ``compile_time`` compiling or loading the
 machine code; ``wall_time`` the whole call.
 """
+from collections.abc import Mapping
 from dataclasses import dataclass
 import math
 import os
@@ -45,14 +46,17 @@ class RunResult:
         return self.states[name]
 
 
-class FileSeries(dict):
-    """A mapping name -> array that reads each dataset from a result file on first access."""
+class FileSeries(Mapping):
+    """A read-only mapping name -> array that reads each dataset from a result file on first
+    access (and keeps it)."""
 
     def __init__(self, path, group, names):
-        super().__init__()
         self._path, self._group, self._names = path, group, list(names)
+        self._read = {}
 
-    def __missing__(self, name):
+    def __getitem__(self, name):
+        if name in self._read:
+            return self._read[name]
         if name not in self._names:
             raise KeyError(name)
         import h5py
@@ -62,29 +66,14 @@ class FileSeries(dict):
         head, tail = _split(name)
         with h5py.File(self._path, "r") as f:
             value = f[f"{self._group}/{head}/{tail}"][()]
-        self[name] = value
+        self._read[name] = value
         return value
-
-    def __contains__(self, name):
-        return name in self._names
 
     def __iter__(self):
         return iter(self._names)
 
     def __len__(self):
         return len(self._names)
-
-    def keys(self):
-        return list(self._names)
-
-    def items(self):
-        return [(n, self[n]) for n in self._names]
-
-    def values(self):
-        return [self[n] for n in self._names]
-
-    def get(self, name, default=None):
-        return self[name] if name in self._names else default
 
 
 def _recorded(lay, record):
@@ -205,6 +194,9 @@ class Integration:
         if ncl:
             loop.init_clearances(clearances, t0, self.y, self.p, self.W, lay.ix, self.cl,
                                  cfg, self.wc)
+        if self.W[-1] != 0.0:
+            self.istat[L.ST_FAIL_STATE] = int(self.W[-1]) - 1
+            raise self.failure(L.STATUS_KERNEL_ERROR)
 
     def advance(self):
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
@@ -224,6 +216,14 @@ class Integration:
     def failure(self, status):
         i = int(self.istat[L.ST_FAIL_STATE])
         t = self.ctx[L.CTX_T]
+        if status == L.STATUS_KERNEL_ERROR:
+            kb = self.lay.kernels[i]
+            return SolverError(
+                f"block {kb.name!r} ({kb.spec.cls.name}) raised an exception in its compiled "
+                f"kernel near t = {t:.9g} s (compiled code cannot pass the message on: call "
+                f"the kernel from Python with these inputs to see it; kernels decorated with "
+                f"rattle.core.jit.jit give inf/nan instead of raising on a division by zero)",
+                time=t, state=kb.name)
         why = ("step size fell below the minimum" if status == L.STATUS_STEP_TOO_SMALL
                else "a state became non-finite (NaN or inf)")
         lay = self.lay
@@ -255,6 +255,66 @@ def _progress_bar(model, t0, t1):
     return tqdm(total=t1 - t0, unit="s", unit_scale=False, desc=model.name,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s "
                 "[{elapsed}<{remaining}]", file=sys.stderr, leave=False)
+
+
+def _integrate(run, model, t0, t1, progress, keep, keep_states, chunks, events, writer,
+               part):
+    """The chunk loop: integrate, hand each chunk to the writer, keep what is asked.
+    Returns (seconds in the compiled loop, failure or None)."""
+    bar = _progress_bar(model, t0, t1) if progress else None
+    t_solve = 0.0
+    failure = None
+    try:
+        while True:
+            t_before = run.ctx[L.CTX_T]
+            ts = time.perf_counter()
+            status = run.advance()
+            t_solve += time.perf_counter() - ts
+            if (status == L.STATUS_BUFFER and run.istat[L.ST_NSAMP] == 0
+                    and run.ctx[L.CTX_T] == t_before):
+                raise RuntimeError("internal error: the solver made no progress")
+            samples, evs = run.take_chunk()
+            if keep:
+                chunks.append(samples if keep_states else (samples[0], None, samples[2]))
+            if writer:
+                writer.submit(samples, evs)
+                if writer.error is not None:
+                    return t_solve, _write_failure(part, writer.error, run)
+            for t_ev, pair, flank, v in zip(*evs):
+                events[pair].append((t_ev, flank, v))
+            if bar is not None:
+                bar.update(run.ctx[L.CTX_T] - t0 - bar.n)
+            if status == L.STATUS_DONE:
+                return t_solve, None
+            if status < 0:
+                return t_solve, run.failure(status)
+    except KeyboardInterrupt:
+        return t_solve, KeyboardInterrupt()
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _write_failure(part, error, run):
+    return SolverError(f"writing {part} failed at t = {run.ctx[L.CTX_T]:.6g} s: "
+                       f"{type(error).__name__}: {error}", time=run.ctx[L.CTX_T], state="")
+
+
+def _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0):
+    return {
+        "method": sv["method"], "rtol": sv["rtol"], "max_step": run.hmax,
+        "shortest_contact": run.contact if math.isfinite(run.contact) else None,
+        "steps": int(run.istat[L.ST_STEPS]), "rejected": int(run.istat[L.ST_REJECTED]),
+        "rhs_evaluations": int(run.istat[L.ST_RHS]), "events": int(run.istat[L.ST_EVENTS]),
+        "event_locator_evaluations": int(run.istat[L.ST_LOCATE]),
+        "contact_changes": int(run.istat[L.ST_CROSSINGS]),
+        "solve_time": t_solve, "write_time": write_s, "compile_time": compile_s,
+        "cache": "hit" if cached else "miss", "wall_time": time.perf_counter() - t_wall0,
+        "t_final": float(run.ctx[L.CTX_T]), "states": lay.n_states, "dofs": lay.ndof,
+        "chatter": sv["chatter"], "beta": sv["beta"], "speed_error": sv["speed_error"],
+        "ledger_error": sv["ledger_error"], "max_step_fraction": sv["max_step_fraction"],
+        "peaks": sv["peaks"], "warnings": "; ".join(run.warnings),
+    }
 
 
 def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
@@ -292,72 +352,49 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     ncl = len(lay.clearances)
 
     writer = part = None
-    if out is not None:
-        from .results import ResultWriter
-
-        part = str(out) + ".part"
-        writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
-                              compression, scenario=sc)
-        writer.start()
     chunks = []
     events = [[] for _ in range(ncl)]
-    for w in run.warnings:
-        print(f"rattle: warning: {w}", file=sys.stderr)
-    bar = _progress_bar(model, t0, t1) if progress else None
-    t_solve = 0.0
     failure = None
+    t_solve = write_s = 0.0
     try:
-        while True:
-            t_before = run.ctx[L.CTX_T]
-            ts = time.perf_counter()
-            status = run.advance()
-            t_solve += time.perf_counter() - ts
-            if (status == L.STATUS_BUFFER and run.istat[L.ST_NSAMP] == 0
-                    and run.ctx[L.CTX_T] == t_before):
-                raise RuntimeError("internal error: the solver made no progress")
-            samples, evs = run.take_chunk()
-            if keep:
-                chunks.append(samples if keep_states else (samples[0], None, samples[2]))
-            if writer:
-                writer.submit(samples, evs)
-            for t_ev, pair, flank, v in zip(*evs):
-                events[pair].append((t_ev, flank, v))
-            if bar is not None:
-                bar.update(run.ctx[L.CTX_T] - t0 - bar.n)
-            if status == L.STATUS_DONE:
-                break
-            if status < 0:
-                failure = run.failure(status)
-                break
-    except KeyboardInterrupt:
-        failure = KeyboardInterrupt()
+        if out is not None:
+            from .results import ResultWriter
+
+            part = str(out) + ".part"
+            writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
+                                  compression, scenario=sc)
+            writer.start()
+        for w in run.warnings:
+            print(f"rattle: warning: {w}", file=sys.stderr)
+        t_solve, failure = _integrate(run, model, t0, t1, progress, keep, keep_states,
+                                      chunks, events, writer, part)
+        run.close_contacts()
+        if writer:
+            error = writer.drain()
+            write_s = writer.write_time
+            if error is not None and failure is None:
+                failure = _write_failure(part, error, run)
+        stats = _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0)
+        peaks = run.peaks()
+        if writer:
+            from .analysis import pair_masses
+
+            complete = failure is None
+            masses = pair_masses(lay)
+            why = "interrupted" if isinstance(failure, KeyboardInterrupt) else str(failure)
+            try:
+                writer.finish("complete" if complete else f"failed: {why}", stats,
+                              [peaks.get(s.name, (None, None)) for s in recorded],
+                              [run.cls[c] for c in range(ncl)], complete,
+                              [masses[lay.kernels[i].name] for i in lay.clearances])
+            except Exception as exc:  # the file cannot take its last attributes (disk)
+                failure = failure or _write_failure(part, exc, run)
+                complete = False
+            if complete:
+                os.replace(part, out)
     finally:
-        if bar is not None:
-            bar.close()
-    run.close_contacts()
-    write_s = 0.0
-    if writer:
-        try:
-            writer.drain()
-        except OSError as exc:
-            failure = failure or SolverError(f"writing {part} failed: {exc}",
-                                             time=run.ctx[L.CTX_T], state="")
-        write_s = writer.write_time
-    stats = {
-        "method": sv["method"], "rtol": sv["rtol"], "max_step": run.hmax,
-        "shortest_contact": run.contact if math.isfinite(run.contact) else None,
-        "steps": int(run.istat[L.ST_STEPS]), "rejected": int(run.istat[L.ST_REJECTED]),
-        "rhs_evaluations": int(run.istat[L.ST_RHS]), "events": int(run.istat[L.ST_EVENTS]),
-        "event_locator_evaluations": int(run.istat[L.ST_LOCATE]),
-        "contact_changes": int(run.istat[L.ST_CROSSINGS]),
-        "solve_time": t_solve, "write_time": write_s, "compile_time": compile_s,
-        "cache": "hit" if cached else "miss", "wall_time": time.perf_counter() - t_wall0,
-        "t_final": float(run.ctx[L.CTX_T]), "states": lay.n_states, "dofs": lay.ndof,
-        "chatter": sv["chatter"], "beta": sv["beta"], "speed_error": sv["speed_error"],
-        "ledger_error": sv["ledger_error"], "max_step_fraction": sv["max_step_fraction"],
-        "peaks": sv["peaks"], "warnings": "; ".join(run.warnings),
-    }
-    peaks = run.peaks()
+        if writer is not None:
+            writer.close()
     ev = {}
     for c, i in enumerate(lay.clearances):
         arr = np.array(events[c]).reshape(-1, 3)
@@ -367,17 +404,6 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             "time_contact_drive": float(run.cls[c, 2]),
             "time_contact_coast": float(run.cls[c, 3]),
         }
-    if writer:
-        from .analysis import pair_masses
-
-        complete = failure is None
-        masses = pair_masses(lay)
-        writer.finish("complete" if complete else f"failed: {failure}", stats,
-                      [peaks.get(s.name, (None, None)) for s in recorded],
-                      [run.cls[c] for c in range(ncl)], complete,
-                      [masses[lay.kernels[i].name] for i in lay.clearances])
-        if complete:
-            os.replace(part, out)
     if isinstance(failure, KeyboardInterrupt):
         raise failure
     if failure is not None:

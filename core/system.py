@@ -8,8 +8,8 @@ Parameter vector ``p``: per body its ratio theta_body / q_dof (0 for fixed bodie
 a new value never recompiles; the code generator sees offsets and lengths only.
 
 Work vector ``W``: body theta, omega and tau, block outputs Y, block inputs U, block energy
-entries E (3 per block), and four system values (kinetic energy, stored energy, work in,
-dissipated energy).
+entries E (3 per block), four system values (kinetic energy, stored energy, work in,
+dissipated energy), and a flag: 1 + the number of a kernel that raised an exception.
 """
 from dataclasses import dataclass, field
 import math
@@ -174,7 +174,7 @@ def build_layout(sg):
     w_U = w_Y + y_off
     w_E = w_U + u_off
     w_sys = w_E + e_off
-    nW = w_sys + 4
+    nW = w_sys + 5  # the last slot: the number of a kernel that raised (see codegen)
     groups = kernel_groups(kernels, level)
     cgroups = clearance_groups(kernels, groups)
     clearances = [i for _, members in cgroups for i in members]

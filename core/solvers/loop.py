@@ -60,6 +60,7 @@ STATUS_DONE = 1
 STATUS_EVENTS_FULL = 2
 STATUS_STEP_TOO_SMALL = -1
 STATUS_NONFINITE = -2
+STATUS_KERNEL_ERROR = -3  # a block kernel raised; istat[ST_FAIL_STATE] is its number
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -241,6 +242,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     nrec = rec_idx.size
     y_off = ix[IX_W_Y]
     n_y = ix[IX_NY] if cfg[CFG_PEAKS] > 0.0 else 0
+    w_err = ix[IX_W_ERR]
 
     t = ctx[CTX_T]
     h = ctx[CTX_H]
@@ -290,6 +292,10 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             h = t_end - t
         stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr)
         istat[ST_RHS] += NSTAGE_EVALS
+        if W[w_err] != 0.0:
+            istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+            status = STATUS_KERNEL_ERROR
+            break
         err = 0.0
         if ADAPTIVE:
             worst = 0.0
@@ -340,6 +346,10 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             dense_ready = _events(clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, ytmp,
                                   Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev_t, ev_pair,
                                   ev_flank, ev_v)
+            if W[w_err] != 0.0:
+                istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+                status = STATUS_KERNEL_ERROR
+                break
         # samples inside (t, t + h]
         t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
         while t_next <= t + h + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
@@ -351,6 +361,8 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
                 s = 1.0
             stepper_dense(D, s, ytmp)
             rhs(t_next, ytmp, p, dtmp, W, ix)
+            if W[w_err] != 0.0:
+                break
             m = istat[ST_NSAMP]
             out_t[m] = t_next
             for i in range(n):
@@ -360,6 +372,10 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             istat[ST_NSAMP] = m + 1
             istat[ST_SAMPLE_K] += 1
             t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
+        if W[w_err] != 0.0:  # in a sample's rhs
+            istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+            status = STATUS_KERNEL_ERROR
+            break
         t = t + h
         for i in range(n):
             y[i] = ynew[i]
