@@ -109,7 +109,10 @@ def compile_model(module, method):
     background = loops.start_background(method)
     _, system_cached = compile_system(module)
     if background is not None:
-        background.wait()
+        try:
+            background.wait(timeout=600)
+        except Exception:  # stuck or interrupted: compile here instead
+            background.kill()
     loop, _, loop_cached = loops.load(method)
     return loop, time.perf_counter() - t0, system_cached and loop_cached
 
@@ -132,11 +135,11 @@ class Integration:
         if sv["method"] == "rk4":
             # a fixed step is the user's choice: honour it, but say when it skips contacts
             h0 = sv["step"]
-            if h0 > hmax:
+            limit = min(hmax, 0.2 * contact)
+            if h0 > limit:
                 self.warnings.append(
-                    f"fixed step {h0:g} s exceeds the contact step cap {hmax:g} s "
-                    f"(max_step_fraction of the shortest contact); contacts may be missed or "
-                    f"unstable")
+                    f"fixed step {h0:g} s exceeds {limit:g} s (0.2 of the shortest contact, "
+                    f"{contact:g} s, or the step cap); contacts may be missed or unstable")
             hmax = h0
         else:
             h0 = sv["first_step"] or min(hmax, 1e-5 * max(1.0, t1 - t0), dt)

@@ -58,6 +58,8 @@ def to_si(value, unit):
 
 _DISK = None  # (text, unit) -> SI value, as read from and written to units.json
 _DISK_NEW = False
+#: changes of this module's parsing invalidate the file
+_VERSION = "1"
 
 
 def _disk_path():
@@ -73,16 +75,23 @@ def _pint_version():
         return "?"
 
 
+def _read_disk():
+    """The conversions in units.json, if it was written by this pint and rattle; else {}."""
+    try:
+        data = json.loads(_disk_path().read_text())
+        if data.get("pint") != _pint_version() or data.get("rattle") != _VERSION:
+            return {}
+        return {(t, u): float(v) for t, u, v in data["values"]
+                if isinstance(t, str) and isinstance(u, str)
+                and isinstance(v, (int, float)) and math.isfinite(v)}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}  # no cache, or an unreadable one: start afresh
+
+
 def _disk():
     global _DISK
     if _DISK is None:
-        _DISK = {}
-        try:
-            data = json.loads(_disk_path().read_text())
-            if data.get("pint") == _pint_version():
-                _DISK = {tuple(k.split("\x00", 1)): v for k, v in data["values"].items()}
-        except (OSError, ValueError, KeyError, AttributeError):
-            pass  # no cache, or an unreadable one: start afresh
+        _DISK = _read_disk()
     return _DISK
 
 
@@ -91,11 +100,12 @@ def _save_disk():
     if not _DISK_NEW:
         return
     try:
+        merged = {**_read_disk(), **_DISK}  # keep what another process added meanwhile
         path = _disk_path()
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"pint": _pint_version(), "values": {
-            f"{t}\x00{u}": v for (t, u), v in _DISK.items()}}))
+        tmp.write_text(json.dumps({"pint": _pint_version(), "rattle": _VERSION,
+                                   "values": [[t, u, v] for (t, u), v in merged.items()]}))
         os.replace(tmp, path)  # atomic: concurrent runs never read half a file
     except OSError:
         pass  # a read-only home: the cache is an optimisation only
