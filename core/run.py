@@ -128,7 +128,7 @@ class Integration:
         self.y = initial_state(lay)
         self.p = lay.p.copy()
         self.W = initial_work(lay)
-        self.K = np.zeros((loop.NK, n))
+        self.K = np.zeros((2 * loop.NK, n))  # the step's stages, then a sub-step's
         atol, rel = tolerances(lay, sv)
         hmax, contact = max_step(lay, sv)
         self.contact = contact

@@ -48,8 +48,9 @@ NSTAT = 10
 CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL, CFG_BETA, CFG_PEAKS = 0, 1, 2, 3, 4, 5, 6
 NCFG = 7
 # work arrays: wk (NWK x n) rows, wc (NWC x max(ncl, 1)) rows
-WK_YTMP, WK_YNEW, WK_YERR, WK_DTMP = 0, 1, 2, 3
-NWK = 4
+WK_YTMP, WK_YNEW, WK_YERR, WK_DTMP, WK_SUB_TMP, WK_SUB_NEW, WK_SUB_ERR = 0, 1, 2, 3, 4, 5, 6
+NWK = 7
+# K holds 2 NK rows: the step's stages, then those of the sub-step to an impact
 WC_XN, WC_VN, WC_HN, WC_XC, WC_VC, WC_HC = 0, 1, 2, 3, 4, 5
 NWC = 6
 # per-clearance state cl (float64, NCL x 6): region, armed_pos, armed_neg, t_last, X_last, V_last
@@ -167,8 +168,28 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _events(clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, ytmp, Xn, Vn, Hn, Xc, Vc,
-            Hc, cl, cls, cfg, istat, ev_t, ev_pair, ev_flank, ev_v):
+def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc, Vc, Hc, cl,
+                     istat, v_dense):
+    """Xdot at an entry located at t + s h that will count as an impact: from a step of the
+    method from t to the impact, not from the dense output (whose error in the middle of a
+    long free flight was 2e-3 of Xdot at the default tolerance); 6 rhs evaluations."""
+    if cl[i, 0] == flank:
+        return v_dense  # an exit
+    if cl[i, 1 if flank > 0.0 else 2] <= 0.0:
+        return v_dense  # not armed: no impact is recorded
+    Ks = K[NK:2 * NK]
+    for j in range(y.size):
+        Ks[0, j] = K[0, j]  # f(t, y): the step's first stage is the sub-step's too
+    stepper_step(rhs, t, y, s * h, p, W, ix, Ks, wk[WK_SUB_TMP], wk[WK_SUB_NEW],
+                 wk[WK_SUB_ERR])
+    istat[ST_RHS] += NSTAGE_EVALS
+    clearances(t + s * h, wk[WK_SUB_NEW], p, W, ix, Xc, Vc, Hc)
+    return Vc[i]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytmp, Xn, Vn, Hn,
+            Xc, Vc, Hc, cl, cls, cfg, istat, ev_t, ev_pair, ev_flank, ev_v):
     """Regions of every clearance element at the end of the step; a change of region is
     located on the dense output (prepared here on first need). Returns dense_ready."""
     clearances(t + h, ynew, p, W, ix, Xn, Vn, Hn)
@@ -197,11 +218,17 @@ def _events(clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, ytmp, Xn, Vn
                 s_neg, v_neg = _locate(clearances, -H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
                                        xtol_f * H, istat)
             if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
+                v_neg = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix,
+                                         wk, Xc, Vc, Hc, cl, istat, v_neg)
                 _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
                 s_neg = -1.0
             if s_pos >= 0.0:
+                v_pos = _impact_velocity(rhs, clearances, i, 1.0, s_pos, t, h, y, K, p, W, ix,
+                                         wk, Xc, Vc, Hc, cl, istat, v_pos)
                 _cross(i, 1.0, t + s_pos * h, v_pos, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
             if s_neg >= 0.0:
+                v_neg = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix,
+                                         wk, Xc, Vc, Hc, cl, istat, v_neg)
                 _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
             cl[i, 0] = r_new
         # arming: the gear moved back into the gap by at least delta
@@ -343,9 +370,9 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         # the dense output is prepared only for a step that needs it (an event or a sample)
         dense_ready = False
         if ncl > 0:
-            dense_ready = _events(clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, ytmp,
-                                  Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev_t, ev_pair,
-                                  ev_flank, ev_v)
+            dense_ready = _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix,
+                                  wk, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev_t,
+                                  ev_pair, ev_flank, ev_v)
             if W[w_err] != 0.0:
                 istat[ST_FAIL_STATE] = int(W[w_err]) - 1
                 status = STATUS_KERNEL_ERROR

@@ -71,6 +71,23 @@ def test_flight_back_to_the_same_flank():
     assert ev["velocity"][0] == pytest.approx(math.sqrt(V0 ** 2 + a * b), rel=1e-7)
 
 
+def test_impact_velocity_at_the_default_settings():
+    """With the defaults (rtol 1e-7, relative speeds, no cap) a free flight is a few long
+    steps; the impact velocity comes from a step of the method to the located impact, not
+    from the dense output (which alone was 8e-4 off here)."""
+    b, J, Rg, TD = 1.0e-4, 6.5e-4, 0.04, 0.08
+    a = Rg * TD / J
+    V0 = -0.01
+    text = FLIGHT.replace("solver: {rtol: 1e-9, speed_error: absolute, max_step_fraction: 0.2}",
+                          "solver: {}")
+    res = run_text(text + flight_initial(V0, 0.0))
+    ev = res.events["mesh"]
+    t_hit = (-V0 + math.sqrt(V0 ** 2 + a * b)) / a
+    assert res.stats["steps"] < 100  # long steps: the case the refinement is for
+    assert ev["time"][0] == pytest.approx(t_hit, rel=1e-6)
+    assert ev["velocity"][0] == pytest.approx(math.sqrt(V0 ** 2 + a * b), rel=1e-6)
+
+
 def test_resting_gear_produces_no_event_storm():
     """Under drag the gear bounces on the drive flank, then rests: the count stops growing.
 
