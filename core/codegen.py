@@ -223,41 +223,38 @@ def generate_source(lay):
               f"    E = W[{lay.w_E}:{lay.w_E + lay.nE}]",
               "    for i in range(nb):",
               "        tau[i] = 0.0"]
-    # an exception in a kernel cannot cross the loop's function pointer: it is caught here
-    # and the loop stops, naming the block (W[w_err] = 1 + its number)
-    lines += ["    k = -1", "    try:"]
-    calls = []
+    # an exception in a kernel cannot cross the loop's function pointer (numba's C wrapper
+    # prints it and returns): the number of the kernel being called is kept in W[w_err] and
+    # cleared when the rhs completes, so the loop sees which block raised. (A try/except
+    # here made the reference rhs compile 3.4x longer.)
+    err = lay.nW - 1
     for func, members in lay.groups:
-        calls.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
+        lines.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
         aff = _affine_group(lay, members)
         if aff is not None:
             first = int(port_at[members[0]].split("[")[1].split(":")[0])
             loop = _loop_call(lay, refs[id(func)], members, aff, first)
-            calls += [loop[0], f"        k = {members[0]} + j", *loop[1:]]
+            lines += [loop[0], f"        W[{err}] = {members[0] + 1} + j", *loop[1:]]
             continue
         for j in members:
             kb = lay.kernels[j]
-            calls.append(f"    k = {j}")
-            calls += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
-            calls.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
-    lines += ["    " + c for c in calls] or ["        pass"]
-    lines += ["    except Exception:",
-              f"        W[{lay.nW - 1}] = 1.0 + k",
-              "        return"]
+            lines.append(f"    W[{err}] = {j + 1}")
+            lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
+            lines.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
+    lines.append(f"    W[{err}] = 0.0")
     lines += [_motion(lay, movable), *_ledger(lay), "", _JIT,
               "def clearances(t, s, p, W, ix, X, V, H):"]
     if lay.cgroups:
-        lines += [bodies, "    k = -1", "    try:"]
+        lines += [bodies]
         c = 0
         for func, members in lay.cgroups:
             for j in members:
                 kb = lay.kernels[j]
-                lines.append(f"        k = {j}")
-                lines.append(f"        X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
-                             f"{port_at[j]}, "
-                             f"p[{kb.p_off}:{kb.p_off + kb.p_len}])")
+                lines.append(f"    W[{lay.nW - 1}] = {j + 1}")
+                lines.append(f"    X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
+                             f"{port_at[j]}, p[{kb.p_off}:{kb.p_off + kb.p_len}])")
                 c += 1
-        lines += ["    except Exception:", f"        W[{lay.nW - 1}] = 1.0 + k"]
+        lines.append(f"    W[{lay.nW - 1}] = 0.0")
     else:
         lines.append("    return")
     text = "\n".join(lines) + "\n"

@@ -223,9 +223,9 @@ class Integration:
             kb = self.lay.kernels[i]
             return SolverError(
                 f"block {kb.name!r} ({kb.spec.cls.name}) raised an exception in its compiled "
-                f"kernel near t = {t:.9g} s (compiled code cannot pass the message on: call "
-                f"the kernel from Python with these inputs to see it; kernels decorated with "
-                f"rattle.core.jit.jit give inf/nan instead of raising on a division by zero)",
+                f"kernel near t = {t:.9g} s (numba printed it above, as 'Exception ignored'; "
+                f"kernels decorated with rattle.core.jit.jit give inf/nan instead of raising "
+                f"on a division by zero)",
                 time=t, state=kb.name)
         why = ("step size fell below the minimum" if status == L.STATUS_STEP_TOO_SMALL
                else "a state became non-finite (NaN or inf)")

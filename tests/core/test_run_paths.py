@@ -39,6 +39,8 @@ def test_grouped_blocks_read_their_own_inputs():
     assert res.final_state[1] == pytest.approx(13 * 0.01, rel=1e-9)
 
 
+# numba's C wrapper reports the kernel's exception as "unraisable" before the loop stops
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_raising_kernel_stops_the_run_naming_the_block():
     text = GROUPED.replace("  g3:", "  bad: {type: raising_block, connect: {flange: J}}\n  g3:")
     with pytest.raises(SolverError, match=r"block 'bad' \(raising_block\) raised"):
