@@ -14,7 +14,6 @@ Both integrate the same equations from the same state with the same settings.
 Run: ``python benchmarks/bench_overhead.py [--t-end 0.3] [--repeat 5]``
 """
 import argparse
-import math
 import os
 import statistics
 import sys
@@ -72,7 +71,6 @@ def main():
                             1.0 / m.scenario["sample_rate"], recorded)
         if "no events" in name:
             run.args[9][IX["ncl"]] = 0  # this run's copy of the index table only
-        t0 = time.perf_counter()
         solve = 0.0
         while True:
             ts = time.perf_counter()

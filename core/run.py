@@ -266,7 +266,6 @@ def _integrate(run, model, t0, t1, progress, keep, keep_states, chunks, events, 
     Returns (seconds in the compiled loop, failure or None)."""
     bar = _progress_bar(model, t0, t1) if progress else None
     t_solve = 0.0
-    failure = None
     try:
         while True:
             t_before = run.ctx[L.CTX_T]

@@ -76,7 +76,7 @@ def test_impact_velocity_at_the_default_settings():
     steps; the impact velocity comes from a step of the method to the located impact, not
     from the dense output (which alone was 8e-4 off here)."""
     b, J, Rg, TD = 1.0e-4, 6.5e-4, 0.04, 0.08
-    a = Rg * TD / J
+    a = Rg * TD / J  # Xddot under drag alone
     V0 = -0.01
     text = FLIGHT.replace("solver: {rtol: 1e-9, speed_error: absolute, max_step_fraction: 0.2}",
                           "solver: {}")

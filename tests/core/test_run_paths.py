@@ -8,9 +8,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from conftest import model_from, run_text
+from conftest import run_text
 from rattle.core.errors import SolverError
-from rattle.core.run import FileSeries, simulate
+from rattle.core.run import FileSeries
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 
