@@ -120,21 +120,64 @@ def load(method):
     return module, time.perf_counter() - t0, misses == 0 and hits > 0
 
 
+class _Compiling:
+    """A loop being compiled by another process: ``wait`` until it is done (or given up)."""
+
+    def __init__(self, process, ok, lock, owner):
+        self.process, self.ok, self.lock, self.owner = process, ok, lock, owner
+
+    def wait(self, timeout=600):
+        try:
+            if self.process is not None:
+                self.process.wait(timeout=timeout)
+                return
+            end = time.monotonic() + timeout
+            while not self.ok.exists() and self.lock.exists() and time.monotonic() < end:
+                time.sleep(0.2)  # another rattle process compiles it
+        finally:
+            if self.owner:
+                self.lock.unlink(missing_ok=True)
+
+    def kill(self):
+        if self.process is not None:
+            self.process.kill()
+        if self.owner:
+            self.lock.unlink(missing_ok=True)
+
+
+STALE_LOCK_S = 900  # a lock older than this was left by a process that died
+
+
 def start_background(method):
     """If the loop of ``method`` was never compiled here, compile it in a second process.
 
-    Returns the process (wait for it before :func:`load`), or None when there is nothing to
-    do or a second process cannot be started.
+    Only one process of the machine compiles it: the first takes a lock file; a process
+    that finds the lock waits for that compilation instead of starting its own. Returns
+    an object with ``wait()`` and ``kill()``, or None when there is nothing to do or a
+    second process cannot be started.
     """
     if method in _loaded or os.environ.get("RATTLE_NO_BACKGROUND_COMPILE"):
         return None
     _, _, ok = _paths(method)
     if ok.exists():
         return None
+    lock = ok.with_suffix(".lock")
     try:
-        return subprocess.Popen([sys.executable, "-c",
-                                 f"from rattle.core import loops; loops.load({method!r})"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                env=dict(os.environ, RATTLE_NO_BACKGROUND_COMPILE="1"))
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        if lock.exists() and time.time() - lock.stat().st_mtime > STALE_LOCK_S:
+            lock.unlink(missing_ok=True)
+        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return _Compiling(None, ok, lock, owner=False)
     except OSError:
+        return None  # no writable cache: compile in this process
+    os.close(fd)
+    try:
+        process = subprocess.Popen(
+            [sys.executable, "-c", f"from rattle.core import loops; loops.load({method!r})"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            env=dict(os.environ, RATTLE_NO_BACKGROUND_COMPILE="1"))
+    except OSError:
+        lock.unlink(missing_ok=True)
         return None
+    return _Compiling(process, ok, lock, owner=True)
