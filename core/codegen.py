@@ -1,17 +1,19 @@
 """Generate the system module of a layout: its right-hand side and clearance function.
 
 The generated text holds the kernel call of every block with its offsets into the
-parameter, state, input and output arrays as literal constants, and nothing else of the
-model: no block or model names, no connections (which bodies a block acts on and which
-degree of freedom each body belongs to are data, see :mod:`rattle.core.ixtable`). So one
-compiled system serves every model with the same blocks in the same canonical order:
-all gears of a gearbox (an engaged synchroniser only changes which bodies share a degree
-of freedom), renamed blocks and models, other connections, and every parameter value.
+parameter, state, input and output arrays as literal constants (a group of equally laid-out
+blocks as one call in a loop), and the DOF of every body a synchroniser cannot move; and
+nothing else of the model: no block or model names, no connections (which bodies a block
+acts on, and the DOF of a synchroniser's gear, are data, see :mod:`rattle.core.ixtable`).
+So one compiled system serves every model with the same blocks in the same canonical
+order: all gears of a gearbox, renamed blocks and models, other connections, and every
+parameter value.
 
 The kernels are not copied into the text: each is its own numba function, compiled once per
 machine and cached on disk; LLVM inlines them into the rhs when it links them. The rhs is
-compiled without reference counting (``_nrt=False``): kernels only read and write views into
-the system's arrays (:func:`rattle.core.views.view`), owned by the caller.
+compiled without reference counting (``_nrt=False``): kernels only read and write slices of
+the system's arrays, owned by the caller. While a kernel runs, its number (plus 1) is kept
+in the last slot of W, so that the loop can name a kernel that raised.
 
 The file name is a hash of the text and of the kernels' source files, so an edited kernel
 compiles afresh. Cache directory: ``$RATTLE_CACHE_DIR`` or ``~/.cache/rattle``. The
@@ -24,9 +26,9 @@ import sys
 import time
 
 from . import registry
+from .cachedir import cache_root
 from .graph import movable_bodies
 from .ixtable import HEADER, port_slices
-from .cachedir import cache_root
 from .jit import materialize
 
 CODEGEN_VERSION = "3"

@@ -9,7 +9,8 @@ call through a pointer per right-hand-side evaluation, is a few nanoseconds.
 
 A machine compiles each loop once (about 4 s). When a run finds no compiled loop, it starts
 that compilation in a second process (:func:`start_background`) and compiles its own model
-meanwhile: on two cores the two overlap.
+meanwhile: on two cores the two overlap. A lock file makes other processes wait for that
+compilation instead of repeating it.
 """
 import hashlib
 import importlib.util
