@@ -133,7 +133,8 @@ class _Compiling:
                 self.process.wait(timeout=timeout)
                 return
             end = time.monotonic() + timeout
-            while not self.ok.exists() and self.lock.exists() and time.monotonic() < end:
+            while (not self.ok.exists() and self.lock.exists() and _owner_alive(self.lock)
+                   and time.monotonic() < end):
                 time.sleep(0.2)  # another rattle process compiles it
         finally:
             if self.owner:
@@ -147,6 +148,23 @@ class _Compiling:
 
 
 STALE_LOCK_S = 900  # a lock older than this was left by a process that died
+
+
+def _owner_alive(lock):
+    """Is the process that holds the lock (its pid is the file's text) still running?"""
+    try:
+        pid = int(lock.read_text().strip() or 0)
+    except (OSError, ValueError):
+        return False
+    if pid <= 0:
+        return True  # just created, pid not written yet
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # exists, owned by someone else
+    return True
 
 
 def start_background(method):
@@ -165,14 +183,18 @@ def start_background(method):
     lock = ok.with_suffix(".lock")
     try:
         lock.parent.mkdir(parents=True, exist_ok=True)
-        if lock.exists() and time.time() - lock.stat().st_mtime > STALE_LOCK_S:
-            lock.unlink(missing_ok=True)
+        if lock.exists() and (time.time() - lock.stat().st_mtime > STALE_LOCK_S
+                              or not _owner_alive(lock)):
+            lock.unlink(missing_ok=True)  # left by a process that died
         fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
         return _Compiling(None, ok, lock, owner=False)
     except OSError:
         return None  # no writable cache: compile in this process
-    os.close(fd)
+    try:
+        os.write(fd, str(os.getpid()).encode())
+    finally:
+        os.close(fd)
     try:
         process = subprocess.Popen(
             [sys.executable, "-c", f"from rattle.core import loops; loops.load({method!r})"],

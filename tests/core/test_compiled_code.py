@@ -84,3 +84,29 @@ def test_all_gears_and_names_share_one_compiled_system():
         assert digest(path) in gears
         demo = digest(builtin("demo"))
     assert demo not in gears
+
+
+def test_one_process_compiles_a_new_loop(tmp_path, monkeypatch):
+    """A lock held by a live process makes a second one wait instead of compiling too; a
+    lock left by a dead process is taken over."""
+    from rattle.core import loops
+
+    monkeypatch.setenv("RATTLE_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("RATTLE_NO_BACKGROUND_COMPILE", raising=False)
+    monkeypatch.setattr(loops, "_loaded", {})
+    _, _, ok = loops._paths("rk4")
+    lock = ok.with_suffix(".lock")
+    lock.parent.mkdir(parents=True)
+    lock.write_text(str(os.getpid()))  # alive: this very process
+    waiter = loops.start_background("rk4")
+    assert waiter is not None and waiter.process is None and not waiter.owner
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    lock.write_text(dead)
+    owner = loops.start_background("rk4")
+    try:
+        assert owner is not None and owner.owner and owner.process is not None
+        assert lock.read_text() == str(os.getpid())
+    finally:
+        owner.kill()
+    assert not lock.exists()
