@@ -27,8 +27,7 @@ import time
 
 from . import registry
 from .cachedir import cache_root
-from .graph import movable_bodies
-from .ixtable import HEADER, port_slices
+from .ixtable import HEADER, port_offsets
 from .jit import materialize
 
 CODEGEN_VERSION = "3"
@@ -139,71 +138,68 @@ def _motion(lay, movable):
     return "\n".join(lines)
 
 
-def _views(kb):
-    """Arguments of a kernel call: constant views into the system's arrays."""
-    x = f"{kb.x_off}:{kb.x_off + kb.x_len}"
-    return (f"p[{kb.p_off}:{kb.p_off + kb.p_len}], s[{x}], ds[{x}], "
-            f"U[{kb.u_off}:{kb.u_off + kb.u_len}], Y[{kb.y_off}:{kb.y_off + kb.y_len}], tau, "
-            f"E[{kb.e_off}:{kb.e_off + 3}]")
+def _at(start, step):
+    """Index text: ``start``, advancing by ``step`` per loop index j."""
+    return f"{start} + {step} * j" if step else f"{start}"
 
 
-def _affine_group(lay, members):
+def _span(start, step, length):
+    """Slice text of ``length`` items from ``_at(start, step)``."""
+    if step:
+        return f"{_at(start, step)}:{_at(start, step)} + {length}"
+    return f"{start}:{start + length}"
+
+
+def _call(alias, kb, port, steps=None):
+    """The kernel call of block ``kb`` (ports from ``port`` in the index table); in a loop
+    over a group when ``steps`` gives the stride of each offset."""
+    st = steps or {}
+    x = _span(kb.x_off, st.get("x_off"), kb.x_len)
+    return (f"{alias}(t, theta, omega, ix[{_span(port, st.get('ports'), len(kb.ports))}], "
+            f"p[{_span(kb.p_off, st.get('p_off'), kb.p_len)}], s[{x}], ds[{x}], "
+            f"U[{_span(kb.u_off, st.get('u_off'), kb.u_len)}], "
+            f"Y[{_span(kb.y_off, st.get('y_off'), kb.y_len)}], tau, "
+            f"E[{_span(kb.e_off, st.get('e_off'), 3)}])")
+
+
+def _group_steps(lay, members, port_at):
     """For a group of blocks laid out at equal strides (same parameter, state, input and
-    output lengths, same wiring shape), the start and stride of every offset; else None.
+    output lengths, the same inputs wired), the stride of every offset; else None.
 
     Such a group is called in a loop over its members instead of one call site each: one
     inlined copy of the kernel instead of n keeps the rhs small enough for LLVM to compile
-    quickly (the reference rhs: 6 s -> 2 s), at nearly the same speed."""
+    quickly (the reference rhs: 6 s -> 3 s), at the same speed."""
     kbs = [lay.kernels[j] for j in members]
     if len(kbs) < 3:
         return None
     first = kbs[0]
-    fields = ("p_off", "x_off", "u_off", "y_off", "e_off")
     lengths = ("p_len", "x_len", "u_len", "y_len")
-    if any(getattr(kb, f) != getattr(first, f) for kb in kbs for f in lengths):
-        return None
     shape = [u - first.u_off for u, _ in first.wires]
-    if any(len(kb.ports) != len(first.ports)
-           or [u - kb.u_off for u, _ in kb.wires] != shape for kb in kbs):
-        return None  # the same inputs must be wired in every member
-    out = {}
-    for f in fields:
-        step = getattr(kbs[1], f) - getattr(first, f)
-        if any(getattr(kb, f) != getattr(first, f) + i * step for i, kb in enumerate(kbs)):
+    if any(getattr(kb, f) != getattr(first, f) for kb in kbs for f in lengths) or any(
+            len(kb.ports) != len(first.ports) or [u - kb.u_off for u, _ in kb.wires] != shape
+            for kb in kbs):
+        return None  # the same layout and the same inputs wired in every member
+    series = {f: [getattr(kb, f) for kb in kbs] for f in ("p_off", "x_off", "u_off", "y_off",
+                                                            "e_off")}
+    series["ports"] = [port_at[j] for j in members]
+    series.update({("wire", w): [kb.wires[w][1] for kb in kbs]
+                   for w in range(len(first.wires))})
+    steps = {}
+    for key, values in series.items():
+        step = values[1] - values[0]
+        if any(v != values[0] + i * step for i, v in enumerate(values)):
             return None
-        out[f] = (getattr(first, f), step)
-    wires = []
-    for w in range(len(first.wires)):
-        ys = [kb.wires[w][1] for kb in kbs]
-        ystep = ys[1] - ys[0]
-        if any(y != ys[0] + i * ystep for i, y in enumerate(ys)):
-            return None
-        wires.append((first.wires[w][0] - first.u_off, ys[0], ystep))
-    out["wires"] = wires
-    return out
+        steps[key] = step
+    return steps
 
 
-def _loop_call(lay, alias, members, aff, port_first):
-    """A loop over the members of an affine group (see _affine_group)."""
+def _group_loop(alias, lay, members, port_at, steps, err):
+    """A loop over the members of a group laid out at equal strides (see _group_steps)."""
     kb = lay.kernels[members[0]]
-    npt = len(kb.ports)
-
-    def at(field, length):
-        start, step = aff[field]
-        lo = f"{start} + {step} * j" if step else f"{start}"
-        return f"{lo}:{lo} + {length}"
-
-    lines = [f"    for j in range({len(members)}):"]
-    for du, y0, ystep in aff["wires"]:
-        u0, ustep = aff["u_off"]
-        ui = f"{u0 + du} + {ustep} * j" if ustep else f"{u0 + du}"
-        yi = f"{y0} + {ystep} * j" if ystep else f"{y0}"
-        lines.append(f"        U[{ui}] = Y[{yi}]")
-    x = at("x_off", kb.x_len)
-    lines.append(
-        f"        {alias}(t, theta, omega, ix[{port_first} + {npt} * j:{port_first} + "
-        f"{npt} * j + {npt}], p[{at('p_off', kb.p_len)}], s[{x}], ds[{x}], "
-        f"U[{at('u_off', kb.u_len)}], Y[{at('y_off', kb.y_len)}], tau, E[{at('e_off', 3)}])")
+    lines = [f"    for j in range({len(members)}):", f"        W[{err}] = {members[0] + 1} + j"]
+    for w, (u, y) in enumerate(kb.wires):
+        lines.append(f"        U[{_at(u, steps['u_off'])}] = Y[{_at(y, steps[('wire', w)])}]")
+    lines.append(f"        {_call(alias, kb, port_at[members[0]], steps)}")
     return lines
 
 
@@ -215,8 +211,8 @@ def generate_source(lay):
              "hash.", _HEAD.format(header=header), *imports, ""]
     # ports are data (the index table), so that moving a block to other bodies, or
     # engaging another synchroniser of a gearbox, keeps the text
-    port_at = port_slices(lay)
-    movable = {lay.body_index[b] for b in movable_bodies(lay.model)}
+    port_at = port_offsets(lay)
+    movable = set(lay.movable)
     bodies = _bodies(lay, movable)
     lines += ["", _JIT, "def rhs(t, s, p, ds, W, ix):", bodies,
               "    tau = W[2 * nb:3 * nb]",
@@ -232,17 +228,15 @@ def generate_source(lay):
     err = lay.nW - 1
     for func, members in lay.groups:
         lines.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
-        aff = _affine_group(lay, members)
-        if aff is not None:
-            first = int(port_at[members[0]].split("[")[1].split(":")[0])
-            loop = _loop_call(lay, refs[id(func)], members, aff, first)
-            lines += [loop[0], f"        W[{err}] = {members[0] + 1} + j", *loop[1:]]
+        steps = _group_steps(lay, members, port_at)
+        if steps is not None:
+            lines += _group_loop(refs[id(func)], lay, members, port_at, steps, err)
             continue
         for j in members:
             kb = lay.kernels[j]
             lines.append(f"    W[{err}] = {j + 1}")
             lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
-            lines.append(f"    {refs[id(func)]}(t, theta, omega, {port_at[j]}, {_views(kb)})")
+            lines.append(f"    {_call(refs[id(func)], kb, port_at[j])}")
     lines.append(f"    W[{err}] = 0.0")
     lines += [_motion(lay, movable), *_ledger(lay), "", _JIT,
               "def clearances(t, s, p, W, ix, X, V, H):"]
@@ -254,7 +248,8 @@ def generate_source(lay):
                 kb = lay.kernels[j]
                 lines.append(f"    W[{lay.nW - 1}] = {j + 1}")
                 lines.append(f"    X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
-                             f"{port_at[j]}, p[{kb.p_off}:{kb.p_off + kb.p_len}])")
+                             f"ix[{_span(port_at[j], 0, len(kb.ports))}], "
+                             f"p[{_span(kb.p_off, 0, kb.p_len)}])")
                 c += 1
         lines.append(f"    W[{lay.nW - 1}] = 0.0")
     else:

@@ -34,6 +34,7 @@ class SystemGraph:
     dofs: list  # Dof (free ones first, index order), then fixed groups
     body_dof: dict  # body name -> Dof
     order: list  # names of blocks with kernels, in evaluation order
+    movable: set = frozenset()  # bodies a switching block can move (movable_bodies)
 
     @property
     def free_dofs(self):
@@ -239,4 +240,4 @@ def build_graph(model):
             file, spec.line, f"blocks.{names[0]}.inputs"))
     if errors:
         raise errors[0] if len(errors) == 1 else ModelErrors(errors)
-    return SystemGraph(model, g, dofs, body_dof, order)
+    return SystemGraph(model, g, dofs, body_dof, order, frozenset(movable))

@@ -81,20 +81,17 @@ def build_table(lay):
     ix[IX["ports"]] = len(ix)
     for kb in lay.kernels:
         ix += list(kb.ports)
-    from .graph import movable_bodies
-
-    movable = sorted(lay.body_index[b] for b in movable_bodies(lay.model))
     ix[IX["movable"]] = len(ix)
-    ix[IX["nmovable"]] = len(movable)
-    ix += movable
+    ix[IX["nmovable"]] = len(lay.movable)
+    ix += lay.movable
     return np.asarray(ix, dtype=np.int64)
 
 
-def port_slices(lay):
-    """Text of the slice of the table holding each kernel block's port bodies."""
+def port_offsets(lay):
+    """Where in the table each kernel block's port bodies start."""
     at = int(lay.ix[IX["ports"]])
     out = []
     for kb in lay.kernels:
-        out.append(f"ix[{at}:{at + len(kb.ports)}]")
+        out.append(at)
         at += len(kb.ports)
     return out

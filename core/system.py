@@ -82,6 +82,7 @@ class Layout:
     signals: dict = field(default_factory=dict)  # name -> Signal
     groups: list = field(default_factory=list)  # (kernel, [kernel index]) per call site
     cgroups: list = field(default_factory=list)  # (clearance kernel, [kernel index])
+    movable: list = field(default_factory=list)  # indices of the bodies a switch can move
     ix: np.ndarray = None  # the index table the generated system reads (ixtable.py)
 
     @property
@@ -185,7 +186,8 @@ def build_layout(sg):
                  p=np.concatenate(p_parts) if p_parts else np.zeros(0), nW=nW,
                  w_theta=w_theta, w_omega=w_omega, w_tau=w_tau, w_Y=w_Y, nY=y_off, w_U=w_U,
                  nU=u_off, w_E=w_E, nE=e_off, w_sys=w_sys, ledger=ledger, p_ratio=p_ratio,
-                 p_invm=p_invm, p_mass=p_mass, groups=groups, cgroups=cgroups)
+                 p_invm=p_invm, p_mass=p_mass, groups=groups, cgroups=cgroups,
+                 movable=sorted(body_index[b] for b in sg.movable))
     lay.ix = build_table(lay)
     for kb in kernels:
         for j, out in enumerate(kb.spec.cls.outputs):
