@@ -260,8 +260,8 @@ def _progress_bar(model, t0, t1):
                 "[{elapsed}<{remaining}]", file=sys.stderr, leave=False)
 
 
-def _integrate(run, model, t0, t1, progress, keep, keep_states, chunks, events, writer,
-               part):
+def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, events,
+               writer, part):
     """The chunk loop: integrate, hand each chunk to the writer, keep what is asked.
     Returns (seconds in the compiled loop, failure or None)."""
     bar = _progress_bar(model, t0, t1) if progress else None
@@ -276,7 +276,7 @@ def _integrate(run, model, t0, t1, progress, keep, keep_states, chunks, events, 
                     and run.ctx[L.CTX_T] == t_before):
                 raise RuntimeError("internal error: the solver made no progress")
             samples, evs = run.take_chunk()
-            if keep:
+            if keep_signals:
                 chunks.append(samples if keep_states else (samples[0], None, samples[2]))
             if writer:
                 writer.submit(samples, evs)
@@ -319,6 +319,30 @@ def _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0):
     }
 
 
+def _series(chunks, out, lay, recorded, keep_signals, keep_states):
+    """(time, signals, states) of a finished run: joined from the kept chunks, or read
+    lazily from the file (FileSeries) for what was not kept."""
+    def joined(k, width):
+        return np.concatenate([c[k] for c in chunks]) if chunks else np.zeros((0, width))
+
+    if keep_signals:
+        tt = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0)
+        ss = joined(2, len(recorded))
+        signals = {s.name: ss[:, j] for j, s in enumerate(recorded)}
+    else:
+        import h5py
+
+        with h5py.File(out, "r") as f:
+            tt = f["time"][()]
+        signals = FileSeries(str(out), "signals", [s.name for s in recorded])
+    if keep_states:
+        yy = joined(1, lay.n_states)
+        states = {nm: yy[:, j] for j, nm in enumerate(lay.state_names)}
+    else:
+        states = FileSeries(str(out), "states", lay.state_names) if out is not None else {}
+    return tt, signals, states
+
+
 def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
              compression=None, record=None):
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
@@ -335,8 +359,9 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     from .. import __version__
 
     version = version or __version__
-    keep_states = keep is True or (out is None and keep != "signals")
-    keep = keep is not False or out is None
+    # without a file, everything stays in memory whatever ``keep`` says
+    keep_signals = keep is not False or out is None
+    keep_states = keep is True or (keep is False and out is None)
     t_wall0 = time.perf_counter()
     sc = dict(model.scenario)
     sv = model.solver
@@ -368,8 +393,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             writer.start()
         for w in run.warnings:
             print(f"rattle: warning: {w}", file=sys.stderr)
-        t_solve, failure = _integrate(run, model, t0, t1, progress, keep, keep_states,
-                                      chunks, events, writer, part)
+        t_solve, failure = _integrate(run, model, t0, t1, progress, keep_signals,
+                                      keep_states, chunks, events, writer, part)
         run.close_contacts()
         if writer:
             error = writer.drain()
@@ -412,26 +437,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         failure.partial = part
         raise failure
     units = {**{s.name: s.unit for s in recorded}, **dict(zip(lay.state_names, lay.state_units))}
-    if keep:
-        tt = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0)
-        ss = (np.concatenate([c[2] for c in chunks]) if chunks
-              else np.zeros((0, len(recorded))))
-        signals = {s.name: ss[:, j] for j, s in enumerate(recorded)}
-        if keep_states:
-            yy = (np.concatenate([c[1] for c in chunks]) if chunks
-                  else np.zeros((0, lay.n_states)))
-            states = {nm: yy[:, j] for j, nm in enumerate(lay.state_names)}
-        elif out is not None:
-            states = FileSeries(str(out), "states", lay.state_names)
-        else:
-            states = {}
-    else:
-        import h5py
-
-        with h5py.File(out, "r") as f:
-            tt = f["time"][()]
-        signals = FileSeries(str(out), "signals", [s.name for s in recorded])
-        states = FileSeries(str(out), "states", lay.state_names)
+    tt, signals, states = _series(chunks, out, lay, recorded, keep_signals, keep_states)
     return RunResult(model=model, layout=lay, time=tt, signals=signals, units=units,
                      states=states, events=ev, stats=stats, peaks=peaks,
                      path=str(out) if out else None, final_state=run.y.copy())
