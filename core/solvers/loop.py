@@ -168,6 +168,15 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
+def _kernel_failed(W, w_err, istat):
+    """Did a kernel raise (the rhs left its number in W[w_err])? Then name it in istat."""
+    if W[w_err] == 0.0:
+        return False
+    istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc, Vc, Hc, cl,
                      istat, v_dense):
     """Xdot at an entry located at t + s h that will count as an impact: from a step of the
@@ -218,18 +227,16 @@ def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytm
                 s_neg, v_neg = _locate(clearances, -H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
                                        xtol_f * H, istat)
             if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
-                v_neg = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix,
-                                         wk, Xc, Vc, Hc, cl, istat, v_neg)
-                _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
+                v = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix, wk,
+                                     Xc, Vc, Hc, cl, istat, v_neg)
+                _cross(i, -1.0, t + s_neg * h, v, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
                 s_neg = -1.0
-            if s_pos >= 0.0:
-                v_pos = _impact_velocity(rhs, clearances, i, 1.0, s_pos, t, h, y, K, p, W, ix,
-                                         wk, Xc, Vc, Hc, cl, istat, v_pos)
-                _cross(i, 1.0, t + s_pos * h, v_pos, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
-            if s_neg >= 0.0:
-                v_neg = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix,
-                                         wk, Xc, Vc, Hc, cl, istat, v_neg)
-                _cross(i, -1.0, t + s_neg * h, v_neg, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
+            for flank, s, v in ((1.0, s_pos, v_pos), (-1.0, s_neg, v_neg)):
+                if s >= 0.0:
+                    v = _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix,
+                                         wk, Xc, Vc, Hc, cl, istat, v)
+                    _cross(i, flank, t + s * h, v, cl, cls, istat, ev_t, ev_pair, ev_flank,
+                           ev_v)
             cl[i, 0] = r_new
         # arming: the gear moved back into the gap by at least delta
         delta = cfg[CFG_CHATTER] * 2.0 * H
@@ -319,8 +326,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             h = t_end - t
         stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr)
         istat[ST_RHS] += NSTAGE_EVALS
-        if W[w_err] != 0.0:
-            istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+        if _kernel_failed(W, w_err, istat):
             status = STATUS_KERNEL_ERROR
             break
         err = 0.0
@@ -373,8 +379,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             dense_ready = _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix,
                                   wk, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev_t,
                                   ev_pair, ev_flank, ev_v)
-            if W[w_err] != 0.0:
-                istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+            if _kernel_failed(W, w_err, istat):
                 status = STATUS_KERNEL_ERROR
                 break
         # samples inside (t, t + h]
@@ -399,8 +404,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             istat[ST_NSAMP] = m + 1
             istat[ST_SAMPLE_K] += 1
             t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
-        if W[w_err] != 0.0:  # in a sample's rhs
-            istat[ST_FAIL_STATE] = int(W[w_err]) - 1
+        if _kernel_failed(W, w_err, istat):  # in a sample's rhs
             status = STATUS_KERNEL_ERROR
             break
         t = t + h
