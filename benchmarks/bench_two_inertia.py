@@ -3,8 +3,8 @@ numba DOPRI5, on the smallest model that rattles.
 
 Model: J1 = 0.01 and J2 = 0.001 kg m^2, base radii 30 mm, total backlash 0.1 mm, mesh
 k = 1e8 N/m and c = 200 N s/m (seed law); drive T1 = 20 + 15 sin(2 pi 50 t) N m on J1,
-drag T2 = -0.1 tanh(omega_2 / 1 rad/s) N m on J2; from rest; 1 s. Converged answer (PHYSICS
-notes of the project, and the tight run below): omega_1(1 s) = 1809.1032 rad/s, 117 contact
+drag T2 = -0.1 tanh(omega_2 / 1 rad/s) N m on J2; from rest; 1 s. Converged answer
+(docs/physics.md section 11, and the tight run below): omega_1(1 s) = 1809.1032 rad/s, 117 contact
 changes (entries and exits).
 
 It measures, in one process (``--repeat`` runs each, alternating; the median and the best,

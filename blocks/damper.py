@@ -1,5 +1,5 @@
 """Clutch torsional damper: multi-stage piecewise-linear spring with a hysteresis (friction)
-torque per stage and an end stop (seed section 1.2, Fig. 2; PHYSICS.md section 3).
+torque per stage and an end stop (seed section 1.2, Fig. 2; docs/physics.md section 3).
 
 The characteristic is stored as one piecewise-linear curve over the whole relative angle
 axis: nodes x_0 < ... < x_m (one of them at phi = 0), the spring torque T_j at each node, the

@@ -1,4 +1,4 @@
-"""Drag torques on an idle gear (seed eq. 9-17, PHYSICS.md section 5): rolling bearing
+"""Drag torques on an idle gear (seed eq. 9-17, docs/physics.md section 5): rolling bearing
 (Palmgren), oil film shear (Petroff) and churning (Changenet & Velex 2007).
 
 Each drag takes the oil as signal inputs (wire them from an ``oil`` block, or give
@@ -202,7 +202,7 @@ def immersion_angle(R, h):
 
 
 def immersed_area(R, B, Z, h_t, alpha, h):
-    """Immersed surface S_m (m^2), seed eq. 13-14 as corrected in PHYSICS.md section 5:
+    """Immersed surface S_m (m^2), seed eq. 13-14 as corrected in docs/physics.md section 5:
 
     S_m = R^2 (2 beta - sin 2 beta) + 2 beta R B + 2 Z beta h_t B / (pi cos alpha)
 
@@ -297,7 +297,7 @@ class ChurningDrag(Block):
         "omega = omega_gear - omega_housing (the gear's speed relative to the housing)\n"
         "T = 1/2 rho omega^2 S_m R^3 C_m, opposing omega; reaction on the housing\n"
         "S_m = R^2 (2 beta - sin 2 beta) + 2 beta R B + 2 Z beta h_t B / (pi cos alpha),\n"
-        "    beta = arccos(1 - h/R)   (only the flank term over pi cos alpha: PHYSICS.md 5)\n"
+        "    beta = arccos(1 - h/R)   (only the flank term over pi cos alpha: docs/physics.md 5)\n"
         "Fr = omega^2 R / g,  Re = omega R^2 / nu,  Re_c = omega R B / nu\n"
         "laminar:   C_m = 1.366 (h/2R)^0.45 (V0/8R^3)^0.1 Fr^-0.6 Re^-0.21   (T ~ omega^0.59)\n"
         "turbulent: C_m = 3.644 (h/2R)^0.1 (V0/8R^3)^-0.35 Fr^-0.88 (B/2R)^0.85 (T ~ omega^0.24)\n"

@@ -1,4 +1,4 @@
-"""Engine torque (seed eq. 1-3, PHYSICS.md section 2) and a prescribed-speed drive."""
+"""Engine torque (seed eq. 1-3, docs/physics.md section 2) and a prescribed-speed drive."""
 import math
 
 import numpy as np
@@ -131,7 +131,7 @@ class Engine(Block):
     equation = (
         "T_e = T_m + T_p                                             (seed eq. 1)\n"
         "T_m = throttle * T_full(omega_e);  T_full = torque (constant) or table (full_load)\n"
-        "crank_angle phasing (default, PHYSICS.md 2):\n"
+        "crank_angle phasing (default, docs/physics.md 2):\n"
         "    T_p = sum_k A_k cos(order_k theta_e + phi_k)   (orders 2, 4, 6 for 4 cyl.)\n"
         "time phasing (the seed's printed eq. 2-3, for comparison):\n"
         "    T_p = sum_k A_k cos(n_k omega_p t + phi_k),  omega_p = (z/2) omega_ref,\n"

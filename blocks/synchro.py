@@ -53,7 +53,7 @@ def synchronizer_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
 
 def petroff_coefficient(length, radius, gap, films=1.0):
     """Viscous coefficient per unit viscosity of ``films`` journal films (Petroff,
-    PHYSICS.md sec. 5): c / eta = n 2 pi L R^3 / j [m^3]. The seed's eq. 11 equals n = 2."""
+    docs/physics.md sec. 5): c / eta = n 2 pi L R^3 / j [m^3]. The seed's eq. 11 equals n = 2."""
     return films * journal_coefficient(length, radius, gap)
 
 
@@ -77,7 +77,7 @@ class Synchronizer(Block):
         "engaged, mode spline: T = k_spline (theta_hub - theta_gear)\n"
         "                            + c_spline (omega_hub - omega_gear)\n"
         "open:                 T = c (omega_hub - omega_gear)  (oil-shear drag)\n"
-        "    c = c_open, or from the film geometry (Petroff/Couette, PHYSICS.md sec. 5):\n"
+        "    c = c_open, or from the film geometry (Petroff/Couette, docs/physics.md sec. 5):\n"
         "    c = films 2 pi eta L R^3 / j  (eta: signal input; the seed's eq. 11 = 2 films)\n"
         "torque +T on the gear, -T on the hub (T > 0: the hub drives the gear)\n"
         "stored 1/2 k_spline twist^2 (spline); dissipated c_spline slip^2 or c slip^2"
@@ -87,7 +87,7 @@ class Synchronizer(Block):
     inputs = (
         Signal("eta", "Pa*s", "dynamic viscosity of the oil film (e.g. oil.eta); used only "
                "with the film geometry. Default 0.022 Pa s: 75W-90 near 80 degC "
-               "(LITERATURE.md)", default=0.022),
+               "(docs/sources.md section 6)", default=0.022),
     )
     params = (
         Param("gear_number", "1", "the gear this synchroniser engages (e.g. 2; any integer, "

@@ -1,4 +1,4 @@
-"""LuGre tyre (Canudas de Wit et al. 1999, 2003; seed eq. 20-24, PHYSICS.md section 7).
+"""LuGre tyre (Canudas de Wit et al. 1999, 2003; seed eq. 20-24, docs/physics.md section 7).
 
 Two forms of the same friction law between the wheel (port ``wheel``, omega) and the vehicle
 body (port ``vehicle``, v), with slip velocity v_r = omega r - v:
@@ -12,7 +12,7 @@ body (port ``vehicle``, v), with slip velocity v_r = omega r - v:
     transport equation dz/dt = v_r - C0 z - |omega r| dz/dzeta, z = 0 where the bristles
     enter, discretised by finite volumes with an upwind flux (first or second order).
 
-Default parameters: the nominal set of Canudas de Wit & Tsiotras 1999 (LITERATURE.md 1.4)
+Default parameters: the nominal set of Canudas de Wit & Tsiotras 1999 (docs/sources.md section 1.4)
 except sigma1, see :data:`SIGMA1_NOTE`.
 """
 import math
@@ -48,7 +48,7 @@ def stribeck(vr, mu_c, mu_s, v_s, lam):
 
 @jit
 def kappa_ss_factor(a):
-    """kappa_ss L = (1 - e^-a) / (1 - (1 - e^-a) / a), a = L / Z (PHYSICS.md section 7).
+    """kappa_ss L = (1 - e^-a) / (1 - (1 - e^-a) / a), a = L / Z (docs/physics.md section 7).
 
     It goes from 2 (a -> 0, small slip) to 1 (a -> inf, sliding). Below a = 1e-2 the series
     2 - a/3 + a^2/18 - a^3/270 replaces the form that cancels; a = inf gives 1.

@@ -1,5 +1,5 @@
 """Vehicle body loads: aerodynamic drag, grade, and axle loads with load transfer (seed
-eq. 25-28, PHYSICS.md section 8).
+eq. 25-28, docs/physics.md section 8).
 
 The axle loads depend on the acceleration, which depends on the tyre forces, which depend on
 the loads: an algebraic loop. It is broken by a documented physical lag, the pitch and

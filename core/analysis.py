@@ -1,7 +1,7 @@
 """Rattle metrics of backlash pairs, from the located impacts and the recorded mesh force.
 
 Impact sequences are chaotic: compare these statistics over windows or ensembles, never
-impact by impact (PHYSICS.md section 11).
+impact by impact (docs/physics.md section 11).
 
 Per pair (clearance element) over the whole run or per window:
 
@@ -149,7 +149,7 @@ def flat_metrics(result):
 
 
 def onset_ratio(result, pair, drag_torque=None):
-    """Rattle onset criterion of LITERATURE.md section 4.1 as a signal, for one pair.
+    """Rattle onset criterion of docs/sources.md section 4.1 as a signal, for one pair.
 
     In drive-flank contact the idle gear b follows the driver a, and it leaves the flank
     when the driver's deceleration referred to it exceeds the drag deceleration:

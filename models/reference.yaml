@@ -3,8 +3,10 @@
 # right after full clutch engagement (seed section 4.1).
 #
 # The seed prints no parameter table. Every value below is a published passenger-car value or
-# follows from one; the source is given next to it. "LIT" is ../shared/LITERATURE.md (section
-# number), "PHY" ../shared/PHYSICS.md. Where a value is our own engineering estimate it says so.
+# follows from one; the source is given next to it. "LIT N" is section N of the project's
+# docs/sources.md (literature and parameter values, with full references), "PHY N" section N
+# of the project's docs/physics.md (the physics manual); both are in the rattle repository.
+# Where a value is our own engineering estimate it says so.
 #
 # Gear geometry (our design, consistent): spur gears, normal module m = 2.5 mm, pressure angle
 # 20 deg, centre distance 70 mm, so every pair has z1 + z2 = 56 teeth and base radii

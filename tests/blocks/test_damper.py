@@ -1,4 +1,4 @@
-"""Clutch damper (blocks/damper.py): oracles of PHYSICS.md section 3 and LITERATURE.md 8.14.
+"""Clutch damper (blocks/damper.py): oracles of docs/physics.md section 3 and docs/sources.md 8.14.
 
 - the piecewise-linear spring torque is continuous at every knee and equals the closed form
   inside every stage (asymmetric drive and coast tables, end stop); its energy is the
@@ -27,7 +27,7 @@ from rattle.tests.conftest import model_from, run_text
 
 DEG = math.pi / 180.0
 
-# asymmetric stage tables (LITERATURE.md section 6: pre-damper, main stage, end stop)
+# asymmetric stage tables (docs/sources.md section 6: pre-damper, main stage, end stop)
 DRIVE = [["3 deg", "0.3 N m/deg", 0.5], ["10 deg", 800, 8.0]]
 COAST = [["2 deg", 10, 0.3], ["8 deg", 500, 5.0]]
 K_STOP = 2.0e4

@@ -1,5 +1,5 @@
-"""Oil and drag blocks (seed eq. 9-17, PHYSICS.md section 5) against the oracles of
-LITERATURE.md sections 2, 3, 6 and 8 (items 1-4).
+"""Oil and drag blocks (seed eq. 9-17, docs/physics.md section 5) against the oracles of
+docs/sources.md sections 2, 3, 6 and 8 (items 1-4).
 
 Two system topologies only: a spin-down rig (a gear on a fixed shaft with bearing and film
 drag, constant oil inputs) and a gear/shaft/housing with all three drags wired to one oil
@@ -67,7 +67,7 @@ def test_walther_reproduces_references_and_80C():
     for n40, n100 in [(100, 15), (110, 15.5), (320, 25), (30, 30)]:
         assert oil_props(n40 * CST, n100 * CST, 313.15)[0] == pytest.approx(n40 * CST, rel=1e-13)
         assert oil_props(n40 * CST, n100 * CST, 373.15)[0] == pytest.approx(n100 * CST, rel=1e-13)
-    # LITERATURE.md section 6: 75W-90 at 80 degC
+    # docs/sources.md section 6: 75W-90 at 80 degC
     for n40, n100, n80 in [(100, 15, "24.8"), (110, 15.5, "26.0"), (120, 16, "27.2")]:
         assert printed(oil_props(n40 * CST, n100 * CST, 353.15)[0] / CST, n80)
     # the straight line in (log T, log log (nu + 0.7)) through the two points
@@ -93,7 +93,7 @@ def test_palmgren_si_equals_catalogue_form():
     f0, dm = 3.0, 0.040
     p = packed(BearingDrag, f0=f0, d_m=dm)
     tau, y, e = call(BearingDrag, p, 1000 * RPM, u=[20 * CST])
-    assert y[0] == pytest.approx(1.414668e-2, abs=5e-9)  # LITERATURE.md section 8, item 1
+    assert y[0] == pytest.approx(1.414668e-2, abs=5e-9)  # docs/sources.md section 8, item 1
     worst = 0.0
     for nu_cst in (5.0, 20.0, 100.0, 1000.0):
         for n in (2000 / nu_cst, 100.0, 1000.0, 6000.0):
@@ -175,7 +175,7 @@ def check_energy(res, rel=1e-8):
 
 @pytest.mark.parametrize("low_speed", ["continuous", "catalogue"])
 def test_palmgren_spin_down(low_speed):
-    """LITERATURE.md section 8, item 2: J w' = -K_p w^(2/3) until nu n = 2e-3, then the
+    """docs/sources.md section 8, item 2: J w' = -K_p w^(2/3) until nu n = 2e-3, then the
     constant low-speed torque decelerates linearly, and the gear comes to rest."""
     f0, nu, dm, J, w0 = 3.0, 30 * CST, 0.040, 7.0e-4, 100.0
     K = 1e3 * f0 * nu ** (2 / 3) * (30 / math.pi) ** (2 / 3) * dm**3
@@ -203,7 +203,7 @@ def test_palmgren_spin_down(low_speed):
 
 @pytest.mark.parametrize("films", [1.0, 2.0])
 def test_couette_spin_down(films):
-    """LITERATURE.md section 8, item 3: w = w0 exp(-c t / J), c = films 2 pi eta L R^3 / j."""
+    """docs/sources.md section 8, item 3: w = w0 exp(-c t / J), c = films 2 pi eta L R^3 / j."""
     eta, L, R, j, J = 0.0216, 0.020, 0.025, 50e-6, 7.0e-4
     c1 = 2 * math.pi * eta * L * R**3 / j
     res = rig(films=films, eta=eta, t_end=2.0)
@@ -259,7 +259,7 @@ def test_combined_bearing_and_film_spin_down():
 EXAMPLE = dict(R=0.045, B=0.018, Z=40, h_t=4.5e-3, alpha=math.radians(20), h=0.020, V0=1.8e-3)
 GEOM = {k: EXAMPLE[k] for k in ("R", "B", "Z", "h_t", "alpha", "h")}
 RHO, NU = 870.0, 20 * CST
-TABLE = [  # LITERATURE.md section 2: rpm, Fr, Re, Re_c, C_lam, C_turb, T_lam, T_turb
+TABLE = [  # docs/sources.md section 2: rpm, Fr, Re, Re_c, C_lam, C_turb, T_lam, T_turb
     (500, "12.6", "5,301", "2,121", "0.0275", "0.0627", "0.0175", "0.0399"),
     (1000, "50.3", "10,603", "4,241", "0.0103", "0.0185", "0.0263", "0.0471"),
     (2000, "201", "21,206", "8,482", "0.0039", "0.0055", "0.0396", "0.0556"),
@@ -319,8 +319,8 @@ def test_churning_scaling():
     assert lam == pytest.approx(8**0.59, rel=1e-12)
     assert printed(lam, "3.41")
     assert turb == pytest.approx(8**0.24, rel=1e-12)
-    # LITERATURE.md prints 1.644 for this ratio; 8^0.24 = 1.6472 (and the section's own table
-    # gives 0.0656 / 0.0399 = 1.644 only from rounded digits): see the report
+    # 8^0.24 = 1.6472 (docs/sources.md section 2); the rounded table values 0.0656 / 0.0399
+    # give 1.644
     assert printed(turb, "1.647")
     for regime, expo in (("laminar", 0.21), ("turbulent", 0.0)):
         r = churn(300.0, regime, nu=60 * CST)[1][0] / churn(300.0, regime, nu=20 * CST)[1][0]

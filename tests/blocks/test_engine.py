@@ -1,4 +1,4 @@
-"""Engine torque (seed eq. 1-3, PHYSICS.md 2) and the prescribed-speed drive, against oracles:
+"""Engine torque (seed eq. 1-3, docs/physics.md 2) and the prescribed-speed drive, against oracles:
 spectral lines at the firing orders, the mean over a revolution, table interpolation, the
 seed's time form at constant speed, the closed form of the second-order tracking loop and
 the energy ledger."""

@@ -1,5 +1,5 @@
 """LuGre tyre: steady-state closed forms, transients, convergence of the discretised patch,
-symmetry, standstill and energy (PHYSICS.md section 7; LITERATURE.md 1.3-1.4, oracles 9-10).
+symmetry, standstill and energy (docs/physics.md section 7; docs/sources.md 1.3-1.4, oracles 9-10).
 
 Kernel laws are checked by calling the kernel directly (the discretised steady state is the
 solution of the linear system dz/dt = 0, assembled from kernel calls). Two model topologies
@@ -19,13 +19,13 @@ from rattle.core.errors import ModelError
 
 from conftest import run_text
 
-# nominal set of Canudas de Wit & Tsiotras 1999 (LITERATURE.md 1.4); sigma1 is ours
+# nominal set of Canudas de Wit & Tsiotras 1999 (docs/sources.md 1.4); sigma1 is ours
 S0, S2, MUC, MUS, VS, LAM, L = 40.0, 0.0018, 0.5, 0.9, 12.5, 0.5, 0.25
 R = 0.3
-WR = 20.0  # omega r of the LITERATURE.md table (m/s)
+WR = 20.0  # omega r of the docs/sources.md 1.4 table (m/s)
 W = WR / R
 
-# LITERATURE.md 1.4, steady state at omega r = 20 m/s:
+# docs/sources.md 1.4, steady state at omega r = 20 m/s:
 # s, g, mu distributed, kappa_ss L, mu lumped kappa = 7/(6L), mu lumped kappa = 1/L
 TABLE = [
     (0.01, 0.8525, 0.04846, 1.962, 0.07824, 0.08986),
@@ -37,7 +37,7 @@ TABLE = [
 ]
 
 
-# --- closed forms (LITERATURE.md 1.3) ------------------------------------------------------
+# --- closed forms (docs/sources.md 1.3) ----------------------------------------------------
 def g_of(vr):
     return MUC + (MUS - MUC) * math.exp(-abs(vr / VS) ** LAM)
 
@@ -147,7 +147,7 @@ def assert_converges(errs, order):
 
 # --- closed forms and lumped steady state ---------------------------------------------------
 def test_closed_forms_reproduce_the_literature_table():
-    """The oracle functions of this file reproduce LITERATURE.md 1.4 to its 4-5 digits, and
+    """The oracle functions of this file reproduce docs/sources.md 1.4 to its 4-5 digits, and
     the kernel's kappa_ss factor gives its kappa_ss L column."""
     for s, g, mu_d, kss, mu_76, mu_1 in TABLE:
         vr = s * WR

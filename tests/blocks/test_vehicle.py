@@ -1,5 +1,5 @@
 """Vehicle block: static axle split, load transfer under acceleration with the pitch lag,
-aerodynamic and rolling coast-down (PHYSICS.md section 8; LITERATURE.md oracle 11).
+aerodynamic and rolling coast-down (docs/physics.md section 8; docs/sources.md oracle 11).
 
 One model topology: two wheels with LuGre tyres (lumped) on a car body, the vehicle block on
 the car wiring the axle loads into the tyres, a torque on the front wheel.
@@ -208,7 +208,7 @@ def test_load_transfer_under_steady_acceleration():
 
 
 def coast_down(t, m_eff, v0=30.0, F_r=F_RR * M * G, k=0.5 * RHO * CDA):
-    """LITERATURE.md oracle 11: m dv/dt = -F_r - k v^2."""
+    """docs/sources.md oracle 11: m dv/dt = -F_r - k v^2."""
     return np.sqrt(F_r / k) * np.tan(np.arctan(v0 * np.sqrt(k / F_r))
                                      - np.sqrt(k * F_r) * t / m_eff)
 
@@ -219,7 +219,7 @@ def test_coast_down_on_aero_and_rolling_drag():
     with the car). What the oracle leaves out is the tyre slip: v = p / m_eff - delta with
     delta = (J / r^2) sum v_r / m_eff, p the momentum m v + J sum omega / r, so the speed may
     differ from it by |delta| plus the drag that delta changes, integrated. The oracle
-    function reproduces LITERATURE.md's numbers (m = 1250 kg) to their 3 decimals."""
+    function reproduces the numbers of docs/sources.md (m = 1250 kg) to their 3 decimals."""
     published = {10.0: 26.512, 30.0: 20.968, 60.0: 14.846}
     for tt, v in published.items():
         assert coast_down(tt, M) == pytest.approx(v, abs=5e-4)
