@@ -31,7 +31,7 @@ from . import registry
 from .block import Body, REQUIRED, ParamError
 from .errors import ModelError, ModelErrors
 from .units import UnitMismatch, to_si
-from .yamlio import LineDict, load_text
+from .yamlio import LineDict, load_text, read_text
 
 TOP_KEYS = ("rattle", "name", "description", "plugins", "parameters", "blocks", "initial",
             "scenario", "solver", "record")
@@ -470,9 +470,7 @@ def load_model(path=None, text=None, overrides=(), filename=None):
     """Read, check and convert a model file. Raises :class:`ModelError` on bad input."""
     if text is None:
         path = Path(path)
-        if not path.is_file():
-            raise ModelError(f"model file {str(path)!r} not found")
-        text = path.read_text()
+        text = read_text(path, "model")
     file = filename or (str(path) if path is not None else "<model>")
     base_dir = Path(path).parent if path is not None else Path.cwd()
     data = load_text(text, file)

@@ -682,13 +682,11 @@ def _names_option(raw, key, file, line):
 def load_study(path=None, text=None, filename=None):
     """Read and check a study file; returns a :class:`Study` (ModelError on bad input)."""
     from .model import load_model
-    from .yamlio import load_text
+    from .yamlio import load_text, read_text
 
     if text is None:
         path = Path(path)
-        if not path.is_file():
-            raise ModelError(f"study file {str(path)!r} not found")
-        text = path.read_text()
+        text = read_text(path, "study")
     file = filename or (str(path) if path is not None else "<study>")
     data = load_text(text, file)
     if not isinstance(data, dict):

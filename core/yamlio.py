@@ -61,6 +61,40 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _constru
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
 
+#: a model or study file larger than this is refused before it is parsed
+MAX_FILE_BYTES = 16 * 2**20
+
+
+def read_text(path, what="model"):
+    """The text of a model or study file; a missing, binary, non-UTF-8 or huge file is a
+    :class:`ModelError` that names it."""
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.exists():
+        raise ModelError(f"{what} file {str(path)!r} not found")
+    if not path.is_file():
+        raise ModelError(f"{what} file {str(path)!r} is not a regular file")
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ModelError(f"the file is {size / 2**20:.0f} MiB; a {what} file may have at "
+                             f"most {MAX_FILE_BYTES // 2**20} MiB", str(path))
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read the {what} file: {exc.strerror}", str(path)) from None
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or b"\x00" in raw:
+        kind = "UTF-16" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else "binary"
+        raise ModelError(f"this is a {kind} file; a {what} file is YAML text in UTF-8",
+                         str(path), 1)
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ModelError(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+                         f"{exc.start}); save the file as UTF-8", str(path), line) from None
+
+
 def load_text(text, filename="<string>"):
     """Parse YAML text; syntax errors become a :class:`ModelError` with file and line."""
     loader = _Loader(text)
