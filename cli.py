@@ -30,13 +30,34 @@ def _model_path(arg):
 def _load(args):
     from .core.model import load_model
 
-    return load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [])
+    return load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [],
+                      max_samples=_max_samples(args))
+
+
+def _max_samples(args):
+    from .core.model import MAX_SAMPLES
+
+    n = getattr(args, "max_samples", None)
+    return MAX_SAMPLES if n is None else n
+
+
+def _positive_count(text):
+    """argparse type of --max-samples: a positive number such as 2e8."""
+    try:
+        n = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not n >= 1 or n != n:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
+    return n
 
 
 def cmd_run(args):
-    from .core.run import simulate
+    from .core import outpath
     from .core.units import to_si
 
+    if args.output:  # before the model: a bad -o fails at once
+        outpath.check_output(args.output)
     model = _load(args)
     t_end = None
     if args.t_end is not None:
@@ -44,12 +65,21 @@ def cmd_run(args):
             t_end = to_si(args.t_end, "s")
         except ValueError as exc:
             raise ModelError(str(exc), "--t-end", None, "t_end") from None
-    out = Path(args.output) if args.output else Path(f"{model.name}.h5")
+    # the default lands in the working directory, whatever the model's name holds
+    out = Path(args.output) if args.output else outpath.default_output(model.name)
+    outpath.check_output(out)
     progress = not args.quiet and sys.stderr.isatty()
-    if not args.quiet:
-        print(f"rattle {__version__}: running {model.file} -> {out}", file=sys.stderr)
-    res = simulate(model, out=out, progress=progress, t_end=t_end, keep=False,
-                   compression=args.compression)
+    with outpath.OutputLock(out) as lock:
+        stale = lock.stale_part()
+        if stale is not None:
+            print(f"rattle: {stale} is left from a run that did not finish; this run "
+                  f"replaces it", file=sys.stderr)
+        if not args.quiet:
+            print(f"rattle {__version__}: running {model.file} -> {out}", file=sys.stderr)
+        from .core.run import simulate
+
+        res = simulate(model, out=out, progress=progress, t_end=t_end, keep=False,
+                       compression=args.compression, max_samples=_max_samples(args))
     if not args.quiet:
         print(summary(res))
     return 0
@@ -91,9 +121,11 @@ def summary(res):
 
 def cmd_validate(args):
     from .core.graph import build_graph
+    from .core.system import build_layout, recorded_signals
 
     model = _load(args)
     sg = build_graph(model)
+    recorded_signals(build_layout(sg), model.record)
     print(f"{model.file}: OK ({len(model.blocks)} blocks, {len(sg.free_dofs)} degrees of "
           f"freedom)")
     return 0
@@ -102,11 +134,18 @@ def cmd_validate(args):
 def cmd_graph(args):
     from .core.graph import build_graph
 
+    if args.dot:
+        from .core.outpath import check_output
+
+        check_output(args.dot, "--dot")
     model = _load(args)
     sg = build_graph(model)
     print(sg.describe(), end="")
     if args.dot:
-        Path(args.dot).write_text(sg.to_dot())
+        try:
+            Path(args.dot).write_text(sg.to_dot())
+        except OSError as exc:
+            raise ModelError(f"cannot write {args.dot!r}: {exc.strerror}", "--dot") from None
         print(f"DOT written: {args.dot}")
     return 0
 
@@ -141,20 +180,28 @@ def build_parser():
         p.add_argument("--set", action="append", metavar="PATH=VALUE",
                        help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
 
+    def add_max_samples(p):
+        p.add_argument("--max-samples", type=_positive_count, metavar="N",
+                       help="allow a run to write more than 1e7 samples "
+                       "((t_end - t_start) x sample_rate)")
+
     p = sub.add_parser("run", help="run a model (default: the built-in reference model)")
     p.add_argument("model", nargs="?", help="model file (YAML)")
-    p.add_argument("-o", "--output", help="result file (HDF5); default MODELNAME.h5")
+    p.add_argument("-o", "--output", help="result file (HDF5); default MODELNAME.h5 in the "
+                   "working directory")
     p.add_argument("--t-end", help="end time, e.g. 0.5 or '500 ms'")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--compression", choices=("gzip", "lzf", "none"), default="gzip",
                    help="HDF5 compression of the samples (default gzip, level 1; lzf needs "
                    "h5py to read; none: 1.7x larger files)")
     add_set(p)
+    add_max_samples(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a model file without running it")
     p.add_argument("model")
     add_set(p)
+    add_max_samples(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("graph", help="print the system graph (bodies, couplings, DOFs)")
@@ -178,16 +225,43 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # here, where a broken pipe can still be caught
+        return code
+    except BrokenPipeError:  # `rattle report ... | head`: the reader has what it wanted
+        _silence_stdout()
+        return 0
     except RattleError as exc:
         print(f"rattle: error: {exc}", file=sys.stderr)
         partial = getattr(exc, "partial", None)
         if partial:
             print(f"rattle: the samples computed so far are in {partial}", file=sys.stderr)
+        if getattr(exc, "fatal", False):  # the HDF5 library cannot go on after a failed write
+            print("rattle: the HDF5 library failed to write the file; rattle ends at once",
+                  file=sys.stderr)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            import os
+
+            os._exit(exc.exit_code)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("rattle: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        partial = getattr(exc, "partial", None)
+        where = f"; the samples computed so far are in {partial}" if partial else ""
+        print(f"rattle: interrupted{where}", file=sys.stderr)
         return 130
+
+
+def _silence_stdout():
+    """After a broken pipe, point stdout at /dev/null so that the interpreter's final flush
+    does not raise again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

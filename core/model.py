@@ -59,6 +59,8 @@ SOLVER_FIELDS = {
     "chunk": ("1", 4096, 16, False),
     "max_events": ("1", 65536, 16, False),
     "beta": ("1", 0.04, 0.0, False),  # PI step control (Hairer); 0: I control
+    # a run that would need more steps fails at once, naming the state that limits the step
+    "max_steps": ("1", 1e8, 1.0, False),
 }
 # solver settings that are words: name -> (choices, default)
 SOLVER_CHOICES = {
@@ -71,6 +73,25 @@ SOLVER_CHOICES = {
     "peaks": (("on", "off"), "on"),
 }
 METHODS = SOLVER_CHOICES["method"][0]
+
+#: most samples one run may write, (t_end - t_start) * sample_rate, unless the caller allows
+#: more (``rattle run --max-samples N``): 1e7 samples of a 20-signal model are 1.6 GB of
+#: file; a mistyped t_end or sample_rate is refused before anything runs
+MAX_SAMPLES = 10_000_000
+
+
+def check_samples(scenario, max_samples=MAX_SAMPLES, t_end=None):
+    """An error text if the run would write more than ``max_samples`` samples, else None."""
+    t0 = scenario["t_start"]
+    t1 = scenario["t_end"] if t_end is None else t_end
+    n = (t1 - t0) * scenario["sample_rate"]
+    if max_samples is not None and not n <= max_samples:
+        return (f"the run would write {n:.3g} samples ({t1 - t0:.6g} s at "
+                f"{scenario['sample_rate']:.6g} Hz), more than the limit of {max_samples:.3g}; "
+                f"lower t_end or sample_rate, or allow it with --max-samples {math.ceil(n):d}"
+                if math.isfinite(n) else
+                f"the run would write {n} samples; lower t_end or sample_rate")
+    return None
 
 
 @dataclass
@@ -97,6 +118,7 @@ class Model:
     solver: dict
     record: object  # "all" or list of names
     overrides: list = field(default_factory=list)
+    lines: dict = field(default_factory=dict)  # "scenario", "record", "record[i]" -> line
 
     def bodies(self):
         return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
@@ -124,6 +146,7 @@ class _Errors:
             raise ModelErrors(self.items)
 
 
+_NAME = re.compile(r"^[A-Za-z_][\w-]*$")
 _WIRE = re.compile(r"^[A-Za-z_][\w-]*\.[A-Za-z_][\w\[\]]*$")
 
 
@@ -173,7 +196,13 @@ def _apply_overrides(data, overrides, errs):
         elif parts[0] == "initial" and len(parts) == 3:
             section = data.setdefault("initial", LineDict())
             entry = section.setdefault(parts[1], LineDict())
+            if not isinstance(entry, dict):
+                errs.add(f"initial.{parts[1]} in the model is not a mapping", file="--set",
+                         field=path)
+                continue
             entry[parts[2]] = value
+            errs.overridden[f"initial.{parts[1]}"] = text
+            errs.overridden[path] = text
         elif len(parts) == 2 and parts[0] in blocks:
             if parts[1] in ("type", "connect", "inputs"):
                 errs.add(f"--set cannot change {parts[1]!r}", file="--set", field=path)
@@ -243,9 +272,9 @@ def _convert(prm, raw, errs, line, field):
     return None
 
 
-def _parse_block(name, raw, parameters, errs):
+def _parse_block(name, raw, parameters, errs, line=None):
     field0 = f"blocks.{name}"
-    line = raw.line if isinstance(raw, LineDict) else None
+    line = raw.line if isinstance(raw, LineDict) else line
     if not isinstance(raw, dict):
         errs.add("expected a mapping with at least 'type'", line, field0)
         return None
@@ -275,6 +304,13 @@ def _parse_block(name, raw, parameters, errs):
         if prm.name in raw:
             v = _substitute(raw[prm.name], parameters, errs, pline, f)
             if v is None and raw[prm.name] is not None:
+                continue  # an unknown $parameter: reported
+            if v is None and prm.default is not None:  # null means "not given"
+                errs.add("no value (null); " + (
+                    f"this parameter is required [{prm.unit}]: {prm.doc}"
+                    if prm.default is REQUIRED else
+                    f"write a value, or leave the key out for the default {prm.default!r}"),
+                    pline, f)
                 continue
             values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f)
         elif prm.default is REQUIRED:
@@ -303,6 +339,13 @@ def _parse_block(name, raw, parameters, errs):
             errs.add("expected the name of a body", pl, f"{field0}.connect.{port}")
             continue
         connect[port] = body
+    seen = {}
+    for port, body in connect.items():
+        if body in seen:
+            errs.add(f"ports {seen[body]!r} and {port!r} both join body {body!r}: a {type_name} "
+                     f"cannot act between a body and itself", raw.line_of("connect"),
+                     f"{field0}.connect")
+        seen.setdefault(body, port)
     if issubclass(cls, Body) and rconn:
         errs.add("a body has no ports to connect; connect the blocks to it instead",
                  raw.line_of("connect"), f"{field0}.connect")
@@ -418,12 +461,12 @@ def _parse_section(raw, fields, errs, section, file_line):
     return out
 
 
-def _parse_initial(raw, bodies, blocks, errs):
+def _parse_initial(raw, bodies, blocks, errs, file_line=None):
     out = {}
     if raw is None:
         return out
     if not isinstance(raw, dict):
-        errs.add("'initial' must be a mapping", None, "initial")
+        errs.add("'initial' must be a mapping", file_line, "initial")
         return out
     for key, entry in raw.items():
         line = raw.line_of(key) if isinstance(raw, LineDict) else None
@@ -466,8 +509,10 @@ def _parse_initial(raw, bodies, blocks, errs):
     return out
 
 
-def load_model(path=None, text=None, overrides=(), filename=None):
-    """Read, check and convert a model file. Raises :class:`ModelError` on bad input."""
+def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES):
+    """Read, check and convert a model file. Raises :class:`ModelError` on bad input.
+
+    ``max_samples``: the most samples a run may write (None: no limit)."""
     if text is None:
         path = Path(path)
         text = read_text(path, "model")
@@ -494,6 +539,14 @@ def load_model(path=None, text=None, overrides=(), filename=None):
             registry.load_plugin(str(spec), base_dir, file, line, f"plugins[{i}]")
         except ModelError as exc:
             errs.items.append(exc)
+    if not isinstance(data.get("parameters") or {}, dict):
+        errs.add("'parameters' must be a mapping of names to values, e.g. {gear: 1}",
+                 data.line_of("parameters"), "parameters")
+        data["parameters"] = LineDict()
+    name = data.get("name")
+    if name is not None and not isinstance(name, (str, int, float)) or isinstance(name, bool):
+        errs.add("'name' must be text", data.line_of("name"), "name")
+        data["name"] = None
     applied = _apply_overrides(data, overrides, errs)
     parameters = dict(data.get("parameters") or {})
     raw_blocks = data.get("blocks")
@@ -502,10 +555,12 @@ def load_model(path=None, text=None, overrides=(), filename=None):
         errs.raise_if_any()
     blocks = {}
     for name, raw in raw_blocks.items():
-        if "." in str(name):
-            errs.add("block names must not contain '.'", raw_blocks.line_of(name), f"blocks.{name}")
+        if not isinstance(name, str) or not _NAME.match(name):
+            errs.add(f"block name {name!r} must start with a letter or '_' and hold only "
+                     f"letters, digits, '_' and '-'", raw_blocks.line_of(name),
+                     f"blocks.{name}")
             continue
-        spec = _parse_block(str(name), raw, parameters, errs)
+        spec = _parse_block(name, raw, parameters, errs, raw_blocks.line_of(name))
         if spec is not None:
             blocks[str(name)] = spec
     bodies = {n: b for n, b in blocks.items() if issubclass(b.cls, Body)}
@@ -543,7 +598,8 @@ def load_model(path=None, text=None, overrides=(), filename=None):
             if not _same_unit(sig.unit, src.unit):
                 errs.add(f"unit mismatch: input {key!r} is [{sig.unit}] but {blk}.{out} is "
                          f"[{src.unit}]", il, field)
-    initial = _parse_initial(data.get("initial"), bodies, blocks, errs)
+    initial = _parse_initial(data.get("initial"), bodies, blocks, errs,
+                             data.line_of("initial"))
     raw_init = data.get("initial") or {}
     for name, entry in (raw_init.items() if isinstance(raw_init, dict) else []):
         if name in blocks and name not in bodies and isinstance(entry, dict):
@@ -563,15 +619,33 @@ def load_model(path=None, text=None, overrides=(), filename=None):
                               data.line_of("scenario"))
     solver = _parse_section(data.get("solver"), SOLVER_FIELDS, errs, "solver",
                             data.line_of("solver"))
+    sline = (data.get("scenario").line if isinstance(data.get("scenario"), LineDict)
+             else data.line_of("scenario"))
+    if "t_end" not in scenario or "t_start" not in scenario or "sample_rate" not in scenario:
+        pass  # reported above
+    elif not scenario["t_end"] > scenario["t_start"]:
+        errs.add(f"t_end ({scenario['t_end']:g} s) must be after t_start "
+                 f"({scenario['t_start']:g} s)", sline, "scenario.t_end")
+    else:
+        msg = check_samples(scenario, max_samples)
+        if msg:
+            errs.add(msg, sline, "scenario.t_end")
+    lines = {"scenario": sline, "record": data.line_of("record")}
     record = data.get("record", "all")
     if record != "all" and not isinstance(record, list):
         errs.add("'record' must be 'all' or a list of BLOCK.OUTPUT names", data.line_of("record"),
                  "record")
         record = "all"
+    if isinstance(record, list):
+        for i, name in enumerate(record):
+            lines[f"record[{i}]"] = record.line_of(i) if hasattr(record, "line_of") else None
+            if not isinstance(name, str):
+                errs.add(f"expected a signal name BLOCK.OUTPUT, got {name!r}",
+                         lines[f"record[{i}]"], f"record[{i}]")
     errs.raise_if_any()
     return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
-                 solver=solver, record=record, overrides=applied)
+                 solver=solver, record=record, overrides=applied, lines=lines)
 
 
 def _same_unit(a, b):

@@ -4,6 +4,17 @@ Built-in blocks register exactly like third-party ones: each is an entry point
 ``NAME = "module:Class"`` in the group ``rattle.blocks``. A model file may also name plugin
 modules (``plugins: [my_pkg.blocks]``) or files (``plugins: [./my_blocks.py]``); only what the
 user names is imported.
+
+Plugins are code: importing one runs it with the user's rights, like any Python import, and
+``rattle validate`` imports them too (it needs their block definitions to check the model).
+Name only plugins you trust. What rattle guards against is a plugin doing by accident what
+it must not:
+
+- a plugin that ends the process while imported (``sys.exit``) is a plugin error;
+- a plugin cannot replace an installed block type (built-in, or an entry point) unless its
+  class says so (``replaces = "inertia"``, the name it takes over);
+- a module name must be an installed module outside Python's standard library
+  (``plugins: [os]`` is refused before anything is imported).
 """
 import hashlib
 import importlib
@@ -52,9 +63,24 @@ def _register(cls, name=None, origin=""):
         raise TypeError(f"{cls.__name__} has no block name")
     if cls.kernel is None and not issubclass(cls, (Body, Constraint)):
         raise TypeError(f"block {name!r} has no kernel")
+    old = _registry.get(name)
+    # an installed block type (built-in or an entry point) is replaced only on request; a
+    # plugin file's type may be redefined by the plugin of the model loaded next
+    if (old is not None and old is not cls and _key(old) != _key(cls)
+            and _origin.get(name, "").startswith("entry point")
+            and cls.__dict__.get("replaces") != name):
+        what = ("a built-in block type" if old.__module__.startswith("rattle.blocks.")
+                else f"installed ({_origin.get(name)})")
+        raise TypeError(f"{name!r} is {what}; a plugin replaces it only if its class says "
+                        f"replaces = {name!r}")
     _registry[name] = cls
     _origin[name] = origin
     return cls
+
+
+def _key(cls):
+    """The same class imported twice (a plugin file loaded again) is not a replacement."""
+    return (cls.__module__, cls.__qualname__)
 
 
 def register(cls):
@@ -117,17 +143,43 @@ def load_plugin(spec, base_dir, file=None, line=None, field="plugins"):
                 raise ModelError(f"plugin file {str(path)!r} not found", file, line, field)
             module = import_plugin_file(path)
         else:
+            _check_module_name(spec, file, line, field)
             module = importlib.import_module(spec)
     except ModelError:
         raise
-    except Exception as exc:
-        raise ModelError(f"cannot import plugin {spec!r}: {type(exc).__name__}: {exc}", file, line, field) from None
+    except SystemExit as exc:  # the plugin tried to end rattle
+        raise ModelError(f"plugin {spec!r} called sys.exit({exc.code!r}) while being imported",
+                         file, line, field) from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
+        raise ModelError(f"cannot import plugin {spec!r}: {type(exc).__name__}: {exc}", file,
+                         line, field) from None
     found = blocks_in_module(module)
     if not found:
         raise ModelError(f"plugin {spec!r} defines no rattle block", file, line, field)
     for cls in found:
-        _register(cls, cls.name, f"plugin {spec}")
+        try:
+            _register(cls, cls.name, f"plugin {spec}")
+        except TypeError as exc:
+            raise ModelError(f"plugin {spec!r}: {exc}", file, line, field) from None
     return found
+
+
+def _check_module_name(spec, file, line, field):
+    """A plugin module must be installed, and not part of Python's standard library."""
+    top = spec.split(".")[0]
+    stdlib = getattr(sys, "stdlib_module_names", ())  # Python 3.10+
+    if top in stdlib or top in sys.builtin_module_names:
+        raise ModelError(f"{spec!r} is a module of Python's standard library, not a plugin",
+                         file, line, field)
+    try:
+        found = importlib.util.find_spec(spec)
+    except (ImportError, ValueError):
+        found = None
+    if found is None:
+        raise ModelError(f"no module {spec!r} is installed; a plugin file is named by its "
+                         f"path, e.g. ./{top}.py", file, line, field)
 
 
 def load_kernel(module_name, attr, path=""):

@@ -20,9 +20,18 @@ Layout (every dataset carries ``unit`` and ``description`` attributes)::
     /model/parameters/BLOCK/PARAM   resolved parameter values in SI, attr unit
 
 The file is created with ``complete = False`` and marked complete only at the end of a run.
+While it runs, the root attribute ``samples_written`` and each event group's ``written`` say
+how much is safely on disk: each is set after its chunk has been flushed.
+A run killed at any moment (``kill -9``, a power cut) leaves a ``.part`` whose samples up to
+``samples_written`` read back; :func:`load_results` reads an incomplete file that far.
+
+A full disk (or the file-size limit, ``ulimit -f``) is met before it is hit: before each
+chunk the writer checks that the file system and the limit leave room for it and for closing
+the file, and otherwise stops the run (``DiskFull``) with the file intact.
 """
 from dataclasses import dataclass, field
 import datetime as _dt
+import os
 import queue
 import threading
 import time
@@ -40,6 +49,33 @@ COMPRESSION = {
     "none": {},
 }
 DEFAULT_COMPRESSION = "gzip"
+
+
+#: room kept for closing the file (attributes, metadata) when the disk fills up, bytes
+CLOSE_RESERVE = 256 * 1024
+
+
+class DiskFull(OSError):
+    """The next chunk would not fit on the disk or under the file-size limit."""
+
+
+#: writers whose file HDF5 failed to write: kept alive to the end of the process, because
+#: releasing the objects of such a file crashes the HDF5 library (a segfault in h5py's
+#: deallocation, seen after "File too large")
+_BROKEN = []
+
+
+def _room(path):
+    """Bytes a file may still grow by: its file system's free space and the process's
+    file-size limit (``ulimit -f``), whichever is smaller."""
+    import resource
+
+    st = os.statvfs(os.path.dirname(os.path.abspath(path)) or ".")
+    room = st.f_bavail * st.f_frsize
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    if soft != resource.RLIM_INFINITY:
+        room = min(room, soft - os.path.getsize(path))
+    return room
 
 
 def _split(name):
@@ -69,6 +105,7 @@ class ResultWriter:
         # run's length): a cache of four chunks per dataset keeps the memory flat
         self.f = h5py.File(path, "w", rdcc_nbytes=4 * 8 * max(16, chunk), rdcc_w0=1.0)
         f = self.f
+        self.samples_written = 0
         f.attrs["format"] = FORMAT
         f.attrs["rattle_version"] = version
         f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
@@ -80,6 +117,7 @@ class ResultWriter:
         f.attrs["t_end"] = scenario["t_end"]
         opts = dict(maxshape=(None,), chunks=(max(16, chunk),),
                     **COMPRESSION[compression or DEFAULT_COMPRESSION])
+        f.attrs["samples_written"] = 0
         self.time = f.create_dataset("time", shape=(0,), dtype="f8", **opts)
         self.time.attrs["unit"] = "s"
         self.time.attrs["description"] = "time axis of the samples"
@@ -115,6 +153,8 @@ class ResultWriter:
             v.attrs["unit"] = "m/s"
             v.attrs["description"] = "impact velocity Xdot at the entry (signed)"
             self.events.append((g, t, fl, v))
+        for g, *_ in self.events:
+            g.attrs["written"] = 0
         mg = f.require_group("model")
         mg.create_dataset("yaml", data=model.text)
         mg["yaml"].attrs["description"] = "text of the model file as run"
@@ -156,8 +196,7 @@ class ResultWriter:
                 continue  # drain: the main thread reports the first error
             t0 = time.perf_counter()
             try:
-                self.append(*item[0])
-                self.append_events(*item[1])
+                self.write_chunk(*item)
             except BaseException as exc:  # e.g. disk full: reported by the main thread
                 self.error = exc
             self.write_time += time.perf_counter() - t0
@@ -167,8 +206,7 @@ class ResultWriter:
         velocity); the arrays must not be reused by the caller (pass copies)."""
         if self._thread is None:
             t0 = time.perf_counter()
-            self.append(*samples)
-            self.append_events(*events)
+            self.write_chunk(samples, events)
             self.write_time += time.perf_counter() - t0
             return
         if self.error is not None:
@@ -189,6 +227,19 @@ class ResultWriter:
         ds.resize((n + len(data),))
         ds[n:] = data
 
+    def _check_room(self, n_samples, n_events):
+        """Raise DiskFull unless the chunk (bounded by its uncompressed size) and the
+        closing of the file fit."""
+        need = (8 * n_samples * (1 + len(self.sig) + len(self.states)) + 17 * n_events
+                + CLOSE_RESERVE)
+        room = _room(self.path)
+        if room < need:
+            n = self.time.shape[0]
+            held = (f"the file holds the samples up to t = {self.time[n - 1]:.6g} s" if n
+                    else "the file holds no sample yet")
+            raise DiskFull(f"no room for the next chunk ({need / 1e6:.2f} MB needed, "
+                           f"{max(room, 0) / 1e6:.2f} MB left); {held}")
+
     def append(self, t, states, sigs):
         if len(t) == 0:
             return
@@ -205,6 +256,16 @@ class ResultWriter:
                 self._append(t, ev_t[m])
                 self._append(fl, ev_flank[m])
                 self._append(v, ev_v[m])
+
+    def write_chunk(self, samples, events):
+        """Append one chunk, flush it, then record it as written (see the module doc)."""
+        self._check_room(len(samples[0]), len(events[0]))
+        self.append(*samples)
+        self.append_events(*events)
+        self.f.flush()
+        self.f.attrs["samples_written"] = self.time.shape[0]
+        for g, t, _, _ in self.events:
+            g.attrs["written"] = t.shape[0]
         self.f.flush()
 
     def finish(self, status, solver_attrs, peaks, contact_stats, complete, masses=()):
@@ -228,15 +289,24 @@ class ResultWriter:
         f.attrs["complete"] = bool(complete)
         f.close()
 
+    @property
+    def broken(self):
+        """HDF5 itself failed to write (not a DiskFull found beforehand): the library's state
+        is unreliable, and the process should end soon (see ``_BROKEN``)."""
+        return self.error is not None and not isinstance(self.error, DiskFull)
+
     def close(self):
         """Stop the thread and close the file (idempotent; after a failure too)."""
         try:
             self.drain()
         finally:
-            try:
-                self.f.close()
-            except Exception:  # a file that a full disk left unwritable: nothing to save
-                pass
+            if self.broken:
+                _BROKEN.append(self)  # never released, never closed: see _BROKEN
+            else:
+                try:
+                    self.f.close()
+                except Exception:  # a file the disk left unwritable: nothing to save
+                    pass
 
 
 @dataclass
@@ -273,21 +343,25 @@ def load_results(path):
 
     with h5py.File(path, "r") as f:
         attrs = dict(f.attrs)
+        # an incomplete file (a .part) is read as far as it was flushed
+        n = None if attrs.get("complete", True) else attrs.get("samples_written")
         sig = walk(f["signals"]) if "signals" in f else {}
         sts = walk(f["states"]) if "states" in f else {}
         units = {k: v.attrs.get("unit", "") for k, v in {**sts, **sig}.items()}
-        signals = {k: v[()] for k, v in sig.items()}
-        states = {k: v[()] for k, v in sts.items()}
+        signals = {k: v[:n] for k, v in sig.items()}
+        states = {k: v[:n] for k, v in sts.items()}
         events = {}
         for name, g in f.get("events", {}).items():
-            events[name] = {k: g[k][()] for k in g}
-            events[name].update({k: g.attrs[k] for k in g.attrs if k != "description"})
+            m = None if n is None else g.attrs.get("written")
+            events[name] = {k: g[k][:m] for k in g}
+            events[name].update({k: g.attrs[k] for k in g.attrs
+                                  if k not in ("description", "written")})
         solver = dict(f["solver"].attrs) if "solver" in f else {}
         params = {}
         for name, g in f["model/parameters"].items():
             params[name] = {k: g[k][()] for k in g}
             params[name].update({k: g.attrs[k] for k in g.attrs})
-        return Results(path=str(path), attrs=attrs, time=f["time"][()], signals=signals,
+        return Results(path=str(path), attrs=attrs, time=f["time"][:n], signals=signals,
                        units=units, states=states, events=events, solver=solver,
                        model_yaml=f["model/yaml"][()].decode()
                        if isinstance(f["model/yaml"][()], bytes) else f["model/yaml"][()],

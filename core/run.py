@@ -18,9 +18,11 @@ import numpy as np
 from . import loops
 from .codegen import compile_system, system_module
 from .errors import ModelError, SolverError
+from .model import MAX_SAMPLES, check_samples
 from .graph import build_graph
 from .solvers import loop as L
-from .system import build_layout, initial_state, initial_work, max_step, tolerances
+from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
+                     recorded_signals, tolerances)
 
 
 @dataclass
@@ -76,22 +78,6 @@ class FileSeries(Mapping):
         return len(self._names)
 
 
-def _recorded(lay, record):
-    if record == "all":
-        return [s for n, s in lay.signals.items()
-                if not (n.endswith(".theta") or n.endswith(".x")) or n.startswith("system.")]
-    out = []
-    for name in record:
-        if name not in lay.signals:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(lay.signals), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ModelError(f"unknown signal {name!r}{hint}", lay.model.file, None, "record")
-        out.append(lay.signals[name])
-    return out
-
-
 def prepare(model):
     """Graph, layout and system module of a model (see :func:`compile_model`)."""
     sg = build_graph(model)
@@ -115,6 +101,19 @@ def compile_model(module, method):
             background.kill()
     loop, _, loop_cached = loops.load(method)
     return loop, time.perf_counter() - t0, system_cached and loop_cached
+
+
+#: steps the compiled loop takes before it returns to Python to have its progress checked
+STEP_BUDGET = 200_000
+
+
+def _acting_on(lay, state_name):
+    """' (body c; acted on by m, s)': the blocks connected to the body of a DOF state."""
+    body = state_name.rsplit(".", 1)[0]
+    acting = [n for n, spec in lay.model.blocks.items() if body in spec.connect.values()]
+    if body not in lay.model.blocks or not acting:
+        return ""
+    return f" (body {body!r}, acted on by {', '.join(acting)})"
 
 
 class Integration:
@@ -160,6 +159,10 @@ class Integration:
         ctx[L.CTX_RTOL] = sv["rtol"]
         ctx[L.CTX_ERROLD] = 1e-4
         ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
+        ctx[L.CTX_STEP_BUDGET] = STEP_BUDGET
+        self.max_steps = sv["max_steps"]
+        self.t0, self.t1 = t0, t1
+        self._progress = (t0, 0)  # (t, steps) at the last check
         cfg = np.zeros(L.NCFG)
         cfg[L.CFG_SAFETY] = 0.9
         cfg[L.CFG_FACMIN] = 0.2
@@ -183,7 +186,7 @@ class Integration:
         self.cls = np.zeros((max(ncl, 1), 4))
         self.peak_max = np.full(lay.nY, -np.inf)
         self.peak_min = np.full(lay.nY, np.inf)
-        wk = np.zeros((L.NWK, n))
+        wk = self.wk = np.zeros((L.NWK, n))
         self.wc = np.zeros((L.NWC, max(ncl, 1)))
         D = np.zeros((loop.ND, n))
         rhs = loops.Compiled(mod.rhs, loops.RHS_SIG)
@@ -204,6 +207,37 @@ class Integration:
     def advance(self):
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
         return self.loop.advance(*self.args)
+
+    def check_progress(self):
+        """A SolverError if, at the pace of the steps since the last check, the run would
+        need more than ``solver.max_steps`` steps in all (a collapsed step size); else None."""
+        t = float(self.ctx[L.CTX_T])
+        steps = int(self.istat[L.ST_STEPS] + self.istat[L.ST_REJECTED])
+        t_last, steps_last = self._progress
+        self._progress = (t, steps)
+        if steps - steps_last < STEP_BUDGET // 2:
+            return None  # too few steps to judge (a short chunk)
+        h_mean = (t - t_last) / (steps - steps_last)
+        needed = steps + ((self.t1 - t) / h_mean if h_mean > 0 else math.inf)
+        counts = self.wk[L.WK_WORST]
+        i = int(np.argmax(counts))  # over the steps since the last check
+        counts[:] = 0.0
+        if needed <= self.max_steps:
+            return None
+        lay = self.lay
+        name = lay.state_names[i]
+        durations = contact_durations(lay)
+        hint = ""
+        if durations:
+            pair = min(durations, key=durations.get)
+            hint = (f"; the shortest contact is {pair}'s, pi sqrt(m_eq / k) = "
+                    f"{durations[pair]:.3g} s")
+        return SolverError(
+            f"the step size collapsed near t = {t:.9g} s: the last {steps - steps_last} steps "
+            f"were {h_mean:.3g} s on average, so the run would need {needed:.3g} steps in all "
+            f"(more than solver.max_steps = {self.max_steps:.3g}). The state that limits the "
+            f"step most often is {name}{_acting_on(lay, name)}{hint}. Look for a stiffness too "
+            f"high for its inertia, or raise solver.max_steps", time=t, state=name)
 
     def take_chunk(self):
         """Copies of the samples and events of the last chunk; empties the buffers."""
@@ -231,7 +265,8 @@ class Integration:
                else "a state became non-finite (NaN or inf)")
         lay = self.lay
         return SolverError(f"solver failed at t = {t:.9g} s: {why}; worst state: "
-                           f"{lay.state_names[i]} = {self.y[i]:.6g} {lay.state_units[i]}",
+                           f"{lay.state_names[i]} = {self.y[i]:.6g} {lay.state_units[i]}"
+                           f"{_acting_on(lay, lay.state_names[i])}",
                            time=t, state=lay.state_names[i])
 
     def close_contacts(self):
@@ -266,6 +301,7 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
     Returns (seconds in the compiled loop, failure or None)."""
     bar = _progress_bar(model, t0, t1) if progress else None
     t_solve = 0.0
+    failure = None
     try:
         while True:
             t_before = run.ctx[L.CTX_T]
@@ -275,6 +311,11 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
             if (status == L.STATUS_BUFFER and run.istat[L.ST_NSAMP] == 0
                     and run.ctx[L.CTX_T] == t_before):
                 raise RuntimeError("internal error: the solver made no progress")
+            if status == L.STATUS_YIELD:
+                stalled = run.check_progress()
+                if stalled is not None:
+                    status = L.STATUS_STEP_TOO_SMALL
+                    failure = stalled
             samples, evs = run.take_chunk()
             if keep_signals:
                 chunks.append(samples if keep_states else (samples[0], None, samples[2]))
@@ -289,7 +330,8 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
             if status == L.STATUS_DONE:
                 return t_solve, None
             if status < 0:
-                return t_solve, run.failure(status)
+                return t_solve, failure if status == L.STATUS_STEP_TOO_SMALL and failure \
+                    else run.failure(status)
     except KeyboardInterrupt:
         return t_solve, KeyboardInterrupt()
     finally:
@@ -298,8 +340,14 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
 
 
 def _write_failure(part, error, run):
-    return SolverError(f"writing {part} failed at t = {run.ctx[L.CTX_T]:.6g} s: "
-                       f"{type(error).__name__}: {error}", time=run.ctx[L.CTX_T], state="")
+    from .results import DiskFull
+
+    t = run.ctx[L.CTX_T]
+    if isinstance(error, DiskFull):
+        return SolverError(f"the disk is full, or the file-size limit is reached: {error}",
+                           time=t, state="")
+    return SolverError(f"writing {part} failed at t = {t:.6g} s: {type(error).__name__}: "
+                       f"{error}", time=t, state="")
 
 
 def _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0):
@@ -344,7 +392,7 @@ def _series(chunks, out, lay, recorded, keep_signals, keep_states):
 
 
 def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
-             compression=None, record=None):
+             compression=None, record=None, max_samples=MAX_SAMPLES):
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
 
     The file is first written as ``OUT.part`` and renamed when the run completes, so an
@@ -355,6 +403,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     worker: its metrics need a few signals of a long run).
     ``compression``: ``gzip`` (level 1, the default), ``lzf`` or ``none``. ``record``
     replaces the model's list of recorded signals (names; unknown ones are ignored).
+    ``max_samples``: refuse a run that would write more samples (None: no limit).
     """
     from .. import __version__
 
@@ -368,11 +417,15 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     if t_end is not None:
         sc["t_end"] = t_end
     t0, t1 = sc["t_start"], sc["t_end"]
+    where = ("--t-end", None) if t_end is not None else (model.file, model.lines.get("scenario"))
     if not t1 > t0:
-        raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", model.file,
-                         None, "scenario.t_end")
+        raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", *where,
+                         None if t_end is not None else "scenario.t_end")
+    too_many = check_samples(sc, max_samples)
+    if too_many:
+        raise ModelError(too_many, *where, None if t_end is not None else "scenario.t_end")
     lay, mod = prepare(model)
-    recorded = (_recorded(lay, model.record) if record is None
+    recorded = (recorded_signals(lay, model.record) if record is None
                 else [lay.signals[n] for n in record if n in lay.signals])
     loop, compile_s, cached = compile_model(mod, sv["method"])
     run = Integration(lay, mod, loop, sv, t0, t1, 1.0 / sc["sample_rate"], recorded)
@@ -408,9 +461,13 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
 
             complete = failure is None
             masses = pair_masses(lay)
-            why = "interrupted" if isinstance(failure, KeyboardInterrupt) else str(failure)
+            status = ("complete" if complete else
+                      f"interrupted at t = {run.ctx[L.CTX_T]:.6g} s"
+                      if isinstance(failure, KeyboardInterrupt) else f"failed: {failure}")
             try:
-                writer.finish("complete" if complete else f"failed: {why}", stats,
+                if writer.broken:
+                    raise writer.error  # HDF5 failed: touch the file no more
+                writer.finish(status, stats,
                               [peaks.get(s.name, (None, None)) for s in recorded],
                               [run.cls[c] for c in range(ncl)], complete,
                               [masses[lay.kernels[i].name] for i in lay.clearances])
@@ -432,9 +489,12 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             "time_contact_coast": float(run.cls[c, 3]),
         }
     if isinstance(failure, KeyboardInterrupt):
+        failure.partial = part
         raise failure
     if failure is not None:
         failure.partial = part
+        # after a failed HDF5 write the process should end (results._BROKEN)
+        failure.fatal = writer is not None and writer.broken
         raise failure
     units = {**{s.name: s.unit for s in recorded}, **dict(zip(lay.state_names, lay.state_units))}
     tt, signals, states = _series(chunks, out, lay, recorded, keep_signals, keep_states)

@@ -324,10 +324,9 @@ def tolerances(lay, solver):
     return atol, rel
 
 
-def max_step(lay, solver):
-    """Step cap: a fraction of the shortest contact of any clearance element."""
-    cap = solver.get("max_step") or math.inf
-    shortest = math.inf
+def contact_durations(lay):
+    """{clearance element: its contact duration pi sqrt(m_eq / k) in s} (where it has one)."""
+    out = {}
     for i in lay.clearances:
         kb = lay.kernels[i]
         inert = []
@@ -337,7 +336,34 @@ def max_step(lay, solver):
             inert.append(lay.dofs[d].inertia / r**2 if d >= 0 else math.inf)
         dur = kb.spec.cls.contact_duration(kb.spec.values, *inert[:2])
         if dur:
-            shortest = min(shortest, dur)
+            out[kb.name] = dur
+    return out
+
+
+def max_step(lay, solver):
+    """Step cap: a fraction of the shortest contact of any clearance element."""
+    cap = solver.get("max_step") or math.inf
+    shortest = min(contact_durations(lay).values(), default=math.inf)
     if shortest < math.inf and solver["max_step_fraction"] > 0.0:
         cap = min(cap, solver["max_step_fraction"] * shortest)
     return cap, shortest
+
+
+def recorded_signals(lay, record):
+    """The signals a run records: ``"all"`` (every output and speed, no positions but the
+    system's) or the listed names; an unknown name is a :class:`ModelError` at its line."""
+    if record == "all":
+        return [s for n, s in lay.signals.items()
+                if not (n.endswith(".theta") or n.endswith(".x")) or n.startswith("system.")]
+    out = []
+    lines = getattr(lay.model, "lines", {})
+    for i, name in enumerate(record):
+        if name not in lay.signals:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(lay.signals), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ModelError(f"unknown signal {name!r}{hint}", lay.model.file,
+                             lines.get(f"record[{i}]", lines.get("record")), f"record[{i}]")
+        out.append(lay.signals[name])
+    return out

@@ -31,21 +31,39 @@ class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     pass
 
 
+#: most nodes a file may expand to when its aliases are followed (a YAML "billion laughs"
+#: file of a few hundred bytes expands to gigabytes); a large model has a few thousand
+MAX_NODES = 1_000_000
+
+
+def _where(loader, node):
+    return loader.name if loader.name != "<unicode string>" else None, node.start_mark.line + 1
+
+
+def _path(loader, key=None):
+    parts = [str(k) for k in getattr(loader, "_keys", [])]
+    return ".".join(parts + ([str(key)] if key is not None else [])) or None
+
+
 def _construct_mapping(loader, node):
     loader.flatten_mapping(node)
     out = LineDict()
     out.line = node.start_mark.line + 1
     out._lines = {}
+    keys = loader.__dict__.setdefault("_keys", [])
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=True)
+        if not isinstance(key, (str, int, float)) or isinstance(key, bool):
+            raise ModelError(f"a key must be a name (or a number), not {type(key).__name__} "
+                             f"{key!r}", *_where(loader, key_node), _path(loader))
         if key in out:
-            raise ModelError(
-                f"duplicate key {key!r}",
-                file=loader.name if loader.name != "<unicode string>" else None,
-                line=key_node.start_mark.line + 1,
-                field=str(key),
-            )
-        out[key] = loader.construct_object(value_node, deep=True)
+            raise ModelError(f"duplicate key {key!r}", *_where(loader, key_node),
+                             _path(loader, key))
+        keys.append(key)
+        try:
+            out[key] = loader.construct_object(value_node, deep=True)
+        finally:
+            keys.pop()
         out._lines[key] = key_node.start_mark.line + 1
     return out
 
@@ -55,6 +73,22 @@ def _construct_sequence(loader, node):
     out.line = node.start_mark.line + 1
     out._lines = [child.start_mark.line + 1 for child in node.value]
     return out
+
+
+def _expanded_size(node, memo):
+    """Nodes in ``node`` with every alias followed (memoised by node: linear time)."""
+    known = memo.get(id(node))
+    if known is not None:
+        return known
+    memo[id(node)] = 1  # a recursive alias counts once instead of looping
+    if isinstance(node, yaml.MappingNode):
+        n = 1 + sum(_expanded_size(k, memo) + _expanded_size(v, memo) for k, v in node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        n = 1 + sum(_expanded_size(v, memo) for v in node.value)
+    else:
+        n = 1
+    memo[id(node)] = n
+    return n
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
@@ -100,7 +134,14 @@ def load_text(text, filename="<string>"):
     loader = _Loader(text)
     loader.name = filename
     try:
-        data = loader.get_single_data()
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        size = _expanded_size(node, {})
+        if size > MAX_NODES:
+            raise ModelError(f"the file's aliases (*name) expand to {size:.3g} values, more "
+                             f"than the {MAX_NODES:.0e} a model may hold", filename)
+        data = loader.construct_document(node)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = ""

@@ -7,8 +7,10 @@ It needs the stepper's ``stepper_step``, ``stepper_dense_prep``, ``stepper_dense
 arrive as first-class function arguments (a call through a pointer), so that no model's
 code is compiled into the loop.
 
-``advance`` runs until the output buffers are nearly full or the end time is reached, then
-returns to Python, which writes the chunk and advances the progress bar: no Python per step.
+``advance`` runs until the output buffers are nearly full, the end time is reached or it has
+taken ``ctx[CTX_STEP_BUDGET]`` steps, then returns to Python, which writes the chunk, checks
+the progress and advances the progress bar: no Python per step. ``wk[WK_WORST]`` counts, per
+state, the steps tried whose error that state dominated: the states that limit the step.
 It allocates nothing (the caller passes every work array) and is compiled without numba's
 reference counting and without the GIL, so a writer thread can store the previous chunk
 while the next one is integrated.
@@ -37,8 +39,8 @@ from numba import njit
 
 # ctx (float64 array)
 CTX_T, CTX_H, CTX_TEND, CTX_TSAMPLE0, CTX_DT, CTX_HMAX, CTX_HMIN, CTX_RTOL = 0, 1, 2, 3, 4, 5, 6, 7
-CTX_ERROLD, CTX_NCTRL = 8, 9
-NCTX = 10
+CTX_ERROLD, CTX_NCTRL, CTX_STEP_BUDGET = 8, 9, 10
+NCTX = 11
 # istat (int64 array)
 ST_STEPS, ST_REJECTED, ST_RHS, ST_EVENTS, ST_NSAMP, ST_NEV, ST_SAMPLE_K, ST_FAIL_STATE = (
     0, 1, 2, 3, 4, 5, 6, 7)
@@ -49,7 +51,8 @@ CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL, CFG_BETA, CFG_PEAKS =
 NCFG = 7
 # work arrays: wk (NWK x n) rows, wc (NWC x max(ncl, 1)) rows
 WK_YTMP, WK_YNEW, WK_YERR, WK_DTMP, WK_SUB_TMP, WK_SUB_NEW, WK_SUB_ERR = 0, 1, 2, 3, 4, 5, 6
-NWK = 7
+WK_WORST = 7  # per state: the tried steps whose error it dominated (Python resets it)
+NWK = 8
 # K holds 2 NK rows: the step's stages, then those of the sub-step to an impact
 WC_XN, WC_VN, WC_HN, WC_XC, WC_VC, WC_HC = 0, 1, 2, 3, 4, 5
 NWC = 6
@@ -59,6 +62,7 @@ NWC = 6
 STATUS_BUFFER = 0
 STATUS_DONE = 1
 STATUS_EVENTS_FULL = 2
+STATUS_YIELD = 3  # ctx[CTX_STEP_BUDGET] steps done: Python checks the progress, then goes on
 STATUS_STEP_TOO_SMALL = -1
 STATUS_NONFINITE = -2
 STATUS_KERNEL_ERROR = -3  # a block kernel raised; istat[ST_FAIL_STATE] is its number
@@ -267,6 +271,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     ynew = wk[WK_YNEW]
     yerr = wk[WK_YERR]
     dtmp = wk[WK_DTMP]
+    worst_count = wk[WK_WORST]
     Xn = wc[WC_XN]
     Vn = wc[WC_VN]
     Hn = wc[WC_HN]
@@ -309,9 +314,13 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
 
     last_rejected = False
+    budget = istat[ST_STEPS] + istat[ST_REJECTED] + int(ctx[CTX_STEP_BUDGET])
     while True:
         if t >= t_end - t_eps:
             status = STATUS_DONE
+            break
+        if istat[ST_STEPS] + istat[ST_REJECTED] >= budget:
+            status = STATUS_YIELD
             break
         room = nbuf - istat[ST_NSAMP]
         if room < int(min(h, hmax) / dt) + 2:
@@ -330,9 +339,9 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             status = STATUS_KERNEL_ERROR
             break
         err = 0.0
+        iworst = 0
         if ADAPTIVE:
             worst = 0.0
-            iworst = 0
             for i in range(n):
                 sc = atol[i] + rtol * rel[i] * max(abs(y[i]), abs(ynew[i]))
                 q = yerr[i] / sc
@@ -342,6 +351,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
                     worst = q2
                     iworst = i
             err = math.sqrt(err / n_ctrl)
+            worst_count[iworst] += 1.0
             if not (err <= 1.0):
                 istat[ST_REJECTED] += 1
                 if math.isfinite(err):

@@ -1,0 +1,2 @@
+"""A broken plugin for the tests: importing it raises."""
+1 / 0
