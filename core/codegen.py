@@ -294,3 +294,48 @@ def compile_system(module):
         hits += sum(func.stats.cache_hits.values())
         misses += sum(func.stats.cache_misses.values())
     return time.perf_counter() - t0, misses == 0 and hits > 0
+
+
+def plugin_kernel_failure(lay, exc):
+    """A :class:`ModelError` naming the plugin kernel that numba cannot compile, found by
+    compiling each plugin kernel of the model alone; None if none fails (the error was not
+    a plugin's: the caller re-raises it). ``exc`` is the error of the system's compile."""
+    import inspect
+    import re
+
+    from numba import types
+
+    from .errors import ModelError
+    from .jit import materialize
+
+    a = types.Array(types.float64, 1, "A")
+    ia = types.Array(types.int64, 1, "A")
+    sigs = {"kernel": (types.float64, a, a, ia, a, a, a, a, a, a, a),
+            "clearance_kernel": (a, a, ia, a)}
+    tried = set()
+    for kb in lay.kernels:
+        cls = kb.spec.cls
+        if cls.__module__.startswith("rattle.blocks."):
+            continue  # the built-in kernels are compiled by every test run
+        for attr, sig in sigs.items():
+            func = getattr(cls, attr, None)
+            if func is None or (cls, attr) in tried:
+                continue
+            tried.add((cls, attr))
+            try:
+                materialize(func).compile(sig)
+            except Exception as err:  # numba raises many types, some not its own
+                py = getattr(materialize(func), "py_func", func)
+                try:
+                    file = inspect.getsourcefile(py)
+                    line = inspect.getsourcelines(py)[1]
+                except (TypeError, OSError):
+                    file, line = None, None
+                text = re.sub(r"\x1b\[[0-9;]*m", "", f"{type(err).__name__}: {err}")
+                first = [ln.strip() for ln in text.splitlines() if ln.strip()][:6]
+                users = [k.name for k in lay.kernels if k.spec.cls is cls]
+                return ModelError(
+                    f"numba cannot compile {attr} {py.__name__!r} of block type "
+                    f"{cls.name!r} (blocks {', '.join(users)}); numba says:\n    "
+                    + "\n    ".join(first), file, line, f"{cls.name}.{attr}")
+    return None

@@ -156,8 +156,9 @@ def build_graph(model):
                 cg.add_edge(a, b, block=name, extra=[])
     dofs = []
     body_dof = {}
+    order = {n: i for i, n in enumerate(bodies)}
     for comp in nx.connected_components(cg):
-        names = [n for n in bodies if n in comp]  # file order
+        names = sorted(comp, key=order.__getitem__)  # file order (linear: no scan per group)
         ratios = {names[0]: 1.0}
         stack = [names[0]]
         while stack:

@@ -50,25 +50,29 @@ def check_output(out, option="-o"):
     """
     out = Path(out)
     where = str(out)
-    if out.is_dir():
-        raise ModelError(f"{where!r} is a folder; give a file name, e.g. "
-                         f"{str(out / 'result.h5')!r}", option)
     folder = out.parent if str(out.parent) else Path(".")
-    if not folder.exists():
-        raise ModelError(f"the folder {str(folder)!r} does not exist", option)
-    if not folder.is_dir():
-        raise ModelError(f"{str(folder)!r} is not a folder", option)
-    if len(os.fsencode(out.name + ".part")) > _name_max(folder):
-        raise ModelError(f"the file name {out.name[:40]!r}... is too long for the file system "
-                         f"({len(os.fsencode(out.name))} bytes, at most "
-                         f"{_name_max(folder) - 5} with '.part')", option)
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ModelError(f"the folder {str(folder)!r} is not writable", option)
-    if out.exists() and not out.is_file():
-        raise ModelError(f"{where!r} exists and is not a regular file", option)
-    if out.exists() and not os.access(out, os.W_OK):
-        raise ModelError(f"{where!r} exists and is read-only; it would not be replaced",
-                         option)
+    try:
+        if not folder.exists():
+            raise ModelError(f"the folder {str(folder)!r} does not exist", option)
+        if not folder.is_dir():
+            raise ModelError(f"{str(folder)!r} is not a folder", option)
+        limit = _name_max(folder)
+        if len(os.fsencode(out.name + ".part")) > limit:
+            raise ModelError(f"the file name {out.name[:40]!r}... is too long for the file "
+                             f"system ({len(os.fsencode(out.name))} bytes; at most "
+                             f"{limit - 5} with '.part')", option)
+        if out.is_dir():
+            raise ModelError(f"{where!r} is a folder; give a file name, e.g. "
+                             f"{str(out / 'result.h5')!r}", option)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise ModelError(f"the folder {str(folder)!r} is not writable", option)
+        if out.exists() and not out.is_file():
+            raise ModelError(f"{where!r} exists and is not a regular file", option)
+        if out.exists() and not os.access(out, os.W_OK):
+            raise ModelError(f"{where!r} exists and is read-only; it would not be replaced",
+                             option)
+    except OSError as exc:  # a path the system refuses outright (a loop of links, ...)
+        raise ModelError(f"cannot use {where!r}: {exc.strerror}", option) from None
     return out
 
 

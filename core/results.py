@@ -78,6 +78,42 @@ def _room(path):
     return room
 
 
+#: events per HDF5 chunk of an event dataset (impacts come by the hundred per second)
+EVENT_BLOCK = 256
+
+
+class _Pending:
+    """Rows for datasets of one length, kept until they fill whole HDF5 chunks."""
+
+    def __init__(self, block, datasets):
+        self.block = block
+        self.datasets = datasets
+        self.parts = []  # lists of columns, one per add
+        self.n = 0
+
+    def add(self, columns):
+        if len(columns[0]):
+            self.parts.append([np.asarray(c) for c in columns])
+            self.n += len(columns[0])
+
+    def ready(self, final=False):
+        """Rows the next store writes: whole chunks, or everything when final."""
+        return self.n if final else self.n - self.n % self.block
+
+    def store(self, final=False):
+        k = self.ready(final)
+        if k == 0:
+            return
+        cols = [np.concatenate(c) for c in zip(*self.parts)]
+        for ds, col in zip(self.datasets, cols):
+            n0 = ds.shape[0]
+            ds.resize((n0 + k,))
+            ds[n0:] = col[:k]
+        rest = [c[k:] for c in cols]
+        self.parts = [rest] if len(rest[0]) else []
+        self.n -= k
+
+
 def _split(name):
     head, _, tail = name.partition(".")
     return head, tail or "value"
@@ -115,8 +151,10 @@ class ResultWriter:
         scenario = scenario or model.scenario  # the effective one (--t-end)
         f.attrs["t_start"] = scenario["t_start"]
         f.attrs["t_end"] = scenario["t_end"]
-        opts = dict(maxshape=(None,), chunks=(max(16, chunk),),
+        self.block = max(16, chunk)  # samples per HDF5 chunk: written only whole
+        opts = dict(maxshape=(None,), chunks=(self.block,),
                     **COMPRESSION[compression or DEFAULT_COMPRESSION])
+        ev_opts = dict(opts, chunks=(EVENT_BLOCK,))
         f.attrs["samples_written"] = 0
         self.time = f.create_dataset("time", shape=(0,), dtype="f8", **opts)
         self.time.attrs["unit"] = "s"
@@ -143,18 +181,20 @@ class ResultWriter:
             kb = layout.kernels[i]
             g = ev.require_group(kb.name)
             g.attrs["description"] = f"impacts of clearance element {kb.name} ({kb.spec.cls.name})"
-            t = g.create_dataset("time", shape=(0,), dtype="f8", **opts)
+            t = g.create_dataset("time", shape=(0,), dtype="f8", **ev_opts)
             t.attrs["unit"] = "s"
             t.attrs["description"] = "time of entry into contact"
-            fl = g.create_dataset("flank", shape=(0,), dtype="i1", **opts)
+            fl = g.create_dataset("flank", shape=(0,), dtype="i1", **ev_opts)
             fl.attrs["unit"] = "1"
             fl.attrs["description"] = "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"
-            v = g.create_dataset("velocity", shape=(0,), dtype="f8", **opts)
+            v = g.create_dataset("velocity", shape=(0,), dtype="f8", **ev_opts)
             v.attrs["unit"] = "m/s"
             v.attrs["description"] = "impact velocity Xdot at the entry (signed)"
             self.events.append((g, t, fl, v))
         for g, *_ in self.events:
             g.attrs["written"] = 0
+        self._samples = _Pending(self.block, [self.time, *self.sig, *self.states])
+        self._ev = [_Pending(EVENT_BLOCK, [t, fl, v]) for _, t, fl, v in self.events]
         mg = f.require_group("model")
         mg.create_dataset("yaml", data=model.text)
         mg["yaml"].attrs["description"] = "text of the model file as run"
@@ -221,15 +261,9 @@ class ResultWriter:
             self._thread = None
         return self.error
 
-    @staticmethod
-    def _append(ds, data):
-        n = ds.shape[0]
-        ds.resize((n + len(data),))
-        ds[n:] = data
-
     def _check_room(self, n_samples, n_events):
-        """Raise DiskFull unless the chunk (bounded by its uncompressed size) and the
-        closing of the file fit."""
+        """Raise DiskFull unless the samples and events (bounded by their uncompressed size)
+        and the closing of the file fit."""
         need = (8 * n_samples * (1 + len(self.sig) + len(self.states)) + 17 * n_events
                 + CLOSE_RESERVE)
         room = _room(self.path)
@@ -240,36 +274,49 @@ class ResultWriter:
             raise DiskFull(f"no room for the next chunk ({need / 1e6:.2f} MB needed, "
                            f"{max(room, 0) / 1e6:.2f} MB left); {held}")
 
-    def append(self, t, states, sigs):
-        if len(t) == 0:
-            return
-        self._append(self.time, t)
-        for j, ds in enumerate(self.sig):
-            self._append(ds, sigs[:, j])
-        for j, ds in enumerate(self.states):
-            self._append(ds, states[:, j])
+    def write_chunk(self, samples, events, final=False):
+        """Take one chunk of the run; store what fills whole HDF5 chunks, flush, then record
+        it as written (see the module doc). ``final``: store the rest too (the run ends).
 
-    def append_events(self, ev_t, ev_pair, ev_flank, ev_v):
-        for c, (_, t, fl, v) in enumerate(self.events):
+        Writing whole chunks only means no chunk is ever rewritten: HDF5 moves a chunk that
+        grows and reuses its old place, so a crash between the move and the next flush would
+        leave the flushed index pointing at overwritten data."""
+        t, states, sigs = samples
+        self._samples.add([t, *sigs.T, *states.T])
+        ev_t, ev_pair, ev_flank, ev_v = events
+        for c, pend in enumerate(self._ev):
             m = ev_pair == c
             if m.any():
-                self._append(t, ev_t[m])
-                self._append(fl, ev_flank[m])
-                self._append(v, ev_v[m])
-
-    def write_chunk(self, samples, events):
-        """Append one chunk, flush it, then record it as written (see the module doc)."""
-        self._check_room(len(samples[0]), len(events[0]))
-        self.append(*samples)
-        self.append_events(*events)
+                pend.add([ev_t[m], ev_flank[m], ev_v[m]])
+        n_ev = sum(p.ready(final) for p in self._ev)
+        n = self._samples.ready(final)
+        if n == 0 and n_ev == 0:
+            return
+        self._check_room(n, n_ev)
+        self._samples.store(final)
+        for pend in self._ev:
+            pend.store(final)
         self.f.flush()
         self.f.attrs["samples_written"] = self.time.shape[0]
-        for g, t, _, _ in self.events:
-            g.attrs["written"] = t.shape[0]
+        for g, tds, _, _ in self.events:
+            g.attrs["written"] = tds.shape[0]
         self.f.flush()
 
     def finish(self, status, solver_attrs, peaks, contact_stats, complete, masses=()):
+        """Store the last samples and the run's attributes, and close the file. Raises
+        DiskFull (after closing) if the last samples did not fit."""
         self.drain()
+        tail_error = None
+        if self.error is None:
+            try:  # the tail that did not fill a whole chunk
+                self.write_chunk((np.zeros(0), np.zeros((0, len(self.states))),
+                                  np.zeros((0, len(self.sig)))),
+                                 (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0),
+                                  np.zeros(0)), final=True)
+            except DiskFull as exc:
+                tail_error = exc
+                complete = False
+                status = f"failed: {exc}"
         f = self.f
         sg = f.require_group("solver")
         for k, v in solver_attrs.items():
@@ -288,6 +335,8 @@ class ResultWriter:
         f.attrs["status"] = status
         f.attrs["complete"] = bool(complete)
         f.close()
+        if tail_error is not None:
+            raise tail_error
 
     @property
     def broken(self):

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from . import loops
-from .codegen import compile_system, system_module
+from .codegen import compile_system, plugin_kernel_failure, system_module
 from .errors import ModelError, SolverError
 from .model import MAX_SAMPLES, check_samples
 from .graph import build_graph
@@ -427,7 +427,13 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     lay, mod = prepare(model)
     recorded = (recorded_signals(lay, model.record) if record is None
                 else [lay.signals[n] for n in record if n in lay.signals])
-    loop, compile_s, cached = compile_model(mod, sv["method"])
+    try:
+        loop, compile_s, cached = compile_model(mod, sv["method"])
+    except Exception as exc:
+        culprit = plugin_kernel_failure(lay, exc)
+        if culprit is None:
+            raise
+        raise culprit from None
     run = Integration(lay, mod, loop, sv, t0, t1, 1.0 / sc["sample_rate"], recorded)
     ncl = len(lay.clearances)
 

@@ -66,15 +66,15 @@ def test_a_failing_writer_fails_the_run_and_keeps_the_part(tmp_path, monkeypatch
     from rattle.core import results
 
     calls = {"n": 0}
-    append = results.ResultWriter.append
+    write_chunk = results.ResultWriter.write_chunk
 
-    def failing(self, *args):
+    def failing(self, *args, **kw):
         calls["n"] += 1
         if calls["n"] >= 2:
             raise OSError(28, "No space left on device")
-        return append(self, *args)
+        return write_chunk(self, *args, **kw)
 
-    monkeypatch.setattr(results.ResultWriter, "append", failing)
+    monkeypatch.setattr(results.ResultWriter, "write_chunk", failing)
     out = tmp_path / "r.h5"
     text = GROUPED.replace("t_end: 0.01 s", "t_end: 2 s").replace("1 kHz", "10 kHz")
     with pytest.raises(SolverError, match="No space left") as info:
