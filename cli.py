@@ -126,8 +126,9 @@ def cmd_validate(args):
     model = _load(args)
     sg = build_graph(model)
     recorded_signals(build_layout(sg), model.record)
-    print(f"{model.file}: OK ({len(model.blocks)} blocks, {len(sg.free_dofs)} degrees of "
-          f"freedom)")
+    n_bodies = len(model.bodies())
+    print(f"{model.file}: OK ({n_bodies} bodies, {len(model.blocks) - n_bodies} blocks, "
+          f"{len(sg.free_dofs)} degrees of freedom)")
     return 0
 
 
@@ -154,6 +155,8 @@ def cmd_blocks(args):
     from .core import registry
 
     reg = registry.registry()
+    for i, spec in enumerate(args.plugin or []):  # document a plugin's blocks too
+        registry.load_plugin(spec, Path.cwd(), "--plugin", None, f"--plugin[{i}]")
     if args.markdown:
         print(block_reference(reg), end="")
         return 0
@@ -170,7 +173,9 @@ def cmd_blocks(args):
         return 0
     width = max(len(n) for n in reg) if reg else 10
     for name in sorted(reg):
-        print(f"{name:<{width}}  {reg[name].summary}")
+        origin = registry.origin(name)
+        tag = "" if origin.startswith("entry point rattle.") else f"  [{origin}]"
+        print(f"{name:<{width}}  {reg[name].summary}{tag}")
     return 0
 
 
@@ -192,6 +197,8 @@ def block_reference(reg):
 def build_parser():
     ap = argparse.ArgumentParser(prog="rattle", description=__doc__.split("\n")[0])
     ap.add_argument("--version", action="version", version=f"rattle {__version__}")
+    ap.add_argument("-v", "--verbose", action="store_true",
+                    help="more messages (debug level), e.g. the cache and compile steps")
     sub = ap.add_subparsers(dest="command", required=True)
 
     def add_set(p):
@@ -230,6 +237,8 @@ def build_parser():
 
     p = sub.add_parser("blocks", help="list block types, or document one")
     p.add_argument("name", nargs="?")
+    p.add_argument("--plugin", action="append", metavar="FILE",
+                   help="load a plugin (a .py file or a module) and document its blocks too")
     p.add_argument("--markdown", action="store_true",
                    help="print the reference of every built-in block (docs/blocks.md)")
     p.set_defaults(func=cmd_blocks)
@@ -242,8 +251,47 @@ def build_parser():
     return ap
 
 
+def _stderr_handler_class():
+    import logging
+
+    class StderrHandler(logging.StreamHandler):
+        """Writes to ``sys.stderr`` as it is at each message (tests replace it)."""
+
+        @property
+        def stream(self):
+            return sys.stderr
+
+        @stream.setter
+        def stream(self, value):
+            pass
+
+    return StderrHandler
+
+
+def _StderrHandler():
+    return _stderr_handler_class()()
+
+
+def _configure_logging(args):
+    """rattle's messages (``logging.getLogger("rattle")``) on stderr: info by default,
+    warnings only with --quiet, debug with --verbose."""
+    import logging
+
+    level = (logging.DEBUG if getattr(args, "verbose", False) else
+             logging.WARNING if getattr(args, "quiet", False) else logging.INFO)
+    log = logging.getLogger("rattle")
+    log.setLevel(level)
+    if not any(getattr(h, "_rattle", False) for h in log.handlers):
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("rattle: %(message)s"))
+        handler._rattle = True
+        log.addHandler(handler)
+        log.propagate = False
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    _configure_logging(args)
     try:
         code = args.func(args)
         sys.stdout.flush()  # here, where a broken pipe can still be caught

@@ -182,7 +182,10 @@ def _apply_overrides(data, overrides, errs):
             errs.items.append(exc)
             continue
         parts = path.split(".")
-        if len(parts) == 1:
+        if parts == ["record"]:  # --set "record=[mesh.force, idler.omega]" or record=all
+            data["record"] = value
+            errs.overridden["record"] = text
+        elif len(parts) == 1:
             if params is None or parts[0] not in params:
                 known = list(params or {})
                 errs.add(f"no model parameter {parts[0]!r}{_suggest(parts[0], known)}; "
@@ -630,7 +633,8 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
         msg = check_samples(scenario, max_samples)
         if msg:
             errs.add(msg, sline, "scenario.t_end")
-    lines = {"scenario": sline, "record": data.line_of("record")}
+    lines = {"scenario": sline, "record": data.line_of("record"),
+             "record_from": errs.overridden.get("record")}
     record = data.get("record", "all")
     if record != "all" and not isinstance(record, list):
         errs.add("'record' must be 'all' or a list of BLOCK.OUTPUT names", data.line_of("record"),

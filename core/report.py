@@ -788,7 +788,8 @@ def cmd_report(args):
     else:
         text, figures = make_report(args.result, args.output, window=window,
                                     per_revolution=args.per_revolution, engine=args.engine)
-    print(text, end="")
     out = next(iter(figures.values())).parent if figures else args.output
-    print(f"\nreport written: {Path(out) / 'summary.md'}")
+    # the summary page is a file to open, not text for the terminal
+    print(f"report written: {Path(out) / 'summary.md'} ({len(figures)} figures: "
+          f"{', '.join(sorted(p.name for p in figures.values()))})")
     return 0

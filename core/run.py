@@ -8,9 +8,11 @@ machine code; ``wall_time`` the whole call.
 """
 from collections.abc import Mapping
 from dataclasses import dataclass
+import logging
 import math
 import os
 import sys
+import threading
 import time
 
 import numpy as np
@@ -18,11 +20,13 @@ import numpy as np
 from . import loops
 from .codegen import compile_system, plugin_kernel_failure, system_module
 from .errors import ModelError, SolverError
-from .model import MAX_SAMPLES, check_samples
 from .graph import build_graph
+from .model import MAX_SAMPLES, check_samples
 from .solvers import loop as L
 from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
                      recorded_signals, tolerances)
+
+log = logging.getLogger("rattle")
 
 
 @dataclass
@@ -93,14 +97,26 @@ def compile_model(module, method):
     """
     t0 = time.perf_counter()
     background = loops.start_background(method)
-    _, system_cached = compile_system(module)
+    # a cache hit takes well under a second; say what the wait is when it is a compile
+    notice = threading.Timer(1.0, log.info, (
+        "compiling the system: this combination of blocks has not run on this machine "
+        "before (a few seconds; later runs load it from the cache)",))
+    notice.daemon = True
+    notice.start()
+    try:
+        _, system_cached = compile_system(module)
+    finally:
+        notice.cancel()
     if background is not None:
         try:
             background.wait(timeout=600)
         except Exception:  # stuck or interrupted: compile here instead
             background.kill()
     loop, _, loop_cached = loops.load(method)
-    return loop, time.perf_counter() - t0, system_cached and loop_cached
+    seconds = time.perf_counter() - t0
+    log.debug(f"system {'loaded from the cache' if system_cached else 'compiled'}, loop "
+              f"{method} {'loaded' if loop_cached else 'compiled'}: {seconds:.2f} s")
+    return loop, seconds, system_cached and loop_cached
 
 
 #: steps the compiled loop takes before it returns to Python to have its progress checked
@@ -451,7 +467,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                                   compression, scenario=sc)
             writer.start()
         for w in run.warnings:
-            print(f"rattle: warning: {w}", file=sys.stderr)
+            log.warning(f"warning: {w}")
         t_solve, failure = _integrate(run, model, t0, t1, progress, keep_signals,
                                       keep_states, chunks, events, writer, part)
         run.close_contacts()

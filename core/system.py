@@ -363,6 +363,9 @@ def recorded_signals(lay, record):
 
             close = difflib.get_close_matches(name, list(lay.signals), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
+            if lines.get("record_from"):  # the list came from --set record=[...]
+                raise ModelError(f"unknown signal {name!r}{hint} (from --set "
+                                 f"{lines['record_from']})", "--set", None, f"record[{i}]")
             raise ModelError(f"unknown signal {name!r}{hint}", lay.model.file,
                              lines.get(f"record[{i}]", lines.get("record")), f"record[{i}]")
         out.append(lay.signals[name])

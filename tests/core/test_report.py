@@ -61,7 +61,8 @@ def test_cmd_report_writes_figures_and_summary(demo, tmp_path, capsys):
         _assert_png(out / f"{name}.png")
     assert not (out / "vehicle_speed.png").exists()  # the demo has no translational body
     text = (out / "summary.md").read_text()
-    assert text in printed
+    assert text not in printed and "report written:" in printed  # the page is a file
+    assert str(out / "summary.md") in printed
     assert "# rattle report: demo" in text and "dopri5" in text
     assert "fixed, 0.005 s each, 10 windows" in text
     with h5py.File(path, "r") as f:
