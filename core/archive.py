@@ -4,7 +4,10 @@ Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
 ``ARCHIVE.h5`` when every run is done)::
 
     /                      attrs: format (rattle-study/1), rattle_version, created,
-                                  study_name, model_name, n_runs, n_done, complete, status
+                                  study_name, model_name, n_runs, n_done (rows of
+                                  status ok or failed), complete, status
+                                  (running, complete, interrupted, or incomplete: every
+                                  run was tried but some were lost)
     /study                 attrs: fingerprint, design, n_points, n_runs, ensemble_size,
                                   ensemble_seed, perturb_path, perturb_scale, perturb_unit,
                                   metrics, save_series, lhs_n, lhs_seed (lhs only)
@@ -16,8 +19,12 @@ Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
         PATH                            each varied parameter, SI (attr unit); text for
                                         choice / text parameters, JSON for lists / tables
         perturbation                    the ensemble offset of perturb.path (attr unit)
-        status                          "ok" or "failed"
-        error                           the error message of a failed run ("" if ok)
+        status                          "ok", "failed" (the model's error: bad input of
+                                        that run, a solver failure) or "lost" (its
+                                        worker process died or the connection to it
+                                        was lost: not the model's fault)
+        error                           the error message of a failed or lost run
+                                        ("" if ok)
         wall_time, solve_time           s: the whole task in the worker, and the solve
         steps                           solver steps (-1 if failed)
         cache                           "hit" when the worker loaded the compiled system
@@ -31,7 +38,9 @@ Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
 
 Rows are appended (and flushed) the moment each run ends, in the order the runs finish;
 the complete archive is sorted by run_id. ``--resume`` opens ``ARCHIVE.h5.part``, keeps
-every row (status ok or failed) and runs only the run_ids that are missing. Read the
+every row of status ok or failed and runs the run_ids that are missing or lost (a lost run's
+row is overwritten in place by its new result). An archive with lost rows stays
+``ARCHIVE.h5.part`` (status incomplete) until ``--resume`` has run them. Read the
 summary with :func:`load_summary` (numpy arrays; ``.to_frame()`` for pandas), or with
 plain h5py: ``{k: f["summary"][k][()] for k in f["summary"]}``. While a study runs, HDF5
 file locking keeps readers out of the ``.part`` file; ``HDF5_USE_FILE_LOCKING=FALSE`` lets
@@ -58,6 +67,8 @@ class Archive:
         for ds in self.columns.values():  # a row torn by a killed process is dropped
             if ds.shape[0] != self.n and f.mode != "r":
                 ds.resize((self.n,))
+        self._lost_rows = self._find_lost()
+        self.n_final = self.n - len(self._lost_rows)  # rows of status ok or failed
         self.width = max(4, len(str(max(int(f.attrs.get("n_runs", 1)) - 1, 1))))
 
     @classmethod
@@ -146,19 +157,29 @@ class Archive:
             f.attrs["status"] = "running"
         return self
 
+    def _statuses(self):
+        if self.n == 0 or "run_id" not in self.columns or "status" not in self.columns:
+            return [], []
+        return (self.columns["run_id"][:self.n], self.columns["status"].asstr()[:self.n])
+
+    def _find_lost(self):
+        """{run_id: row} of the rows of lost runs (overwritten when the run is redone)."""
+        ids, st = self._statuses()
+        return {int(i): k for k, (i, s) in enumerate(zip(ids, st)) if s == "lost"}
+
     def done(self):
-        """run_ids already in the archive (status ok or failed)."""
-        if self.n == 0 or "run_id" not in self.columns:
-            return set()
-        ids = self.columns["run_id"][()]
-        st = self.columns["status"].asstr()[()]
+        """run_ids already in the archive with a final status (ok or failed); lost runs and
+        missing ones are still to run."""
+        ids, st = self._statuses()
         return {int(i) for i, s in zip(ids, st) if s in ("ok", "failed")}
 
     def failed(self):
         """How many rows have status failed."""
-        if self.n == 0:
-            return 0
-        return int(sum(s == "failed" for s in self.columns["status"].asstr()[()]))
+        return int(sum(s == "failed" for s in self._statuses()[1]))
+
+    def lost(self):
+        """How many rows have status lost (to run again with --resume)."""
+        return int(sum(s == "lost" for s in self._statuses()[1]))
 
     def _column(self, name, unit, doc, dtype):
         import h5py
@@ -178,7 +199,11 @@ class Archive:
         return ds
 
     def add(self, row, series=None):
-        """Append one finished run (and its series) and flush: nothing is lost after."""
+        """Append one finished run (and its series) and flush: nothing is lost after.
+
+        A run that has a row of status lost (from an earlier call) gets that row
+        overwritten, its status written last: a process killed in the middle leaves the
+        row lost, to be run again."""
         rid = int(row["run_id"])
         if series is not None:
             self._write_series(rid, row, series)
@@ -187,15 +212,26 @@ class Archive:
                 kind = "str" if isinstance(v, str) else "f8"
                 unit = METRIC_UNITS.get(name.rpartition(".")[2], "")
                 self._column(name, unit, "rattle metric (rattle.core.analysis)", kind)
-        n = self.n
-        for name, ds in self.columns.items():
+        k = self._lost_rows.pop(rid, None)
+        new = k is None
+        if new:
+            k = self.n
+        names = [c for c in self.columns if c != "status"] + ["status"]
+        for name in names:
+            ds = self.columns[name]
             v = row.get(name)
             if v is None:
                 v = "" if ds.dtype.kind == "O" else (-1 if ds.dtype.kind == "i" else math.nan)
-            ds.resize((n + 1,))
-            ds[n] = v
-        self.n = n + 1
-        self.f.attrs["n_done"] = self.n
+            if new:
+                ds.resize((k + 1,))
+            ds[k] = v
+        if new:
+            self.n = k + 1
+        if row.get("status") == "lost":
+            self._lost_rows[rid] = k
+        else:
+            self.n_final += 1
+        self.f.attrs["n_done"] = self.n_final
         self.f.flush()
 
     def run_group(self, run_id):
@@ -251,7 +287,7 @@ class Archive:
             self.sort()
         f.attrs["status"] = status
         f.attrs["complete"] = bool(complete)
-        f.attrs["n_done"] = self.n
+        f.attrs["n_done"] = self.n_final
         f.close()
 
 

@@ -45,16 +45,24 @@ design point whose ``perturb.path`` (an initial angle, typically) is shifted by 
 uniform random amount in [-scale, +scale]: rattle impacts are chaotic, so compare their
 statistics over the ensemble, not run by run. Run ``r`` is design point ``r // size``,
 member ``r % size``.
+
+Size: a study of more than :data:`MAX_RUNS` runs (design points x ensemble size) is refused
+when it is read, before any design is built (``load_study(..., max_runs=N)``, ``rattle sweep
+--max-runs N`` allow more). The count is the product of the value-list lengths (a grid), the
+rows (a list) or ``n`` (lhs), times the ensemble size.
 """
 from dataclasses import dataclass, field
 import hashlib
 import itertools
 import json
+import math
 from pathlib import Path
 
 from .errors import ModelError, ModelErrors
 
 FORMAT = "rattle-study/1"
+#: most runs a study may have unless allowed more (load_study's max_runs, --max-runs)
+MAX_RUNS = 100_000
 STUDY_KEYS = ("rattle_study", "name", "description", "model", "set", "t_end", "vary",
               "design", "ensemble", "metrics", "save_series")
 DESIGNS = ("grid", "list", "lhs")
@@ -65,8 +73,9 @@ COLUMN_DOC = {
     "run_id": ("1", "run number: point * ensemble_size + member"),
     "point": ("1", "design point"),
     "member": ("1", "ensemble member"),
-    "status": ("", "ok or failed"),
-    "error": ("", "error message of a failed run"),
+    "status": ("", "ok; failed (the model's error); lost (its worker process died or the "
+                   "connection to it was lost: --resume runs it again)"),
+    "error": ("", "error message of a failed or lost run"),
     "wall_time": ("s", "wall time of the whole run in the worker (load, solve, metrics)"),
     "solve_time": ("s", "time spent integrating"),
     "steps": ("1", "solver steps (-1 if the run failed)"),
@@ -226,24 +235,29 @@ def _line(mapping, key):
     return mapping.line_of(key) if hasattr(mapping, "line_of") else None
 
 
-def _resolve_model(ref, study_file, line):
-    """The base model's path: a file relative to the study, or a built-in model."""
+def _resolve_model(ref, study_file, line, file=None):
+    """The base model's path: a file relative to the study (``study_file``, resolved), or a
+    built-in model. ``file``: the study's name in error messages."""
     from ..models import MODELS_DIR, builtin
 
+    file = file or study_file
     if not isinstance(ref, str) or not ref.strip():
-        raise ModelError("expected a model file or a built-in model name", study_file, line,
+        raise ModelError("expected a model file or a built-in model name", file, line,
                          "model")
     base = Path(study_file).parent if study_file and not study_file.startswith("<") \
         else Path.cwd()
     cand = Path(ref) if Path(ref).is_absolute() else base / ref
     if cand.is_file():
         return cand.resolve()
+    if cand.is_dir():
+        raise ModelError(f"{ref!r} is a folder ({cand}), not a model file", file, line,
+                         "model")
     if "/" not in ref and builtin(Path(ref).stem).is_file():
         return builtin(Path(ref).stem)
     names = sorted(p.stem for p in MODELS_DIR.glob("*.yaml"))
     raise ModelError(f"model {ref!r} not found: neither a file relative to the study "
                      f"({cand}) nor a built-in model ({', '.join(names)})"
-                     f"{_suggest(ref, names)}", study_file, line, "model")
+                     f"{_suggest(ref, names)}", file, line, "model")
 
 
 def _fixed_overrides(raw, file, line):
@@ -268,8 +282,9 @@ def _fixed_overrides(raw, file, line):
                      line, "set")
 
 
-def _from_study(exc, file, lines):
-    """Point a model error caused by a ``set:`` override at its line in the study file."""
+def _from_study(exc, file, lines, model_line=None):
+    """Point a model error caused by a ``set:`` override at its line in the study file; an
+    error in the base model file itself keeps its place there and says which study uses it."""
     items = exc.errors if isinstance(exc, ModelErrors) else [exc]
     out = []
     for e in items:
@@ -279,8 +294,41 @@ def _from_study(exc, file, lines):
             msg = e.message.split(" (from --set ")[0]
             out.append(ModelError(msg, file, line, f"set.{key}"))
         else:
-            out.append(e)
+            at = f"{file}:{model_line}" if model_line else file
+            out.append(ModelError(f"{e.message} (in the base model of {at})",
+                                  e.file if e.file is not None else file, e.line, e.field))
     return out[0] if len(out) == 1 else ModelErrors(out)
+
+
+class _RunLimit:
+    """The study-size check (design points x ensemble size <= max_runs), made before a
+    design is built: a grid of 1e5^3 points must not be built to be refused."""
+
+    def __init__(self, max_runs, size, file, size_line):
+        self.max_runs = max_runs
+        self.size = size
+        self.file = file
+        self.size_line = size_line
+
+    def check(self, n_points, line, field, what):
+        if self.max_runs is None:
+            return
+        n = n_points * self.size
+        if n <= self.max_runs:
+            return
+        ens = f" x an ensemble of {self.size:,}" if self.size > 1 else ""
+        if n_points <= self.max_runs:  # the ensemble makes it too big
+            line, field = self.size_line, "ensemble.size"
+        raise ModelError(f"the study would be {n:,} runs ({what}{ens}), more than the limit "
+                         f"of {self.max_runs:,} runs: make it smaller, or allow more with "
+                         f"--max-runs N (rattle sweep)", self.file, line, field)
+
+
+def _ensemble_size(raw):
+    """The ensemble size as given (checked later by _parse_ensemble), 1 if unusable."""
+    size = raw.get("size", 1) if isinstance(raw, dict) else 1
+    ok = isinstance(size, int) and not isinstance(size, bool) and size >= 1
+    return size if ok else 1
 
 
 def _raw_model(model):
@@ -436,7 +484,7 @@ def _value(param, raw, file, line, field):
     return _plain(raw)
 
 
-def _spaced(param, spec, file, line, field):
+def _spaced(param, spec, file, line, field, limit=None):
     """Values of ``{linspace: [lo, hi], num: N}`` or ``{logspace: ...}``."""
     import numpy as np
 
@@ -451,6 +499,8 @@ def _spaced(param, spec, file, line, field):
     num = ends[2] if len(ends) == 3 else spec.get("num")
     if not isinstance(num, int) or isinstance(num, bool) or num < 1:
         raise ModelError(f"{kind} needs num, an integer >= 1", file, line, field)
+    if limit is not None:
+        limit.check(num, line, field, f"a {kind} of {num:,} values")
     if param.kind != "number":
         raise ModelError(f"a {kind} needs a numeric parameter", file, line, field)
     lo, hi = (_number(v, param.unit, file, line, field) for v in ends[:2])
@@ -463,10 +513,10 @@ def _spaced(param, spec, file, line, field):
     return [float(v) for v in vals]
 
 
-def _grid_values(param, raw, file, line):
+def _grid_values(param, raw, file, line, limit=None):
     field = f"vary.{param.path}"
     if isinstance(raw, dict) and ("linspace" in raw or "logspace" in raw):
-        return _spaced(param, raw, file, line, field)
+        return _spaced(param, raw, file, line, field, limit)
     if isinstance(raw, dict):
         raise ModelError("expected a list of values, a single value or {linspace: [lo, hi], "
                          "num: N}", file, line, field)
@@ -547,16 +597,22 @@ def _check_paths(paths, file, line):
         raise ModelError(f"{dup[0]!r} is varied twice", file, line, "vary")
 
 
-def _parse_design(kind, opts, vary, model, raw_model, file, line_vary):
-    """(params, points, options) of the design."""
+def _parse_design(kind, opts, vary, model, raw_model, file, line_vary, limit):
+    """(params, points, options) of the design; ``limit`` checks the number of runs
+    before the points are built."""
     if kind == "list":
         rows = opts.get("rows")
         if not isinstance(rows, list) or not rows:
             raise ModelError("a list design needs rows: [[v1, v2, ...], ...]", file,
                              _line(opts, "rows") or _line(opts, "type"), "design.rows")
+        limit.check(len(rows), _line(opts, "rows"), "design.rows", f"{len(rows):,} rows")
         if isinstance(vary, dict):
             raise ModelError("with a list design, 'vary' lists the parameter paths; the "
                              "values are the rows", file, line_vary, "vary")
+        if vary is not None and not (isinstance(vary, list) and
+                                     all(isinstance(p, str) for p in vary)):
+            raise ModelError("with a list design, 'vary' lists the parameter paths: "
+                             "[PATH1, PATH2, ...]", file, line_vary, "vary")
         paths = [str(p) for p in vary] if vary is not None else None
         if paths is None:
             if not isinstance(rows[0], dict):
@@ -586,6 +642,7 @@ def _parse_design(kind, opts, vary, model, raw_model, file, line_vary):
                                 for p, v in zip(params, vals)))
         return params, points, {}
     if kind == "grid" and not vary and vary != []:  # nothing varied: one point (ensembles)
+        limit.check(1, line_vary, "vary", "1 point")
         return [], [()], {}
     if not isinstance(vary, dict) or not vary:
         hint = "PATH: [lo, hi]" if kind == "lhs" else "PATH: [values]"
@@ -595,12 +652,16 @@ def _parse_design(kind, opts, vary, model, raw_model, file, line_vary):
     _check_paths(paths, file, line_vary)
     params = _varied(model, raw_model, paths, file, {p: vary.line_of(p) for p in paths})
     if kind == "grid":
-        lists = [_grid_values(p, vary[p.path], file, p.line) for p in params]
+        lists = [_grid_values(p, vary[p.path], file, p.line, limit) for p in params]
+        sizes = [len(v) for v in lists]
+        limit.check(math.prod(sizes), line_vary, "vary",
+                    f"a grid of {' x '.join(f'{n:,}' for n in sizes)} points")
         return params, grid_design(lists), {}
     n, seed = opts.get("n"), opts.get("seed", 0)
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ModelError("an lhs design needs n, the number of points (an integer >= 1)",
                          file, _line(opts, "n") or _line(opts, "type"), "design.n")
+    limit.check(n, _line(opts, "n"), "design.n", f"a Latin hypercube of n = {n:,} points")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ModelError("seed must be an integer >= 0", file, _line(opts, "seed"),
                          "design.seed")
@@ -679,8 +740,12 @@ def _names_option(raw, key, file, line):
     raise ModelError(f"expected {want}", file, line, key)
 
 
-def load_study(path=None, text=None, filename=None):
-    """Read and check a study file; returns a :class:`Study` (ModelError on bad input)."""
+def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS):
+    """Read and check a study file; returns a :class:`Study` (ModelError on bad input).
+
+    ``max_runs``: the most runs (design points x ensemble size) the study may have; larger
+    studies are refused (ModelError naming the vary / design / ensemble field) before their
+    design is built. None: no limit."""
     from .model import load_model
     from .yamlio import load_text, read_text
 
@@ -702,7 +767,7 @@ def load_study(path=None, text=None, filename=None):
         raise ModelError("missing 'model' (a model file or a built-in model name)", file, 1,
                          "model")
     anchor = str(Path(path).resolve()) if path is not None else file
-    model_path = _resolve_model(data["model"], anchor, data.line_of("model"))
+    model_path = _resolve_model(data["model"], anchor, data.line_of("model"), file)
     fixed, set_lines = _fixed_overrides(data.get("set"), file, data.line_of("set"))
     if data.get("t_end") is not None:
         t_end = _number(data["t_end"], "s", file, data.line_of("t_end"), "t_end")
@@ -713,18 +778,26 @@ def load_study(path=None, text=None, filename=None):
     try:
         model = load_model(model_path, overrides=fixed)
     except ModelError as exc:
-        raise _from_study(exc, file, set_lines) from None
+        raise _from_study(exc, file, set_lines, data.line_of("model")) from None
     raw_model = _raw_model(model)
     kind, opts = _design_section(data.get("design"), file, data.line_of("design"))
     vary = data.get("vary")
+    ens_raw = data.get("ensemble")
+    size_line = _line(ens_raw, "size") if isinstance(ens_raw, dict) else None
+    limit = _RunLimit(max_runs, _ensemble_size(ens_raw), file,
+                      size_line or data.line_of("ensemble"))
     params, points, options = _parse_design(kind, opts, vary, model, raw_model, file,
-                                            data.line_of("vary") or 1)
+                                            data.line_of("vary") or 1, limit)
     ensemble = _parse_ensemble(data.get("ensemble"), model, raw_model, params, file,
                                data.line_of("ensemble"))
     metrics = _names_option(data.get("metrics"), "metrics", file, data.line_of("metrics"))
     series = _names_option(data.get("save_series"), "save_series", file,
                            data.line_of("save_series"))
-    name = str(data.get("name") or (Path(file).stem if path is not None else "study"))
+    name = data.get("name")
+    if name is not None and (not isinstance(name, (str, int, float)) or
+                             isinstance(name, bool)):
+        raise ModelError("expected a name (text)", file, data.line_of("name"), "name")
+    name = str(name or (Path(file).stem if path is not None else "study"))
     return Study(file=file, text=text, name=name, model_file=str(model_path),
                  model_text=model.text, model_name=model.name, fixed=fixed, params=params,
                  design=kind, points=points, ensemble=ensemble, metrics=metrics,

@@ -12,15 +12,18 @@ import fnmatch
 import json
 import os
 from pathlib import Path
+import signal
 import sys
 import time
 
 from .errors import ModelError, RattleError
 from .archive import Archive, Summary, load_summary  # noqa: F401 (re-exported)
-from .study import (RESERVED, Study, _column_value, _json_value, _override_text,  # noqa: F401
-                    _suggest, grid_design, lhs_design, load_study, perturbation)
-from .sweep_exec import (_DaskRunner, _PoolRunner, _StopOnSigint, _default_workers,  # noqa: F401
-                         have_dask, metric_units, run_metrics, run_one)
+from .study import (MAX_RUNS, RESERVED, Study, _column_value, _json_value,  # noqa: F401
+                    _override_text, _suggest, grid_design, lhs_design, load_study,
+                    perturbation)
+from .sweep_exec import (MAX_BREAKS, Interrupted, StopSignals, WorkerLost,  # noqa: F401
+                         _DaskRunner, _PoolRunner, _default_workers, _lost, have_dask,
+                         metric_units, run_metrics, run_one)
 
 
 @dataclass
@@ -29,14 +32,17 @@ class Outcome:
 
     path: str  # the archive (ARCHIVE.h5 when complete, else ARCHIVE.h5.part)
     n_runs: int
-    n_done: int  # rows in the archive
-    executed: list  # run_ids run by this call, in the order they finished
+    n_done: int  # rows in the archive with a final status (ok or failed)
+    executed: list  # run_ids run by this call, in the order they finished (lost ones too)
     skipped: int  # runs already in the archive (resume)
-    failed: int  # failed rows in the archive
-    interrupted: bool
+    failed: int  # failed rows in the archive (the model's errors)
+    interrupted: bool  # stopped by Ctrl-C / SIGTERM (or stop_after)
     elapsed: float  # s, the whole call: warm-up, workers' start, runs, archive
     runner: str = ""
     run_time: float = 0.0  # s, from the first submission to the last row written
+    lost: int = 0  # lost rows in the archive (worker died): --resume runs them again
+    signal: int = None  # the signal that stopped the study (SIGINT, SIGTERM), if any
+    stopped: str = ""  # why the study gave up before the end (workers keep dying), if it did
 
 
 def _tiny_run_overrides(study, extra=()):
@@ -142,19 +148,22 @@ def _archive_state(out, part, study, resume):
 
 
 def run_study(study, out, workers=None, scheduler=None, use_dask=None, resume=False,
-              progress=False, quiet=True, max_runs=None, log=None):
+              progress=False, quiet=True, stop_after=None, log=None):
     """Run every (missing) run of ``study`` and write the archive ``out``.
 
     ``use_dask``: True (dask.distributed; an error if missing), False (process pool), or
     None (dask when importable). ``workers``: processes of the embedded cluster or the pool
     (default: one per core). ``scheduler``: the address of an existing dask scheduler.
-    ``max_runs``: stop after that many runs, as if interrupted (for tests). Returns an
-    :class:`Outcome`; raises :class:`ModelError` for bad input or an unsafe archive.
+    ``stop_after``: stop after that many runs, as if interrupted (for tests). Returns an
+    :class:`Outcome`; raises :class:`ModelError` for bad input or an unsafe archive (an
+    output that cannot be written, another process writing it). Ctrl-C or SIGTERM stops
+    the study (Outcome.interrupted, Outcome.signal); a second one raises
+    :class:`~rattle.core.sweep_exec.Interrupted` (a KeyboardInterrupt) at once.
     """
-    from .. import __version__
+    from .outpath import OutputLock, check_output
 
     t_start = time.perf_counter()
-    out = Path(out)
+    out = check_output(out, "-o")
     part = Path(str(out) + ".part")
     say = log or ((lambda msg: None) if quiet else
                   (lambda msg: print(f"rattle sweep: {msg}", file=sys.stderr)))
@@ -171,6 +180,16 @@ def run_study(study, out, workers=None, scheduler=None, use_dask=None, resume=Fa
     if scheduler and not use_dask:
         raise ModelError("--scheduler needs dask (it cannot be used with --no-dask)",
                          field="--scheduler")
+    with OutputLock(out, "-o", say=say), StopSignals() as guard:
+        return _run_locked(study, out, part, guard, say, t_start, workers, scheduler,
+                           use_dask, resume, progress, stop_after)
+
+
+def _run_locked(study, out, part, guard, say, t_start, workers, scheduler, use_dask, resume,
+                progress, stop_after):
+    """run_study with the output locked and the stop signals caught."""
+    from .. import __version__
+
     state = _archive_state(out, part, study, resume)
     if state == "complete":
         say(f"all {study.n_runs} runs of {study.name} are already in {out}")
@@ -182,60 +201,79 @@ def run_study(study, out, workers=None, scheduler=None, use_dask=None, resume=Fa
     runs = study.runs()
     warm, units, signals = warm_up(study, say)
     units = _check_names(study, units, signals)
-    if state == "resume":
-        archive = Archive.open(part, study)
-        archive.drop_orphan_series()
-    else:
-        archive = Archive.create(part, study, __version__, units)
-    done = archive.done()
-    todo = [r for r in runs if r.run_id not in done]
-    if max_runs is not None:
-        todo_limit = min(max_runs, len(todo))
-    else:
-        todo_limit = len(todo)
+    archive = runner = None
     executed = []
-    interrupted = False
-    runner = None
     run_time = 0.0
+    interrupted = False
+    stopped = ""
+    complete = False
     status = "interrupted"
+    done = set()
     try:
+        with guard.defer():  # a signal now does not tear the archive's creation
+            if state == "resume":
+                archive = Archive.open(part, study)
+                archive.drop_orphan_series()
+            else:
+                archive = Archive.create(part, study, __version__, units)
+        guard.check()
+        done = archive.done()
+        todo = [r for r in runs if r.run_id not in done]
+        limit = len(todo) if stop_after is None else min(stop_after, len(todo))
         if todo:
             n_workers = workers or _default_workers()
-            runner = (_DaskRunner(n_workers, scheduler, warm) if use_dask else
-                      _PoolRunner(n_workers, warm))
+            with guard.defer():  # the pool polls the guard while it starts
+                stop = guard.stopped
+                runner = (_DaskRunner(n_workers, scheduler, warm, stop) if use_dask else
+                          _PoolRunner(n_workers, warm, stop))
+            guard.check()
+            lost_before = archive.lost()
+            again = f" ({lost_before} lost before)" if lost_before else ""
             say(f"{study.name}: {study.n_runs} runs ({study.n_points} points x "
-                f"{study.ensemble.size}), {len(done)} done, {len(todo)} to run on "
+                f"{study.ensemble.size}), {len(done)} done, {len(todo)} to run{again} on "
                 f"{runner.describe} -> {out}")
             t_loop = time.perf_counter()
-            interrupted = _loop(study, runner, archive, todo[:todo_limit], executed,
-                                progress)
+            with guard.defer():
+                end = _loop(study, runner, archive, todo[:limit], executed, progress, guard,
+                            say)
             run_time = time.perf_counter() - t_loop
-            interrupted = interrupted or todo_limit < len(todo)
-        complete = not interrupted and len(archive.done()) >= study.n_runs
-        status = "complete" if complete else "interrupted"
-    except BaseException:
-        complete = False
-        raise
+            interrupted = end == "interrupted" or limit < len(todo)
+            stopped = end if end not in (None, "interrupted") else ""
+        complete = not interrupted and not stopped and \
+            archive.n_final >= study.n_runs and archive.lost() == 0
+        status = "complete" if complete else ("interrupted" if interrupted else "incomplete")
     finally:
+        guard.closing = True  # from here on, signals are only noted: stop the workers
         if runner is not None:
             runner.close(abort=not complete)
-        failed = archive.failed()
-        archive.close(status, complete)
+        failed = lost = 0
+        if archive is not None:
+            failed, lost = archive.failed(), archive.lost()
+            archive.close(status, complete)
     if complete:
         os.replace(part, out)
     path = out if complete else part
     elapsed = time.perf_counter() - t_start
-    say(f"{len(executed)} runs in {elapsed:.1f} s; {failed} failed of {archive.n} in {path}")
-    return Outcome(str(path), study.n_runs, archive.n, executed, len(done), failed,
-                   interrupted, elapsed, runner.describe if runner else "", run_time)
+    say(f"{len(executed)} runs in {elapsed:.1f} s; {failed} failed"
+        f"{f', {lost} lost' if lost else ''} of {archive.n} in {path}")
+    return Outcome(str(path), study.n_runs, archive.n_final, executed, len(done), failed,
+                   interrupted, elapsed, runner.describe if runner else "", run_time, lost,
+                   guard.signum if interrupted else None, stopped)
 
 
-def _loop(study, runner, archive, todo, executed, progress):
-    """Submit with a bounded window, write each row as it arrives; True if interrupted."""
+def _loop(study, runner, archive, todo, executed, progress, guard, say):
+    """Submit with a bounded window, write each row as it arrives.
+
+    Returns None when every run of ``todo`` has a row, "interrupted" after a stop signal,
+    or the reason it gave up (the workers keep dying). A run whose worker died is recorded
+    lost (see :mod:`rattle.core.sweep_exec`): on a process pool, the runs in flight when a
+    worker died are the suspects, rerun one at a time on a new pool so that the one that
+    kills its worker again is the one recorded."""
     from collections import deque
 
     pending = deque(todo)
-    inflight = {}
+    inflight = {}  # future -> (run, task, alone)
+    suspects = deque()
     window = 2 * runner.slots
     bar = None
     if progress:
@@ -243,55 +281,138 @@ def _loop(study, runner, archive, todo, executed, progress):
 
         bar = tqdm(total=len(todo), desc=study.name, unit="run", file=sys.stderr,
                    dynamic_ncols=True, smoothing=0.05)
-    n_failed = 0
+    counts = {"failed": 0, "lost": 0}
+    breaks = 0  # worker deaths since the last finished run
+
+    def record(run, res):
+        series = res.pop("series", None)
+        archive.add(_row(study, run, res), series)
+        executed.append(run.run_id)
+        if res["status"] != "ok":
+            counts[res["status"]] = counts.get(res["status"], 0) + 1
+        if bar is not None:
+            bar.update(1)
+            post = {k: v for k, v in counts.items() if v}
+            if post:
+                bar.set_postfix(post, refresh=False)
+
+    def submit(run, alone=False):
+        task = study.task(run)
+        inflight[runner.submit(task)] = (run, task, alone)
+
     try:
-        with _StopOnSigint() as guard:
-            while pending or inflight:
-                while pending and len(inflight) < window and not guard.stop:
-                    run = pending.popleft()
-                    task = study.task(run)
-                    inflight[runner.submit(task)] = (run, task)
-                if guard.stop:
-                    return True
-                for fut in runner.wait(list(inflight), 0.2):
-                    run, task = inflight.pop(fut)
-                    res = runner.result(fut, task)
-                    series = res.pop("series", None)
-                    archive.add(_row(study, run, res), series)
-                    executed.append(run.run_id)
-                    n_failed += res["status"] != "ok"
-                    if bar is not None:
-                        bar.update(1)
-                        if n_failed:
-                            bar.set_postfix(failed=n_failed, refresh=False)
-                if guard.stop:
-                    return True
+        while pending or inflight or suspects:
+            if guard.stop:
+                return "interrupted"
+            isolating = bool(suspects) or any(a for _, _, a in inflight.values())
+            try:
+                if isolating:  # one at a time: a worker's death then names its run
+                    if not inflight:
+                        run = suspects.popleft()
+                        try:
+                            submit(run, alone=True)
+                        except BaseException:
+                            suspects.appendleft(run)
+                            raise
+                else:
+                    while pending and len(inflight) < window and not guard.stop:
+                        run = pending.popleft()
+                        try:
+                            submit(run)
+                        except BaseException:
+                            pending.appendleft(run)
+                            raise
+            except Exception as exc:  # the pool broke at submission, or the client is gone
+                if not runner.broken():
+                    return f"cannot submit a run: {type(exc).__name__}: {exc}"
+            lost = []
+            for fut in runner.wait(list(inflight), 0.2):
+                run, task, alone = inflight.pop(fut)
+                try:
+                    res = runner.result(fut)
+                except WorkerLost as exc:
+                    lost.append((run, task, alone, str(exc)))
+                    continue
+                record(run, res)
+                breaks = 0
+            if runner.broken():  # a process pool: every run in flight is gone with it
+                for fut, (run, task, alone) in list(inflight.items()):
+                    try:
+                        record(run, runner.result(fut))  # finished just before
+                    except WorkerLost as exc:
+                        lost.append((run, task, alone, str(exc)))
+                inflight.clear()
+                breaks += 1
+                why = lost[0][3] if lost else "a worker process died"
+                if breaks > MAX_BREAKS:
+                    for run, task, _, w in lost:
+                        record(run, _lost(task, w))
+                    return (f"the worker processes keep dying ({breaks} times in a row "
+                            f"without a finished run; last: {why})")
+                say(f"{why}: {len(lost)} run{'s' * (len(lost) != 1)} in flight; starting a "
+                    f"new worker pool")
+                try:
+                    runner.restart()
+                except RattleError as exc:
+                    for run, task, _, w in lost:
+                        record(run, _lost(task, w))
+                    return f"{why}; a new pool could not start: {exc}"
+            for run, task, alone, why in lost:
+                if alone or not runner.isolates:
+                    record(run, _lost(task, why))
+                else:
+                    suspects.append(run)
     finally:
         if bar is not None:
             bar.close()
-    return False
+    return None
 
 
 # ---------------------------------------------------------------------------------------
 # the command line
 # ---------------------------------------------------------------------------------------
 
+EXIT_CODES = ("Exit codes: 0 all runs ok; 1 some runs failed (the model's error: the archive "
+              "is complete all the same) or were lost (a worker process died: the archive "
+              "stays ARCHIVE.h5.part and --resume runs them again); 2 bad input (nothing "
+              "is run); 130 interrupted by Ctrl-C, 143 terminated by SIGTERM (kill): the "
+              "workers are stopped at once, the finished runs are in ARCHIVE.h5.part and "
+              "--resume continues.")
+
+
+def _max_runs(text):
+    """argparse type of --max-runs: an integer >= 1 (1e6 accepted)."""
+    import argparse
+
+    try:
+        n = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of runs, got {text!r}") from None
+    if not (n >= 1 and n == int(n)):
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return int(n)
+
+
 def add_parser(subparsers):
     """Add the ``sweep`` subcommand to an argparse subparsers object."""
     p = subparsers.add_parser(
         "sweep", help="run a parameter study (grid, list or Latin hypercube) into one archive",
         description="Run every run of a study file in parallel and write one HDF5 archive "
-                    "(summary table, optional time series). Exit codes: 0 all runs ok, 1 "
-                    "some runs failed, 2 bad input, 130 interrupted (--resume continues).")
+                    "(summary table, optional time series). " + EXIT_CODES)
     p.add_argument("study", metavar="STUDY.yaml", help="study file")
     p.add_argument("-o", "--output", metavar="ARCHIVE.h5",
-                   help="archive (HDF5); default STUDYNAME.h5")
+                   help="archive (HDF5); default STUDYNAME.h5 in the working directory (the "
+                        "study's name made a safe file name)")
     p.add_argument("--workers", type=int, metavar="N",
                    help="worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="address of an existing dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted study: run only the missing runs")
+                   help="continue an interrupted study: run only the missing and the lost "
+                        "runs")
+    p.add_argument("--max-runs", type=_max_runs, metavar="N",
+                   help=f"allow a study of more than {MAX_RUNS:,} runs (design points x "
+                        f"ensemble size); larger studies are refused before anything runs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no messages")
     p.add_argument("--no-dask", action="store_true",
                    help="run on a local process pool instead of dask.distributed")
@@ -301,25 +422,60 @@ def add_parser(subparsers):
 
 def cmd_sweep(args):
     """``rattle sweep``: returns the exit code (ModelError propagates: exit 2)."""
-    study = load_study(args.study)
-    out = Path(args.output) if args.output else Path(f"{study.name}.h5")
+    from .outpath import check_output, default_output
+
+    where = {}  # the archive, once known
+    with StopSignals():  # SIGTERM while the study is read stops like Ctrl-C too
+        try:
+            return _cmd_sweep(args, check_output, default_output, where)
+        except KeyboardInterrupt as exc:  # before the runs, or a second signal
+            signum = getattr(exc, "signum", signal.SIGINT)
+            out = where.get("out")
+            part = Path(f"{out}.part") if out is not None else None
+            if part is not None and part.exists():
+                state = (f"the finished runs are in {part}; 'rattle sweep {args.study} -o "
+                         f"{out} --resume' continues")
+            elif out is not None and where.get("ran") and out.exists():
+                state = f"the study had finished: {out}"
+            else:
+                state = "no run was started"
+            print(f"rattle: {_stopped_by(signum)}; {state}", file=sys.stderr)
+            return 128 + signum
+
+
+def _stopped_by(signum):
+    return "interrupted" if signum == signal.SIGINT else \
+        f"stopped by {signal.Signals(signum).name}"
+
+
+def _cmd_sweep(args, check_output, default_output, where):
+    if args.output:  # before the study is read: a bad -o fails at once
+        check_output(args.output, "-o")
+    max_runs = MAX_RUNS if args.max_runs is None else args.max_runs
+    study = load_study(args.study, max_runs=max_runs)
+    out = Path(args.output) if args.output else default_output(study.name)
+    check_output(out, "-o")
+    where["out"] = out
     progress = not args.quiet and sys.stderr.isatty()
-    resume_hint = f"'rattle sweep {args.study} -o {out} --resume' continues"
-    try:
-        res = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
-                        use_dask=False if args.no_dask else None, resume=args.resume,
-                        progress=progress, quiet=args.quiet)
-    except KeyboardInterrupt:  # before the runs, or a second Ctrl-C: the archive is closed
-        part = Path(f"{out}.part")
-        where = f"the finished runs are in {part}; {resume_hint}" if part.exists() else \
-            "no run was started"
-        print(f"rattle: interrupted; {where}", file=sys.stderr)
-        return 130
+    resume_hint = f"'rattle sweep {args.study} -o {out} --resume'"
+    res = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
+                    use_dask=False if args.no_dask else None, resume=args.resume,
+                    progress=progress, quiet=args.quiet)
+    where["ran"] = True
     if res.interrupted:
-        print(f"rattle: interrupted: {res.n_done} of {res.n_runs} runs are in {res.path}; "
-              f"{resume_hint}", file=sys.stderr)
-        return 130
+        print(f"rattle: {_stopped_by(res.signal or signal.SIGINT)}: {res.n_done} of "
+              f"{res.n_runs} runs are in {res.path}; {resume_hint} continues",
+              file=sys.stderr)
+        return 128 + (res.signal or signal.SIGINT)
+    if res.stopped:
+        print(f"rattle: stopped: {res.stopped}. {res.n_done} of {res.n_runs} runs are in "
+              f"{res.path}; {resume_hint} runs the rest", file=sys.stderr)
+        return 1
+    if res.lost:
+        print(f"rattle: {res.lost} of {res.n_runs} runs were lost (their worker process "
+              f"died; the reason is in /summary/error of {res.path}); {resume_hint} runs "
+              f"them again", file=sys.stderr)
     if res.failed and not args.quiet:
         print(f"rattle: {res.failed} of {res.n_runs} runs failed; their errors are in "
               f"/summary/error of {res.path}", file=sys.stderr)
-    return 1 if res.failed else 0
+    return 1 if (res.failed or res.lost) else 0

@@ -4,10 +4,32 @@
 Execution: the client compiles the model's topology once (a tiny run fills numba's on-disk
 cache); each worker process then loads the machine code from that cache once, and every
 run after that only loads the model and integrates. Workers return small dicts (metrics,
-status, times, error text, optional series); they never touch the archive. Exit codes of
-``rattle sweep``: 0 all runs ok, 1 some runs failed (the archive is complete all the same),
-2 bad input, 130 interrupted (``--resume`` continues).
+status, times, error text, optional series); they never touch the archive.
+
+A run ends in one of three states: ``ok``; ``failed``, the model's own error (bad input of
+that run, a solver failure: running it again gives the same error, so ``--resume`` keeps
+it); ``lost``, the infrastructure's (the worker process died under it: killed, out of
+memory, a crashed plugin; a lost connection to a dask worker or scheduler: dask's
+KilledWorker or CommError). A lost run is not a model failure: ``--resume`` runs it again.
+
+When a process-pool worker dies, the pool is broken and every run in flight on it comes back
+lost: the study starts a new pool and runs those suspects one at a time, so that a run that
+kills its worker again is the one recorded lost and the others finish normally. After
+:data:`MAX_BREAKS` deaths in a row without one finished run in between, the study stops
+(the archive keeps what finished; ``--resume`` continues). dask restarts its own workers
+and retries a task whose worker died (``distributed.scheduler.allowed-failures``); the run
+is recorded lost when dask gives up on it (KilledWorker).
+
+Stopping: Ctrl-C (SIGINT) and ``kill`` (SIGTERM) stop a study the same way (see
+:class:`StopSignals`): no new run is submitted, the rows written so far stay in the flushed
+``.part`` archive, every worker process is terminated at once (the process pool's workers;
+the embedded dask cluster's workers and nannies) and ``rattle sweep`` exits with 128 + the
+signal's number: 130 after Ctrl-C, 143 after SIGTERM. ``--resume`` continues.
+
+Exit codes of ``rattle sweep``: 0 all runs ok, 1 some runs failed or were lost (``--resume``
+retries the lost ones), 2 bad input, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
+from contextlib import contextmanager
 import fnmatch
 import math
 import os
@@ -17,6 +39,9 @@ import time
 import traceback
 
 from .errors import ModelError, ModelErrors, RattleError
+
+#: a study stops after this many worker deaths in a row without a finished run in between
+MAX_BREAKS = 4
 
 METRIC_UNITS = {
     "impacts": "1", "impacts_drive": "1", "impacts_coast": "1", "impact_rate": "1/s",
@@ -166,22 +191,88 @@ def have_dask():
     return True
 
 
+class WorkerLost(Exception):
+    """A run came back without a result because its worker process or the connection to it
+    was lost (not the model's fault): the run is recorded ``lost``."""
+
+
+def _describe_exc(exc):
+    text = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+    return text if len(text) < 300 else text[:297] + "..."
+
+
+def _exit_text(code):
+    if code is None:
+        return "still running"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exited with code {code}"
+
+
 class _PoolRunner:
-    """A concurrent.futures process pool (spawned processes, Ctrl-C ignored in them)."""
+    """A concurrent.futures process pool (spawned processes, Ctrl-C ignored in them).
 
-    def __init__(self, workers, warm_task):
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+    A worker that dies breaks the whole pool (BrokenProcessPool for every run in flight):
+    :meth:`restart` starts a new one; ``isolates`` tells the loop to rerun the suspects one
+    at a time."""
 
+    isolates = True
+
+    def __init__(self, workers, warm_task, should_stop=None):
         self.slots = workers
-        self.pool = ProcessPoolExecutor(max_workers=workers,
-                                        mp_context=mp.get_context("spawn"),
-                                        initializer=_init_pool_worker, initargs=(warm_task,))
-        # start (and warm) every worker now: the pool would otherwise spawn them one by one
-        # at the first submissions, inside the study's timing
-        for fut in [self.pool.submit(os.getpid) for _ in range(workers)]:
-            fut.result()
+        self.warm_task = warm_task
+        self.should_stop = should_stop or (lambda: 0)  # the signal that stops it, or 0
+        self.pool = None
+        self.procs = []
+        self.restarts = 0
+        self._start()
         self.describe = f"process pool, {workers} worker{'s' * (workers != 1)}"
+
+    def _start(self):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, wait
+
+        self.pool = ProcessPoolExecutor(max_workers=self.slots,
+                                        mp_context=mp.get_context("spawn"),
+                                        initializer=_init_pool_worker,
+                                        initargs=(self.warm_task,))
+        try:
+            # start (and warm) every worker now: the pool would otherwise spawn them one by
+            # one at the first submissions, inside the study's timing
+            futs = [self.pool.submit(os.getpid) for _ in range(self.slots)]
+            self.procs = list(self.pool._processes.values())
+            pending = set(futs)
+            while pending:  # in short waits: a stop signal does not wait for the warm-up
+                pending = wait(pending, timeout=0.1).not_done
+                signum = self.should_stop()
+                if signum:
+                    raise Interrupted(signum)
+            for fut in futs:
+                fut.result()
+        except Exception as exc:  # BrokenProcessPool: a worker died while starting
+            self.close(abort=True)
+            raise RattleError(f"the process pool could not start: a worker process died "
+                              f"({self._deaths(wait=1.0) or _describe_exc(exc)})") from None
+        except BaseException:  # a stop signal while starting: no orphaned workers
+            self.close(abort=True)
+            raise
+
+    def _deaths(self, wait=0.0):
+        """Which worker processes of the pool died, and how. ``wait``: give the pool that
+        long to reap them (a broken pool terminates the survivors: SIGTERM, not named
+        unless nothing else died)."""
+        t_end = time.monotonic() + wait
+        for p in self.procs:
+            try:
+                p.join(max(0.0, t_end - time.monotonic()))
+            except Exception:
+                pass
+        codes = [(p.pid, p.exitcode) for p in self.procs if p.exitcode not in (None, 0)]
+        first = [c for c in codes if c[1] != -signal.SIGTERM] or codes
+        return ", ".join(f"pid {pid} {_exit_text(code)}" for pid, code in first)
 
     def submit(self, task):
         return self.pool.submit(run_one, task)
@@ -191,22 +282,55 @@ class _PoolRunner:
 
         return wait(futures, timeout=timeout, return_when=FIRST_COMPLETED).done
 
-    @staticmethod
-    def result(fut, task):
+    def result(self, fut):
+        """The run's result dict; :class:`WorkerLost` when its worker process died."""
         try:
             return fut.result()
-        except Exception as exc:  # the worker process died (BrokenProcessPool)
-            return _lost(task, exc)
+        except Exception as exc:  # run_one never raises: the worker process died
+            why = self._deaths(wait=1.0) or _describe_exc(exc)
+            raise WorkerLost(f"the worker process died ({why})") from None
+
+    def broken(self):
+        """True when a worker died: the pool runs nothing more."""
+        return bool(getattr(self.pool, "_broken", False))
+
+    def restart(self):
+        """A new pool for the remaining runs (RattleError if it cannot start)."""
+        self.close(abort=True)
+        self.restarts += 1
+        self._start()
 
     def close(self, abort=False):
-        procs = list(getattr(self.pool, "_processes", {}).values()) if abort else []
-        self.pool.shutdown(wait=not abort, cancel_futures=True)
+        """Shut the pool down; ``abort``: cancel what is queued and terminate every worker
+        process now (SIGTERM, then SIGKILL after 2 s), without waiting for their runs."""
+        if self.pool is None:
+            return
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        procs = list({id(p): p for p in procs + self.procs}.values())
+        if abort:
+            for p in procs:  # first: a worker deep in a long solve never reads a queue
+                _terminate(p)
+        try:
+            self.pool.shutdown(wait=not abort, cancel_futures=True)
+        except Exception:
+            pass
         for p in procs:
             try:
-                p.terminate()
-                p.join(5)
+                p.join(2)
+                if p.exitcode is None:
+                    p.kill()
+                    p.join(2)
             except Exception:
                 pass
+        self.pool = None
+
+
+def _terminate(proc):
+    try:
+        if proc.exitcode is None:
+            proc.terminate()
+    except Exception:
+        pass
 
 
 # The embedded cluster's settings: no sampling profiler (it interrupts each worker's solve
@@ -224,16 +348,23 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 class _DaskRunner:
-    """dask.distributed: an embedded LocalCluster, or an existing scheduler."""
+    """dask.distributed: an embedded LocalCluster, or an existing scheduler.
 
-    def __init__(self, workers, scheduler, warm_task):
+    dask restarts a dead worker and retries its task itself; a run comes back lost
+    (KilledWorker, CommError, a cancelled future) only when dask gives up on it."""
+
+    isolates = False
+
+    def __init__(self, workers, scheduler, warm_task, should_stop=None):
         import logging
 
         import dask
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        self.client = None
         self.config = None
+        self.restarts = 0
         if scheduler:
             try:
                 self.client = Client(scheduler, timeout="15s")
@@ -242,19 +373,28 @@ class _DaskRunner:
                                   f"{exc}") from None
             where = f"dask scheduler {scheduler}"
         else:
-            # workers spawned while SIGINT is ignored inherit that: Ctrl-C reaches the client
-            old = _ignore_sigint()
-            self.config = dask.config.set(LOCAL_CLUSTER_CONFIG)  # workers inherit it
-            try:
-                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            silence_logs=logging.CRITICAL)
-                self.client = Client(self.cluster)
-            finally:
-                _restore_sigint(old)
             where = "dask LocalCluster"
-        self.client.run(_warm_worker, warm_task)
-        self.slots = max(1, sum(self.client.nthreads().values()))
+        try:
+            if not scheduler:
+                # workers spawned while SIGINT is ignored inherit that: Ctrl-C reaches the
+                # client
+                old = _ignore_sigint()
+                self.config = dask.config.set(LOCAL_CLUSTER_CONFIG)  # workers inherit it
+                try:
+                    self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                processes=True, dashboard_address=None,
+                                                silence_logs=logging.CRITICAL)
+                    self.client = Client(self.cluster)
+                finally:
+                    _restore_sigint(old)
+            self.client.run(_warm_worker, warm_task)
+            self.slots = max(1, sum(self.client.nthreads().values()))
+        except BaseException as exc:
+            self.close(abort=True)
+            if isinstance(exc, Exception) and not isinstance(exc, RattleError):
+                raise RattleError(f"the dask cluster could not start: "
+                                  f"{_describe_exc(exc)}") from None
+            raise
         self.describe = f"{where}, {self.slots} worker thread{'s' * (self.slots != 1)}"
 
     def submit(self, task):
@@ -267,34 +407,65 @@ class _DaskRunner:
             wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
             pass
+        except Exception:  # a lost connection: each future then says what it is
+            pass
         return {f for f in futures if f.done()}
 
     @staticmethod
-    def result(fut, task):
+    def result(fut):
+        """The run's result dict; :class:`WorkerLost` for KilledWorker, CommError, ..."""
+        import asyncio
+
         try:
             return fut.result()
-        except Exception as exc:  # KilledWorker and the like
-            return _lost(task, exc)
+        except (Exception, asyncio.CancelledError) as exc:
+            raise WorkerLost(f"dask lost the run: {_describe_exc(exc)}") from None
+
+    def broken(self):
+        """True when the client has lost its scheduler for good."""
+        return self.client is None or self.client.status in ("closed", "closing", "failed")
+
+    def restart(self):
+        raise RattleError("the dask client lost its scheduler")
+
+    def _worker_pids(self):
+        pids = []
+        for nanny in list(getattr(self.cluster, "workers", {}).values()):
+            proc = getattr(getattr(nanny, "process", None), "process", None)
+            pid = getattr(proc, "pid", None)
+            if pid:
+                pids.append(pid)
+        return pids
 
     def close(self, abort=False):
-        try:
-            self.client.close(timeout=10)
-        except Exception:
-            pass
+        """Close the client and the embedded cluster; ``abort``: kill the worker processes
+        first (a worker deep in a long solve would make a polite close wait for it)."""
+        pids = self._worker_pids() if abort and self.cluster is not None else []
+        for pid in pids:  # the nannies would restart them: close the cluster right after
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        if self.client is not None:
+            try:
+                self.client.close(timeout=2 if abort else 10)
+            except Exception:
+                pass
         if self.cluster is not None:
             try:
-                self.cluster.close(timeout=10)
+                self.cluster.close(timeout=2 if abort else 10)
             except Exception:
                 pass
         if self.config is not None:
             self.config.__exit__(None, None, None)
+            self.config = None
 
 
-def _lost(task, exc):
-    return {"run_id": task["run_id"], "status": "failed", "metrics": {},
-            "error": f"the worker died running it: {type(exc).__name__}: {exc}",
-            "solve_time": math.nan, "steps": -1, "wall_time": math.nan, "worker": -1,
-            "worker_rss": -1}
+def _lost(task, why):
+    """The row of a run whose worker was lost (not the model's failure)."""
+    return {"run_id": task["run_id"], "status": "lost", "metrics": {},
+            "error": f"lost: {why}; --resume runs it again", "solve_time": math.nan,
+            "steps": -1, "wall_time": math.nan, "worker": -1, "worker_rss": -1}
 
 
 def _ignore_sigint():
@@ -309,26 +480,72 @@ def _restore_sigint(old):
         signal.signal(signal.SIGINT, old)
 
 
-class _StopOnSigint:
-    """The first Ctrl-C sets ``stop`` (the loop finishes its row and stops submitting);
-    a second one raises KeyboardInterrupt at once."""
+class Interrupted(KeyboardInterrupt):
+    """A study stopped by a signal: ``signum`` is SIGINT (Ctrl-C) or SIGTERM (kill)."""
+
+    def __init__(self, signum=signal.SIGINT):
+        self.signum = int(signum)
+        super().__init__(signal.Signals(self.signum).name)
+
+
+class StopSignals:
+    """Ctrl-C (SIGINT) and SIGTERM stop a study the same way.
+
+    Inside :meth:`defer` (writing the archive, starting the workers, the runs' loop) the
+    first signal only sets ``stop``: the code finishes what it writes and stops at its next
+    check. Outside it, and for a second signal, :class:`Interrupted` is raised at once.
+    Once ``closing`` is set (the workers are being stopped, the archive closed), signals are
+    only noted. ``signum`` is the first signal received. Outside the main thread it does
+    nothing (signals are not ours to catch there)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
         self.stop = False
-        self.old = None
+        self.signum = None
+        self.closing = False
+        self._deferred = 0
+        self.old = {}
 
     def _handler(self, signum, frame):
-        if self.stop:
-            raise KeyboardInterrupt
+        if self.signum is None:
+            self.signum = signum
+        if self.closing:
+            return
+        if self._deferred and not self.stop:
+            self.stop = True
+            return
         self.stop = True
+        raise Interrupted(self.signum)
 
     def __enter__(self):
-        try:
-            self.old = signal.signal(signal.SIGINT, self._handler)
-        except ValueError:  # not the main thread: Ctrl-C is not ours to catch
-            self.old = None
+        for sig in self.SIGNALS:
+            try:
+                self.old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread
+                break
         return self
 
     def __exit__(self, *exc):
-        _restore_sigint(self.old)
+        for sig, old in self.old.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
+        self.old = {}
         return False
+
+    @contextmanager
+    def defer(self):
+        """A signal inside only sets ``stop`` (a second one raises)."""
+        self._deferred += 1
+        try:
+            yield self
+        finally:
+            self._deferred -= 1
+
+    def stopped(self):
+        """The signal that asked to stop (SIGINT, SIGTERM), or 0."""
+        return (self.signum or signal.SIGINT) if self.stop else 0
+
+    def check(self):
+        """Raise :class:`Interrupted` if a signal came (at a point where that is safe)."""
+        if self.stop and not self.closing:
+            raise Interrupted(self.signum or signal.SIGINT)

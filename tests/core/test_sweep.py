@@ -277,7 +277,7 @@ def test_resume_runs_only_the_missing_runs_and_keeps_the_finished_rows(folder):
     path = study_file(folder, RESUME, "resume.yaml")
     out = folder / "resume.h5"
     part = folder / "resume.h5.part"
-    first = run_study(load_study(path), out, workers=2, use_dask=False, max_runs=2)
+    first = run_study(load_study(path), out, workers=2, use_dask=False, stop_after=2)
     assert first.interrupted and first.path == str(part) and first.n_done == 2
     assert not out.exists()
     with h5py.File(part) as f:
