@@ -119,6 +119,7 @@ class Model:
     record: object  # "all" or list of names
     overrides: list = field(default_factory=list)
     lines: dict = field(default_factory=dict)  # "scenario", "record", "record[i]" -> line
+    plugins: list = field(default_factory=list)  # (as named, source file, sha1 of the file)
 
     def bodies(self):
         return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
@@ -536,10 +537,12 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
     if not isinstance(plugins, list):
         errs.add("'plugins' must be a list", data.line_of("plugins"), "plugins")
         plugins = []
+    loaded = []
     for i, spec in enumerate(plugins):
         line = plugins.line_of(i) if hasattr(plugins, "line_of") else None
         try:
-            registry.load_plugin(str(spec), base_dir, file, line, f"plugins[{i}]")
+            found = registry.load_plugin(str(spec), base_dir, file, line, f"plugins[{i}]")
+            loaded.append((str(spec), *registry.source_of(found[0])))
         except ModelError as exc:
             errs.items.append(exc)
     if not isinstance(data.get("parameters") or {}, dict):
@@ -649,7 +652,8 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
     errs.raise_if_any()
     return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
-                 solver=solver, record=record, overrides=applied, lines=lines)
+                 solver=solver, record=record, overrides=applied, lines=lines,
+                 plugins=loaded)
 
 
 def _same_unit(a, b):

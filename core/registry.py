@@ -182,6 +182,15 @@ def _check_module_name(spec, file, line, field):
                          f"path, e.g. ./{top}.py", file, line, field)
 
 
+def source_of(cls):
+    """(source file, sha1 of its bytes) of a block class: what a result records of a plugin."""
+    try:
+        path = inspect.getsourcefile(cls)
+        return path, hashlib.sha1(Path(path).read_bytes()).hexdigest()
+    except (TypeError, OSError):
+        return "", ""
+
+
 def load_kernel(module_name, attr, path=""):
     """Used by generated system modules to import a kernel (a plugin file by its path)."""
     from .jit import materialize

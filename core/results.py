@@ -1,9 +1,16 @@
 """HDF5 result files: written chunk by chunk during a run, read back without rattle too.
 
-Layout (every dataset carries ``unit`` and ``description`` attributes)::
+A netCDF4 / CF-1.8 file that stays plain HDF5: every dataset carries ``units`` (UDUNITS
+spelling) and ``long_name`` attributes, ``time`` is a dimension scale (the netCDF dimension
+and coordinate) that every signal and state is attached to, each pair's impact times are the
+dimension of its flank and velocity, and no attribute is a boolean (netCDF has none).
+``xarray.open_dataset(path, group="signals/mesh1")`` opens one block's signals; the whole
+file as one Dataset: ``rattle.load(path).to_xarray()``. Layout::
 
-    /                       attrs: format, rattle_version, created, model_name, complete,
-                                   status, t_start, t_end
+    /                       attrs: format, Conventions, title, source, rattle_version,
+                                   numpy_version, numba_version, h5py_version, created,
+                                   model_name, complete (0/1), status, t_start, t_end (the
+                                   effective ones: --t-end included), samples_written
     /time                   (n,) s
     /signals/BLOCK/OUTPUT   (n,) recorded outputs; attrs also max / min over solver steps
     /states/NAME/STATE      (n,) the state vector (DOF positions and speeds, internal states,
@@ -16,10 +23,12 @@ Layout (every dataset carries ``unit`` and ``description`` attributes)::
                                    the pair, 1 / (R_a^2 / J_a + R_b^2 / J_b))
     /solver                 attrs: settings and statistics (steps, rejected, rhs_evaluations,
                                    events, wall_time, compile_time, cache)
-    /model/yaml             the model file's text; attrs: overrides
-    /model/parameters/BLOCK/PARAM   resolved parameter values in SI, attr unit
+    /model/yaml             the model file's text; attrs: overrides, plugins, plugin_files,
+                                   plugin_sha1 (the plugins' source files and their hashes)
+    /model/parameters/BLOCK/PARAM   resolved parameter values in SI, attrs units, long_name;
+                                   text and choice parameters as attributes of BLOCK
 
-The file is created with ``complete = False`` and marked complete only at the end of a run.
+The file is created with ``complete = 0`` and marked complete (1) only at the end of a run.
 While it runs, the root attribute ``samples_written`` and each event group's ``written`` say
 how much is safely on disk: each is set after its chunk has been flushed.
 A run killed at any moment (``kill -9``, a power cut) leaves a ``.part`` whose samples up to
@@ -38,7 +47,13 @@ import time
 
 import numpy as np
 
-FORMAT = "rattle-result/1"
+FORMAT = "rattle-result/2"
+
+
+def udunits(unit):
+    """A unit in the UDUNITS spelling CF asks for: ``N*m*s/rad`` -> ``N m s/rad``,
+    ``kg*m^2`` -> ``kg m^2``; dimensionless is ``1``."""
+    return (unit or "1").replace("*", " ")
 
 #: HDF5 filters per compression choice. gzip level 1 with byte shuffling is the default: as
 #: small as level 4 (within 1 %), faster to write than lzf, and every HDF5 reader (MATLAB,
@@ -114,6 +129,15 @@ class _Pending:
         self.n -= k
 
 
+def _version(lib):
+    from importlib import metadata
+
+    try:
+        return metadata.version(lib)
+    except metadata.PackageNotFoundError:  # pragma: no cover
+        return "?"
+
+
 def _split(name):
     head, _, tail = name.partition(".")
     return head, tail or "value"
@@ -146,8 +170,13 @@ class ResultWriter:
         f.attrs["rattle_version"] = version
         f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         f.attrs["model_name"] = model.name
-        f.attrs["complete"] = False
+        f.attrs["Conventions"] = "CF-1.8"
+        f.attrs["title"] = f"rattle run of model {model.name}"
+        f.attrs["source"] = f"rattle {version}"
+        f.attrs["complete"] = np.int8(0)  # 0/1, not a boolean: netCDF has no boolean type
         f.attrs["status"] = "running"
+        for lib in ("numpy", "numba", "h5py"):
+            f.attrs[f"{lib}_version"] = _version(lib)
         scenario = scenario or model.scenario  # the effective one (--t-end)
         f.attrs["t_start"] = scenario["t_start"]
         f.attrs["t_end"] = scenario["t_end"]
@@ -157,39 +186,47 @@ class ResultWriter:
         ev_opts = dict(opts, chunks=(EVENT_BLOCK,))
         f.attrs["samples_written"] = 0
         self.time = f.create_dataset("time", shape=(0,), dtype="f8", **opts)
-        self.time.attrs["unit"] = "s"
-        self.time.attrs["description"] = "time axis of the samples"
+        self.time.make_scale("time")  # the netCDF dimension and coordinate of every sample
+        self.time.attrs["axis"] = "T"
+        self.time.attrs["standard_name"] = "time"
+        self.time.attrs["units"] = udunits("s")
+        self.time.attrs["long_name"] = "time axis of the samples"
         self.sig = []
         for s in recorded:
             g, n = _split(s.name)
             ds = f.require_group("signals").require_group(g).create_dataset(
                 n, shape=(0,), dtype="f8", **opts)
-            ds.attrs["unit"] = s.unit
-            ds.attrs["description"] = s.description
+            ds.attrs["units"] = udunits(s.unit)
+            ds.attrs["long_name"] = s.description
+            ds.dims[0].attach_scale(self.time)
             self.sig.append(ds)
         self.states = []
         for name, unit in zip(layout.state_names, layout.state_units):
             g, n = _split(name)
             ds = f.require_group("states").require_group(g).create_dataset(
                 n, shape=(0,), dtype="f8", **opts)
-            ds.attrs["unit"] = unit
-            ds.attrs["description"] = f"state {name}"
+            ds.attrs["units"] = udunits(unit)
+            ds.attrs["long_name"] = f"state {name}"
+            ds.dims[0].attach_scale(self.time)
             self.states.append(ds)
         self.events = []
         ev = f.require_group("events")
         for i in layout.clearances:
             kb = layout.kernels[i]
             g = ev.require_group(kb.name)
-            g.attrs["description"] = f"impacts of clearance element {kb.name} ({kb.spec.cls.name})"
+            g.attrs["long_name"] = f"impacts of clearance element {kb.name} ({kb.spec.cls.name})"
             t = g.create_dataset("time", shape=(0,), dtype="f8", **ev_opts)
-            t.attrs["unit"] = "s"
-            t.attrs["description"] = "time of entry into contact"
+            t.attrs["units"] = udunits("s")
+            t.attrs["long_name"] = "time of entry into contact"
+            t.make_scale("time")  # each pair's impacts on a dimension of their own
             fl = g.create_dataset("flank", shape=(0,), dtype="i1", **ev_opts)
-            fl.attrs["unit"] = "1"
-            fl.attrs["description"] = "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"
+            fl.attrs["units"] = udunits("1")
+            fl.attrs["long_name"] = "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"
             v = g.create_dataset("velocity", shape=(0,), dtype="f8", **ev_opts)
-            v.attrs["unit"] = "m/s"
-            v.attrs["description"] = "impact velocity Xdot at the entry (signed)"
+            v.attrs["units"] = udunits("m/s")
+            v.attrs["long_name"] = "impact velocity Xdot at the entry (signed)"
+            fl.dims[0].attach_scale(t)
+            v.dims[0].attach_scale(t)
             self.events.append((g, t, fl, v))
         for g, *_ in self.events:
             g.attrs["written"] = 0
@@ -197,8 +234,12 @@ class ResultWriter:
         self._ev = [_Pending(EVENT_BLOCK, [t, fl, v]) for _, t, fl, v in self.events]
         mg = f.require_group("model")
         mg.create_dataset("yaml", data=model.text)
-        mg["yaml"].attrs["description"] = "text of the model file as run"
+        mg["yaml"].attrs["long_name"] = "text of the model file as run"
         mg.attrs["overrides"] = list(model.overrides)
+        # what else shaped the run: the plugins' code, by file and hash
+        mg.attrs["plugins"] = [p[0] for p in model.plugins]
+        mg.attrs["plugin_files"] = [p[1] for p in model.plugins]
+        mg.attrs["plugin_sha1"] = [p[2] for p in model.plugins]
         pg = mg.require_group("parameters")
         for name, spec in model.blocks.items():
             bg = pg.require_group(name)
@@ -216,8 +257,8 @@ class ResultWriter:
                     bg.attrs[prm.name] = repr(v)
                     continue
                 ds = bg.create_dataset(prm.name, data=arr)
-                ds.attrs["unit"] = prm.unit
-                ds.attrs["description"] = prm.doc
+                ds.attrs["units"] = udunits(prm.unit)
+                ds.attrs["long_name"] = prm.doc
         f.flush()
 
     # ---- the writer thread -----------------------------------------------------------
@@ -333,7 +374,7 @@ class ResultWriter:
         for (g, *_), m in zip(self.events, masses):
             g.attrs["m_eq"] = float(m)
         f.attrs["status"] = status
-        f.attrs["complete"] = bool(complete)
+        f.attrs["complete"] = np.int8(bool(complete))
         f.close()
         if tail_error is not None:
             raise tail_error
@@ -372,15 +413,62 @@ class Results:
     solver: dict
     model_yaml: str
     parameters: dict = field(default_factory=dict)
+    long_names: dict = field(default_factory=dict)
 
     def __getitem__(self, name):
         if name in self.signals:
             return self.signals[name]
         return self.states[name]
 
+    def to_xarray(self, states=False):
+        """One ``xarray.Dataset``: every signal (and, with ``states=True``, every state) as
+        a variable named ``BLOCK.OUTPUT`` on the ``time`` coordinate, with ``units`` and
+        ``long_name``; each pair's impacts as ``PAIR.impact_time``, ``PAIR.flank``,
+        ``PAIR.velocity`` on a dimension ``PAIR.impact``; the file's attributes. Needs
+        xarray (``pip install xarray``)."""
+        try:
+            import xarray as xr
+        except ImportError:  # pragma: no cover
+            raise ImportError("to_xarray needs xarray: pip install xarray") from None
+        data = {}
+        series = {**self.signals, **(self.states if states else {})}
+        for name, values in series.items():
+            data[name] = ("time", values, {"units": udunits(self.units.get(name, "")),
+                                           "long_name": self.long_names.get(name, name)})
+        for pair, ev in self.events.items():
+            dim = f"{pair}.impact"
+            data[f"{pair}.impact_time"] = (dim, ev["time"], {"units": "s"})
+            data[f"{pair}.flank"] = (dim, ev["flank"], {"units": "1"})
+            data[f"{pair}.velocity"] = (dim, ev["velocity"], {"units": "m/s"})
+        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
+        return xr.Dataset(data, coords={"time": ("time", self.time,
+                                                 {"units": "s", "standard_name": "time"})},
+                          attrs=attrs)
+
+    def to_dataframe(self, states=False):
+        """A ``pandas.DataFrame`` of the signals (and states) indexed by time (s); the units
+        are in ``df.attrs["units"]``. Needs pandas."""
+        import pandas as pd
+
+        series = {**self.signals, **(self.states if states else {})}
+        df = pd.DataFrame(series, index=pd.Index(self.time, name="time"))
+        df.attrs["units"] = {n: self.units.get(n, "") for n in series}
+        return df
+
+
+def _units_of(ds):
+    """The unit of a dataset: ``units`` (format 2), ``unit`` (format 1)."""
+    u = ds.attrs.get("units", ds.attrs.get("unit", ""))
+    return u.decode() if isinstance(u, bytes) else str(u)
+
 
 def load_results(path):
-    """Read a result file: signals, states and events as numpy arrays (see module doc)."""
+    """Read a result file (or the ``.part`` of an unfinished run) into numpy arrays.
+
+    Returns :class:`Results`: ``time`` (s), ``signals`` and ``states`` (name -> array),
+    ``units``, ``events`` (pair -> time, flank, velocity and counts), ``solver``, ``attrs``,
+    ``parameters``, ``model_yaml``; ``.to_xarray()`` and ``.to_dataframe()`` convert it.
+    An incomplete file is read as far as it was safely flushed (``samples_written``)."""
     import h5py
 
     def walk(group):
@@ -396,7 +484,9 @@ def load_results(path):
         n = None if attrs.get("complete", True) else attrs.get("samples_written")
         sig = walk(f["signals"]) if "signals" in f else {}
         sts = walk(f["states"]) if "states" in f else {}
-        units = {k: v.attrs.get("unit", "") for k, v in {**sts, **sig}.items()}
+        units = {k: _units_of(v) for k, v in {**sts, **sig}.items()}
+        long_names = {k: str(v.attrs.get("long_name", v.attrs.get("description", k)))
+                      for k, v in {**sts, **sig}.items()}
         signals = {k: v[:n] for k, v in sig.items()}
         states = {k: v[:n] for k, v in sts.items()}
         events = {}
@@ -404,7 +494,7 @@ def load_results(path):
             m = None if n is None else g.attrs.get("written")
             events[name] = {k: g[k][:m] for k in g}
             events[name].update({k: g.attrs[k] for k in g.attrs
-                                  if k not in ("description", "written")})
+                                  if k not in ("description", "long_name", "written")})
         solver = dict(f["solver"].attrs) if "solver" in f else {}
         params = {}
         for name, g in f["model/parameters"].items():
@@ -414,4 +504,4 @@ def load_results(path):
                        units=units, states=states, events=events, solver=solver,
                        model_yaml=f["model/yaml"][()].decode()
                        if isinstance(f["model/yaml"][()], bytes) else f["model/yaml"][()],
-                       parameters=params)
+                       parameters=params, long_names=long_names)

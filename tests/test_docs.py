@@ -34,8 +34,8 @@ def test_readme_model_runs_and_its_python_reads_it(tmp_path, monkeypatch, capsys
     models = [b for b in _blocks("yaml") if b.startswith("rattle: 1")]
     assert models, "the README shows a model file"
     monkeypatch.chdir(tmp_path)
-    for i, text in enumerate(models):
-        path = tmp_path / f"readme_{i}.yaml"
+    for text in models:  # saved under its name, as the README's Python expects
+        path = tmp_path / (re.search(r"^name: (\S+)", text, flags=re.M).group(1) + ".yaml")
         path.write_text(text)
         assert main(["run", str(path), "--quiet"]) == 0, capsys.readouterr().err
     for i, code in enumerate(_blocks("python")):  # as files: numba caches by file

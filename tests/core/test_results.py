@@ -46,7 +46,7 @@ def test_hdf5_round_trip(tmp_path):
     np.testing.assert_array_equal(ev["time"], res.events["mesh"]["time"])
     np.testing.assert_array_equal(ev["velocity"], res.events["mesh"]["velocity"])
     assert ev["impacts_drive"] + ev["impacts_coast"] == len(ev["time"]) > 0
-    assert back.attrs["complete"] and back.attrs["format"] == "rattle-result/1"
+    assert back.attrs["complete"] and back.attrs["format"] == "rattle-result/2"
     assert back.units["mesh.force"] == "N" and back.units["idler.omega"] == "rad/s"
     assert back.solver["steps"] == res.stats["steps"]
     assert "gear_mesh" in back.model_yaml
@@ -57,14 +57,14 @@ def test_plain_h5py_finds_everything(tmp_path):
     out = tmp_path / "r.h5"
     run_text(MODEL, out=out)
     with h5py.File(out, "r") as f:
-        assert f["time"].attrs["unit"] == "s"
+        assert f["time"].attrs["units"] == "s"
         force = f["signals/mesh/force"]
-        assert force.attrs["unit"] == "N" and "mesh force" in force.attrs["description"]
+        assert force.attrs["units"] == "N" and "mesh force" in force.attrs["long_name"]
         assert force.attrs["max"] >= np.max(force[()]) - 1e-9  # step peaks >= sample peaks
-        assert f["states/driver/omega"].attrs["unit"] == "rad/s"
-        assert f["events/mesh/velocity"].attrs["unit"] == "m/s"
+        assert f["states/driver/omega"].attrs["units"] == "rad/s"
+        assert f["events/mesh/velocity"].attrs["units"] == "m/s"
         assert f["model/parameters/mesh/k"][()] == pytest.approx(2e8)
-        assert f["model/parameters/mesh/k"].attrs["unit"] == "N/m"
+        assert f["model/parameters/mesh/k"].attrs["units"] == "N/m"
         assert f["solver"].attrs["method"] == "dopri5"
         assert f.attrs["rattle_version"]
         assert f["signals/mesh/force"].compression == "gzip"  # every HDF5 reader has it
