@@ -221,8 +221,12 @@ def initial_state(lay):
     sg = lay.graph
     y = np.zeros(lay.n_states)
     steady = model.initial.get("steady")
+    explicit = {b: dict(v) for b, v in model.initial.items() if b != "steady"}
+    if steady and "omega" in explicit.get(steady[0], {}):
+        # the speed of the steady motion's own body sets the whole kinematic group: the
+        # override of initial.BODY.omega moves the steady motion, not that body alone
+        steady = (steady[0], explicit[steady[0]].pop("omega"))
     spread = _spread_speed(sg, *steady) if steady else {}
-    explicit = {b: v for b, v in model.initial.items() if b != "steady"}
     for d in lay.dofs:
         for which, off in (("theta", 0), ("omega", lay.ndof)):
             given = [(b, explicit[b][which] / d.ratios[b]) for b in d.bodies

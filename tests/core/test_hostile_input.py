@@ -206,3 +206,24 @@ def test_bad_input(tmp_path, capsys, monkeypatch, case):
 
 def test_base_model_is_good(tmp_path, capsys):
     assert main(["validate", str(_write(tmp_path, Case("good")))]) == 0
+
+
+def test_the_speed_of_the_steady_body_moves_the_whole_steady_motion():
+    from rattle.core.model import load_model
+    from rattle.core.system import build_layout, initial_state
+    from rattle.core.graph import build_graph
+
+    text = BASE.replace("scenario:", "initial:\n  steady: {body: a, omega: 100}\nscenario:")
+
+    def speeds(overrides):
+        model = load_model(text=text, overrides=overrides, filename="m.yaml")
+        lay = build_layout(build_graph(model))
+        y = initial_state(lay)
+        return {d.name: y[lay.ndof + d.index] for d in lay.dofs}
+
+    base = speeds([])
+    moved = speeds(["initial.a.omega=200"])
+    for name, w in base.items():  # every body at twice its speed: one steady motion
+        assert moved[name] == pytest.approx(2 * w)
+    alone = speeds(["initial.c.omega=5"])  # another body: its own DOF only
+    assert alone["c"] == 5 and alone["a"] == pytest.approx(base["a"])
