@@ -510,29 +510,75 @@ def _scale_wide_range(ax, arrays, label, decades=2.0):
     pos = vals[np.isfinite(vals) & (vals > 0)]
     if pos.size and pos.max() > 10 ** decades * pos.min():
         ax.set_yscale("symlog", linthresh=10 ** math.floor(math.log10(pos.min())))
-        label += ", symlog scale"
+        ax.set_ylim(bottom=0.0)
+        label += " (symlog)"
     ax.set_ylabel(label)
 
 
+def speed_bins(rpm, n_max=12, per_bin=4):
+    """Edges of equal-width engine-speed bins (rpm): at most ``n_max``, about ``per_bin``
+    windows each, so that each bin's mean and spread rest on several windows."""
+    rpm = np.asarray(rpm, dtype=float)
+    rpm = rpm[np.isfinite(rpm)]
+    if rpm.size == 0:
+        return np.zeros(0)
+    n = int(min(n_max, max(1, rpm.size // per_bin)))
+    lo, hi = float(rpm.min()), float(rpm.max())
+    if hi <= lo:
+        hi = lo + 1.0
+    return np.linspace(lo, hi, n + 1)
+
+
+def binned(rpm, values, edges):
+    """(bin centre, mean, 25 % quantile, 75 % quantile, count) of ``values`` per speed
+    bin (empty bins left out). The quartiles, not +- std: a rate or a force never goes below
+    zero, and a few violent windows do not widen the band for all."""
+    rpm = np.asarray(rpm, dtype=float)
+    values = np.asarray(values, dtype=float)
+    idx = np.clip(np.searchsorted(edges, rpm, side="right") - 1, 0, len(edges) - 2)
+    out = []
+    for k in range(len(edges) - 1):
+        v = values[(idx == k) & np.isfinite(values) & np.isfinite(rpm)]
+        if v.size:
+            q25, q75 = np.quantile(v, [0.25, 0.75])
+            out.append((0.5 * (edges[k] + edges[k + 1]), v.mean(), q25, q75, v.size))
+    return np.array(out).reshape(-1, 5)
+
+
 def plot_metrics_vs_speed(wm, speed, how, outdir, model_name, loaded):
-    """Impact rate, peak force, RMS force and rattle power per window vs engine speed."""
-    fig = _new_figure(9.0, 6.5)
-    axes = fig.subplots(2, 2, sharex=True).ravel()
-    rpm = speed * RPM
+    """Impact rate, peak force, RMS force and rattle power vs engine speed: the windows
+    binned by speed, each bin's mean (line) and spread (quartiles, band), the windows
+    themselves faint; the idle pairs and the loaded ones (forces 100x larger) apart."""
     pairs = [p for p in wm if p != "_window"]
-    for ax, (key, label) in zip(axes, METRIC_PANELS):
-        for i, pair in enumerate(pairs):
-            y = wm[pair].get(key)
-            if y is None:
-                continue
-            ax.plot(rpm, y, "o", ms=3, alpha=0.7, color=f"C{i}",
-                    label=pair + (" (loaded)" if pair in loaded else ""))
-        _scale_wide_range(ax, [wm[p].get(key) for p in pairs], label)
-        ax.grid(alpha=0.3)
-    for ax in axes[2:]:
-        ax.set_xlabel("mean engine speed in the window (rpm)")
-    axes[0].legend(fontsize=8)
-    fig.suptitle(f"{model_name}: rattle metrics per window ({how}) vs engine speed")
+    groups = [("idle pairs", [p for p in pairs if p not in loaded]),
+              ("loaded pairs", [p for p in pairs if p in loaded])]
+    groups = [g for g in groups if g[1]]
+    fig = _new_figure(4.8 * len(groups) + 0.6, 9.0)
+    axes = np.array(fig.subplots(len(METRIC_PANELS), len(groups), sharex=True,
+                                 squeeze=False))
+    rpm = speed * RPM
+    edges = speed_bins(rpm)
+    for col, (title, members) in enumerate(groups):
+        for row, (key, label) in enumerate(METRIC_PANELS):
+            ax = axes[row, col]
+            for pair in members:
+                y = wm[pair].get(key)
+                if y is None:
+                    continue
+                color = f"C{pairs.index(pair)}"
+                ax.plot(rpm, y, ".", ms=2, alpha=0.2, color=color)
+                b = binned(rpm, y, edges)
+                if len(b):
+                    ax.plot(b[:, 0], b[:, 1], "-o", ms=3, color=color, label=pair)
+                    ax.fill_between(b[:, 0], b[:, 2], b[:, 3], color=color, alpha=0.2,
+                                    lw=0)
+            _scale_wide_range(ax, [wm[p].get(key) for p in members], label)
+            ax.grid(alpha=0.3)
+        axes[0, col].set_title(title, fontsize=10)
+        axes[0, col].legend(fontsize=8)
+        axes[-1, col].set_xlabel("mean engine speed in the window (rpm)")
+    fig.suptitle(f"{model_name}: rattle metrics per window ({how}) vs engine speed, "
+                 f"{max(len(edges) - 1, 0)} speed bins: mean, quartiles")
     return _save(fig, outdir, "metrics_vs_speed")
 
 

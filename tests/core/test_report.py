@@ -245,3 +245,17 @@ def test_bad_input(demo, tmp_path, monkeypatch):
     with pytest.raises(RattleError, match=r"pip install 'rattle\[plot\]'") as exc:
         report.make_report(path, tmp_path / "o")
     assert exc.value.exit_code == 1
+
+
+def test_speed_bins_average_the_windows_of_each_bin():
+    rpm = np.array([1000, 1100, 1900, 2000, 2950, 3000, 3050, 2900.0])
+    edges = report.speed_bins(rpm, n_max=2, per_bin=1)
+    np.testing.assert_allclose(edges, [1000, 2025, 3050])  # equal widths, min to max
+    values = np.array([1.0, 3.0, 5.0, 7.0, 10, 20, 30, 40])
+    b = report.binned(rpm, values, edges)
+    # bin 1: 1000-2000 rpm; bin 2: 2900-3050 rpm (the last edge included)
+    np.testing.assert_allclose(b[:, 0], [1512.5, 2537.5])
+    np.testing.assert_allclose(b[:, 1], [4.0, 25.0])
+    np.testing.assert_allclose(b[:, 2], [2.5, 17.5])  # quartiles (linear interpolation)
+    np.testing.assert_allclose(b[:, 3], [5.5, 32.5])
+    np.testing.assert_array_equal(b[:, 4], [4, 4])
