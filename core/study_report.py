@@ -68,6 +68,13 @@ def make_study_report(path, outdir=None):
     from matplotlib.figure import Figure
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        design = str(f["study"].attrs.get("design", "grid")) if "study" in f else "grid"
+    # a line joins points only along a one-parameter grid; a Latin hypercube or a list
+    # varies several parameters at once, and its points are drawn as points
+    joined = design == "grid" and len(varied) == 1
     figures = {}
     for param, unit in varied.items():
         x = _point_values(summary, param)
@@ -83,7 +90,7 @@ def make_study_report(path, outdir=None):
                 _, mean, std = ensemble_stats(summary, col)
                 order = np.argsort(x)
                 ax.errorbar(x[order] * scale, mean[order], yerr=std[order], marker="o",
-                            capsize=3, label=pair)
+                            capsize=3, label=pair, linestyle="-" if joined else "none")
             ax.set_xlabel(f"{param} ({xunit})")
             ax.set_ylabel(f"{label} ({munit})" if munit != "1" else label)
             ax.grid(alpha=0.3)
