@@ -136,13 +136,20 @@ def _check_readable_part(part):
     return r
 
 
-def test_kill_9_mid_run_leaves_a_readable_part(tmp_path):
+def _stopped_run(tmp_path, signum, size):
+    """A long demo run stopped by ``signum`` once its .part holds ``size`` bytes:
+    (the process after its end, its stderr, the .part)."""
     out = tmp_path / "k.h5"
     part = Path(f"{out}.part")
     proc = _rattle("run", DEMO, "-o", out, "--quiet", "--t-end", "100")
-    _wait_for_size(part, 3_000_000, proc)
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate()
+    _wait_for_size(part, size, proc)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    return proc, err, part
+
+
+def test_kill_9_mid_run_leaves_a_readable_part(tmp_path):
+    _, _, part = _stopped_run(tmp_path, signal.SIGKILL, 3_000_000)
     r = _check_readable_part(part)
     assert r.attrs["status"] == "running"
     assert len(r.time) % 4096 == 0  # whole chunks only: the in-flight one is not read
@@ -175,12 +182,7 @@ def test_a_collapsed_step_fails_naming_time_and_state(tmp_path, capsys):
 
 
 def test_ctrl_c_says_where_the_samples_are(tmp_path):
-    out = tmp_path / "int.h5"
-    part = Path(f"{out}.part")
-    proc = _rattle("run", DEMO, "-o", out, "--quiet", "--t-end", "100")
-    _wait_for_size(part, 2_000_000, proc)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    proc, err, part = _stopped_run(tmp_path, signal.SIGINT, 2_000_000)
     assert proc.returncode == 130, err
     assert "interrupted" in err and str(part) in err and "Traceback" not in err
     r = _check_readable_part(part)
@@ -227,12 +229,7 @@ def test_report_into_a_closed_pipe(tmp_path):
 
 def test_h5py_reads_a_part_without_rattle(tmp_path):
     """The watermark is plain HDF5: any reader can cut an incomplete file where it is safe."""
-    out = tmp_path / "k.h5"
-    part = Path(f"{out}.part")
-    proc = _rattle("run", DEMO, "-o", out, "--quiet", "--t-end", "100")
-    _wait_for_size(part, 2_000_000, proc)
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate()
+    _, _, part = _stopped_run(tmp_path, signal.SIGKILL, 2_000_000)
     with h5py.File(part, "r") as f:
         n = int(f.attrs["samples_written"])
         assert n > 0 and f["time"][:n].shape == (n,)
