@@ -1,6 +1,6 @@
 """Kinematic constraints. The system graph merges the bodies they join into one degree of
 freedom with reflected inertia; they have no kernel."""
-from ..core.block import Constraint, Flange, Param, ParamError
+from ..core.block import Constraint, Flange, Param, ParamError, TRANS
 
 
 class Rigid(Constraint):
@@ -35,3 +35,23 @@ class GearRatio(Constraint):
     @classmethod
     def ratio(cls, values):
         return 1.0 / values["ratio"]
+
+
+class Rolling(Constraint):
+    name = "rolling"
+    summary = ("Rolling without slip: a wheel (rotational) joined to a translational body, "
+               "v = r omega.")
+    equation = (
+        "x_body = r theta_wheel,  v = r omega   (no slip, no compliance)\n"
+        "force on the body = -(torque on the wheel) / r   (lossless; follows from merging)\n"
+        "The merged degree of freedom is translational, its reference the body: inertia\n"
+        "m + J / r^2 (kg); the wheel's J counts in the dynamics, not as weight (a vehicle\n"
+        "block's axle loads use its own m)"
+    )
+    ports = (Flange("wheel", "wheel body (rotational)"),
+             Flange("body", "translational body it carries (vehicle mass)", kind=TRANS))
+    params = (Param("r", "m", "rolling radius", low=0.0, low_open=True),)
+
+    @classmethod
+    def ratio(cls, values):
+        return values["r"]

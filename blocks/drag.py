@@ -1,7 +1,10 @@
 """Drag torques on an idle gear (seed eq. 9-17, docs/physics.md section 5): rolling bearing
 (Palmgren), oil film shear (Petroff) and churning (Changenet & Velex 2007).
 
-Each drag takes the oil as signal inputs (wire them from an ``oil`` block, or give
+``housing_drag`` is the plain loss of a test bench: viscous plus regularised Coulomb drag
+of one body to the housing, without oil inputs.
+
+Each of the oil drags takes the oil as signal inputs (wire them from an ``oil`` block, or give
 constants), stores nothing, and opposes the relative motion it depends on: its dissipated
 power T * (relative speed) is never negative.
 """
@@ -368,3 +371,44 @@ class ChurningDrag(Block):
         return np.array([G_lam, G_turb, L_N, float(REGIMES.index(values["regime"])),
                          values["Re_lam"], values["Re_turb"], values["omega_eps"]],
                         dtype=np.float64)
+
+
+# --- housing drag: viscous plus regularised Coulomb ------------------------------------------
+
+@jit
+def housing_drag_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    a = ports[0]
+    w = omega[a]
+    T = -(p[0] * w + p[1] * math.tanh(w / p[2]))
+    tau[a] += T
+    y[0] = T
+    e[0] = 0.0
+    e[1] = -T * w  # c w^2 + T_c tanh(w / omega_s) w >= 0
+    e[2] = 0.0
+
+
+class HousingDrag(Block):
+    name = "housing_drag"
+    summary = "Viscous plus Coulomb drag of one rotating body to the housing (a plain loss)."
+    equation = (
+        "T = -(c omega + T_c tanh(omega / omega_s))   on the body (omega: its absolute speed)\n"
+        "tanh: a regularised sign(omega); the body does not stick at standstill, it creeps\n"
+        "    at omega_s artanh(T_load / T_c) under a load below T_c\n"
+        "dissipated power -T omega = c omega^2 + T_c omega tanh(omega / omega_s) >= 0\n"
+        "rotational bodies only (for a translational body: force_source with a speed_table,\n"
+        "    or road_load)"
+    )
+    ports = (Flange("flange", "braked body"),)
+    params = (
+        Param("c", "N*m*s/rad", "viscous drag coefficient", default=0.0, low=0.0),
+        Param("T_c", "N*m", "Coulomb drag torque (the magnitude at |omega| >> omega_s)",
+              default=0.0, low=0.0),
+        Param("omega_s", "rad/s", "speed scale of the tanh sign regularisation", default=1.0,
+              low=0.0, low_open=True),
+    )
+    outputs = (Output("torque", "N*m", "drag torque T on the body (opposes omega)"),)
+    kernel = housing_drag_kernel
+
+    @classmethod
+    def pack(cls, values):
+        return np.array([values["c"], values["T_c"], values["omega_s"]], dtype=np.float64)

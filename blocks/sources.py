@@ -1,8 +1,11 @@
-"""Torque source: constant, or a table of time or of speed."""
+"""Prescribed sources: a torque or a force (constant, or a table of time or of speed) and a
+harmonic torque (a sum of orders of time or of the body's angle)."""
+import math
+
 import numpy as np
 from ..core.jit import jit
 
-from ..core.block import Block, Flange, Output, Param, ParamError
+from ..core.block import Block, Flange, Output, Param, ParamError, TRANS
 
 MODES = ("constant", "time_table", "speed_table")
 
@@ -106,3 +109,120 @@ class TorqueSource(Block):
             return np.array(head + [0.0], dtype=np.float64)
         xs, ys = values["_x"], values["_y"]
         return np.concatenate([head, [float(len(xs))], xs, ys]).astype(np.float64)
+
+
+class ForceSource(TorqueSource):
+    name = "force_source"
+    summary = ("Prescribed force on a translational body: constant, a table of time, or a "
+               "table of speed.")
+    equation = (
+        "constant:    F = force\n"
+        "time_table:  F = table(t)        (linear, held at the ends)\n"
+        "speed_table: F = table(v)        (v of the body; any drag law F(v))\n"
+        "force +F on the body; power supplied F * v"
+    )
+    ports = (Flange("body", "driven translational body", kind=TRANS),)
+    params = (
+        Param("mode", "1", "how the force is given", default="constant", kind="choice",
+              choices=MODES),
+        Param("force", "N", "constant force (mode constant)", default=0.0),
+        Param("table", "", "rows [x, F]: x in s (time_table) or m/s (speed_table), F in N",
+              default=None, kind="table"),
+    )
+    outputs = (Output("force", "N", "applied force F"),)
+    kernel = torque_source_kernel  # the same law: +F on the port body, power F v
+
+    @classmethod
+    def resolve(cls, values):
+        if values["mode"] != "constant":
+            if values.get("table") is None:
+                raise ParamError("table", f"mode {values['mode']} needs a table")
+            x_unit = "s" if values["mode"] == "time_table" else "m/s"
+            xs, ys = parse_table(values["table"], x_unit, "N", "table")
+            values = dict(values, _x=xs, _y=ys)
+        return values
+
+    @classmethod
+    def pack(cls, values):
+        return TorqueSource.pack(dict(values, torque=values["force"]))
+
+
+# --- harmonic torque ---------------------------------------------------------------------
+PHASE_BY = ("angle", "time")
+
+
+@jit
+def harmonic_torque_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    a = ports[0]
+    n = int(p[3])
+    phi = theta[a] if p[0] < 0.5 else 2.0 * math.pi * p[1] * t
+    T = p[2]
+    for k in range(n):
+        T += p[4 + n + k] * math.cos(p[4 + k] * phi + p[4 + 2 * n + k])
+    tau[a] += T
+    y[0] = T
+    y[1] = phi
+    e[0] = 0.0
+    e[1] = 0.0
+    e[2] = T * omega[a]
+
+
+class HarmonicTorque(Block):
+    name = "harmonic_torque"
+    summary = "Test-bench excitation: mean torque plus a sum of orders of the angle or of time."
+    equation = (
+        "T = mean + sum_k A_k cos(n_k phi + phase_k)\n"
+        "by angle: phi = theta of the flange body (orders per revolution; the phase follows\n"
+        "    the body whatever its speed)\n"
+        "by time:  phi = 2 pi f t  (f = frequency; n_k multiples of it)\n"
+        "torque +T on the flange; power supplied T * omega\n"
+        "(the engine block adds speed tables, throttle and the firing orders)"
+    )
+    ports = (Flange("flange", "excited body"),)
+    params = (
+        Param("mean", "N*m", "mean torque", default=0.0),
+        Param("amplitudes", "N*m", "amplitudes A_k, one per order", kind="list"),
+        Param("orders", "1", "orders n_k: multiples of the angle (by angle) or of the "
+              "frequency (by time); default 1, 2, ..., N", default=None, kind="list"),
+        Param("phases", "rad", "phases phase_k, one per order (default 0)", default=None,
+              kind="list"),
+        Param("by", "1", "what the orders are of: the flange body's angle or time",
+              default="angle", kind="choice", choices=PHASE_BY),
+        Param("frequency", "Hz", "base frequency f of the time form (by time; '3000 rpm' "
+              "converts to 50 Hz)", default=None, low=0.0),
+    )
+    outputs = (
+        Output("torque", "N*m", "applied torque T"),
+        Output("phase", "rad", "phi: the body's angle (by angle) or 2 pi f t (by time)"),
+    )
+    kernel = harmonic_torque_kernel
+
+    @classmethod
+    def resolve(cls, values):
+        amps = values["amplitudes"]
+        n = len(amps)
+        orders = values.get("orders")
+        if orders is None:
+            orders = [float(k + 1) for k in range(n)]
+        elif len(orders) != n:
+            raise ParamError("orders", f"{len(orders)} orders for {n} amplitudes")
+        phases = values.get("phases")
+        if phases is None:
+            phases = [0.0] * n
+        elif len(phases) != n:
+            raise ParamError("phases", f"{len(phases)} phases for {n} amplitudes")
+        if values["by"] == "time" and values.get("frequency") is None:
+            raise ParamError("frequency", "by time needs a frequency")
+        if values["by"] == "angle" and values.get("frequency") is not None:
+            raise ParamError("frequency", "frequency belongs to by time (by angle follows "
+                             "the body's angle)")
+        return dict(values, _orders=[float(o) for o in orders],
+                    _phases=[float(f) for f in phases])
+
+    @classmethod
+    def pack(cls, values):
+        n = len(values["amplitudes"])
+        head = [float(PHASE_BY.index(values["by"])), values.get("frequency") or 0.0,
+                values["mean"], float(n)]
+        return np.array(head + values["_orders"] + list(values["amplitudes"])
+                        + values["_phases"], dtype=np.float64)

@@ -45,13 +45,14 @@ class SpringDamper(Block):
     equation = (
         "twist = theta_a - theta_b\n"
         "T = k * twist + c * (omega_a - omega_b);  torque -T on a, +T on b\n"
+        "k = 0: a pure damper\n"
         "k from shaft sections (seed eq. 18-19): k_i = G pi (D^4 - d^4) / (32 l),\n"
         "    G = E / (2 (1 + poisson)),  1/k = sum 1/k_i"
     )
     ports = (Flange("a", "driving side"), Flange("b", "driven side"))
     params = (
-        Param("k", "N*m/rad", "torsional stiffness (or give sections)", default=None,
-              low=0.0, low_open=True),
+        Param("k", "N*m/rad", "torsional stiffness (or give sections); 0 gives a pure "
+              "damper", default=None, low=0.0),
         Param("c", "N*m*s/rad", "viscous damping coefficient", default=0.0, low=0.0),
         Param("sections", "m", "shaft sections in series, each [D, d, l]: outer and inner "
               "diameter and length (used when k is not given)", default=None, kind="table"),

@@ -8,8 +8,11 @@ tau_pitch. The block keeps the lagged speed v_f as its state (d v_f/dt = (v - v_
 and a_est = (v - v_f)/tau_pitch is then the acceleration passed through that lag
 (tau_pitch d a_est/dt = a - a_est). The block's outputs depend on states only.
 
-The mass m is the inertia of the body's degree of freedom (``port_inertia``), so it is not
-given twice.
+The mass m that weighs (axle loads, load transfer, the grade force) is the block's own
+parameter ``m``; without it, the inertia of the body's degree of freedom (``port_inertia``),
+which is the vehicle's mass as long as no rotating body is merged into that degree of
+freedom. A wheel joined to the body through a ``rolling`` constraint adds J / r^2 to the
+inertia of the degree of freedom (the dynamics) but nothing to the weight: give ``m`` there.
 """
 import math
 
@@ -50,7 +53,9 @@ def vehicle_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     grade = p[6]
     g = p[7]
     tau_pitch = p[8]
-    m = p[9]  # appended by the layout (port_inertia)
+    m = p[9]  # the vehicle's mass, or NaN: then the DOF's inertia (appended by the layout)
+    if math.isnan(m):
+        m = p[10]
     v = omega[body]
     pos = theta[body]
     F_w = 0.5 * rho_a * C_D * A * v * abs(v)  # eq. 26 with the sign of v
@@ -83,7 +88,9 @@ class Vehicle(Block):
         "    F_zr = (L_a m g cos(grade) + m (a_est + g sin(grade)) H) / (L_a + L_b)\n"
         "    (on a grade, gravity along the road transfers load like m a; at grade 0 this is\n"
         "    the seed's form; the drag's pitching moment is neglected as in the seed)\n"
-        "m: inertia of the body's degree of freedom, from the layout (port_inertia)\n"
+        "m: the parameter m, else the inertia of the body's degree of freedom (from the\n"
+        "    layout); give m when a wheel is merged into the body (rolling constraint): its\n"
+        "    J / r^2 moves with the body but does not weigh on the axles\n"
         "lag error: |a - a_est| <= tau_pitch max|da/dt| once the start has decayed\n"
         "energy: stored m g sin(grade) x (x the body position), dissipated F_w v >= 0\n"
         "initial v_f: 0 by default; a car that starts moving needs\n"
@@ -102,6 +109,9 @@ class Vehicle(Block):
         Param("grade", "rad", "road grade angle, > 0 uphill (e.g. '3 deg')", default=0.0,
               low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True),
         Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0),
+        Param("m", "kg", "vehicle mass that weighs on the axles, transfers load and feels "
+              "the grade (default: the inertia of the body's degree of freedom, wrong when a "
+              "rotating body is merged into it)", default=None, low=0.0, low_open=True),
         Param("tau_pitch", "s", "time constant of the load transfer (pitch and suspension "
               "response); breaks the loop acceleration -> loads -> tyre forces",
               default=0.1, low=0.0, low_open=True),
@@ -135,5 +145,70 @@ class Vehicle(Block):
 
     @classmethod
     def pack(cls, values):
+        m = values.get("m")
         return np.array([values[k] for k in ("C_D", "A", "rho_a", "L_a", "L_b", "H",
-                                             "grade", "g", "tau_pitch")], dtype=np.float64)
+                                             "grade", "g", "tau_pitch")]
+                        + [math.nan if m is None else m], dtype=np.float64)
+
+
+# --- road load without the vehicle block -------------------------------------------------
+@jit
+def road_load_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    """F = -(f_r m g cos(grade) tanh(v / v_s) + m g sin(grade)) on the body."""
+    body = ports[0]
+    f_r = p[0]
+    m = p[1]
+    grade = p[2]
+    g = p[3]
+    v_s = p[4]
+    v = omega[body]
+    F_r = f_r * m * g * math.cos(grade) * math.tanh(v / v_s)  # has the sign of v
+    F_g = m * g * math.sin(grade)  # along the road, downhill for grade > 0
+    F = -(F_r + F_g)
+    tau[body] += F
+    y[0] = F
+    y[1] = F_r
+    y[2] = F_g
+    # as the vehicle block: gravity is potential (m g sin(grade) x), rolling takes F_r v >= 0
+    e[0] = F_g * theta[body]
+    e[1] = F_r * v
+    e[2] = 0.0
+
+
+class RoadLoad(Block):
+    name = "road_load"
+    summary = "Rolling resistance and grade force on a translational body (no vehicle block)."
+    equation = (
+        "F = -(f_r m g cos(grade) tanh(v / v_s) + m g sin(grade))   on the body\n"
+        "    grade > 0 uphill, as in the vehicle block; tanh: a regularised sign(v), so the\n"
+        "    rolling force goes through zero at standstill (a car at rest on a grade rolls\n"
+        "    back: this is no holding brake)\n"
+        "energy: stored m g sin(grade) x (x the body position), dissipated\n"
+        "    f_r m g cos(grade) tanh(v / v_s) v >= 0\n"
+        "For a model without the vehicle block. With it, do not give both a grade (the\n"
+        "    vehicle block has its own grade force), and with lugre_tire blocks the rolling\n"
+        "    resistance is already their moment f_rr F_n r on the wheels"
+    )
+    ports = (Flange("body", "translational body (vehicle mass)", kind=TRANS),)
+    params = (
+        Param("f_r", "1", "rolling-resistance coefficient (passenger car tyres about "
+              "0.010-0.015)", low=0.0),
+        Param("m", "kg", "mass that weighs on the road", low=0.0, low_open=True),
+        Param("grade", "rad", "road grade angle, > 0 uphill (e.g. '3 deg')", default=0.0,
+              low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True),
+        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0),
+        Param("v_s", "m/s", "speed scale of the tanh sign regularisation", default=0.01,
+              low=0.0, low_open=True),
+    )
+    outputs = (
+        Output("force", "N", "force F on the body"),
+        Output("rolling_force", "N", "rolling resistance f_r m g cos(grade) tanh(v / v_s) "
+               "(> 0 opposes forward motion)"),
+        Output("grade_force", "N", "gravity along the road m g sin(grade) (> 0 downhill)"),
+    )
+    kernel = road_load_kernel
+
+    @classmethod
+    def pack(cls, values):
+        return np.array([values[k] for k in ("f_r", "m", "grade", "g", "v_s")],
+                        dtype=np.float64)

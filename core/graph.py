@@ -4,13 +4,16 @@ The graph is bipartite: a node per body and a node per non-body block, an edge p
 connected port. Constraint blocks (rigid couplings, ideal gears) merge the bodies they join
 into one degree of freedom (DOF): theta_body = ratio_body * q_dof. The merged inertia is
 M = sum ratio^2 J (reflected inertia). A kinematic loop whose ratios disagree is an error.
+A DOF that holds a translational body (a car with a wheel merged through a rolling
+constraint) is translational, whatever the order of the file: its reference body (ratio 1,
+the name of its states) is the first translational body; otherwise the first body.
 """
 from dataclasses import dataclass
 import math
 
 import networkx as nx
 
-from .block import Body
+from .block import TRANS, Body
 from .errors import ModelError, ModelErrors
 
 
@@ -159,6 +162,14 @@ def build_graph(model):
     order = {n: i for i, n in enumerate(bodies)}
     for comp in nx.connected_components(cg):
         names = sorted(comp, key=order.__getitem__)  # file order (linear: no scan per group)
+        # The reference body (ratio 1, the DOF's name, its kind) does not depend on the
+        # order of the file where it matters: a group holding a translational body (a car
+        # with its wheels merged through a rolling constraint) is translational, its
+        # reference the first translational body; else the first body in file order.
+        trans = [n for n in names if bodies[n].cls.kind == TRANS]
+        if trans and trans[0] != names[0]:
+            names.remove(trans[0])
+            names.insert(0, trans[0])
         ratios = {names[0]: 1.0}
         stack = [names[0]]
         while stack:
