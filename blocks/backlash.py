@@ -48,6 +48,7 @@ def backlash_clearance(theta, omega, ports, p):
 
 class Backlash(Block):
     name = "backlash"
+    clearance_unit = "rad"  # X is the twist angle across the gap
     summary = "Rotational backlash with an elastic, damped contact (Modelica ElastoBacklash)."
     equation = (
         "Modelica's variables: phi_rel = theta_b - theta_a, w_rel = omega_b - omega_a\n"

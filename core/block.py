@@ -168,6 +168,9 @@ class Block:
     #: if True, the layout appends to the packed parameters the inertia (kg m^2 or kg) of
     #: the degree of freedom at each port, reflected to the port's body (0 for a fixed one)
     port_inertia = False
+    #: unit of a clearance block's coordinate X (``clearance_kernel``): m along a line of
+    #: action (gear_mesh), rad for an angular gap (backlash); its impact velocity is per s
+    clearance_unit = "m"
     #: a plugin class that takes over an existing block type sets this to its name
     #: (``replaces = "inertia"``); without it, a second class of the same name is an error
     replaces = None

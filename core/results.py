@@ -223,7 +223,7 @@ class ResultWriter:
             fl.attrs["units"] = udunits("1")
             fl.attrs["long_name"] = "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"
             v = g.create_dataset("velocity", shape=(0,), dtype="f8", **ev_opts)
-            v.attrs["units"] = udunits("m/s")
+            v.attrs["units"] = udunits(f"{kb.spec.cls.clearance_unit}/s")
             v.attrs["long_name"] = "impact velocity Xdot at the entry (signed)"
             fl.dims[0].attach_scale(t)
             v.dims[0].attach_scale(t)
@@ -439,7 +439,8 @@ class Results:
             dim = f"{pair}.impact"
             data[f"{pair}.impact_time"] = (dim, ev["time"], {"units": "s"})
             data[f"{pair}.flank"] = (dim, ev["flank"], {"units": "1"})
-            data[f"{pair}.velocity"] = (dim, ev["velocity"], {"units": "m/s"})
+            data[f"{pair}.velocity"] = (dim, ev["velocity"],
+                                        {"units": ev.get("velocity_units", "m/s")})
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
         return xr.Dataset(data, coords={"time": ("time", self.time,
                                                  {"units": "s", "standard_name": "time"})},
@@ -493,6 +494,8 @@ def load_results(path):
         for name, g in f.get("events", {}).items():
             m = None if n is None else g.attrs.get("written")
             events[name] = {k: g[k][:m] for k in g}
+            if "velocity" in g:
+                events[name]["velocity_units"] = _units_of(g["velocity"])
             events[name].update({k: g.attrs[k] for k in g.attrs
                                   if k not in ("description", "long_name", "written")})
         solver = dict(f["solver"].attrs) if "solver" in f else {}

@@ -34,7 +34,7 @@ CASES = [
     ("missing parameter", "  a: {type: inertia, J: 0.1}", "  a: {type: inertia}", 4,
      ["missing required parameter 'J'"]),
     ("out of bounds", "J: 0.2", "J: -0.2", 5, ["blocks.b.J", ">= 0"]),
-    ("zero stiffness", "k: 1000", "k: 0", 8, ["blocks.s.k", "> 0"]),
+    ("negative stiffness", "k: 1000", "k: -1000", 8, ["blocks.s.k", ">= 0"]),
     ("unit mismatch", "k: 1000", "k: 1000 kg", 8, ["unit mismatch", "blocks.s.k"]),
     ("unconnected port", "connect: {a: a, b: b}", "connect: {a: a}", 9,
      ["port 'b' is not connected"]),
