@@ -44,7 +44,13 @@ class SystemGraph:
         return [d for d in self.dofs if d.index >= 0]
 
     def to_dot(self):
-        lines = ["graph rattle {", "  node [fontname=Helvetica];"]
+        """Graphviz DOT of the system, laid out along the driveline: left to right from the
+        body the excitation acts on (an engine or a source) to the far end; each coupling
+        drawn from its body nearer the excitation to the other, one-port blocks (drags,
+        sources) beside their body, signal wires dashed."""
+        rank = self._driveline_rank()
+        lines = ["digraph rattle {", "  rankdir=LR;", "  node [fontname=Helvetica];",
+                 "  edge [fontname=Helvetica, fontsize=9, arrowhead=none];"]
         for d in self.dofs:
             label = "fixed" if d.index < 0 else f"DOF {d.index}"
             lines.append(f'  subgraph "cluster_{d.name}" {{ label="{label}";')
@@ -55,12 +61,36 @@ class SystemGraph:
             if issubclass(spec.cls, Body):
                 continue
             lines.append(f'  "{name}" [shape=box, label="{name}\\n{spec.cls.name}"];')
-            for port, body in spec.connect.items():
-                lines.append(f'  "{name}" -- "{body}" [label="{port}"];')
+            ports = sorted(spec.connect.items(), key=lambda pb: rank.get(pb[1], 0))
+            if len(ports) == 1:  # beside its body, not a step along the line
+                port, body = ports[0]
+                lines.append(f'  "{body}" -> "{name}" [label="{port}", constraint=false];')
+            for k, (port, body) in enumerate(ports if len(ports) > 1 else []):
+                edge = f'"{body}" -> "{name}"' if k == 0 else f'"{name}" -> "{body}"'
+                lines.append(f'  {edge} [label="{port}"];')
             for key, (blk, out, _) in spec.inputs.items():
-                lines.append(f'  "{blk}" -- "{name}" [style=dashed, label="{out}->{key}"];')
+                lines.append(f'  "{blk}" -> "{name}" [style=dashed, constraint=false, '
+                             f'arrowhead=normal, label="{out}->{key}"];')
         lines.append("}")
         return "\n".join(lines) + "\n"
+
+    def _driveline_rank(self):
+        """Each body's distance, in couplings, from the body the excitation drives."""
+        blocks = self.model.blocks
+        g = nx.Graph()
+        g.add_nodes_from(n for n, spec in blocks.items() if issubclass(spec.cls, Body))
+        for spec in blocks.values():
+            bodies = list(spec.connect.values())
+            g.add_edges_from(zip(bodies, bodies[1:]))
+        sources = [next(iter(spec.connect.values())) for spec in blocks.values()
+                   if spec.cls.name in ("engine", "torque_source", "speed_source",
+                                        "harmonic_torque") and spec.connect]
+        root = sources[0] if sources else next(iter(g.nodes), None)
+        if root is None:
+            return {}
+        rank = nx.single_source_shortest_path_length(g, root)
+        far = max(rank.values(), default=0) + 1
+        return {b: rank.get(b, far) for b in g.nodes}
 
     def describe(self):
         m = self.model

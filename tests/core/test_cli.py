@@ -24,7 +24,12 @@ def test_graph_and_dot(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "degrees of freedom" in out and "mesh1" in out
     text = dot.read_text()
-    assert text.startswith("graph rattle") and '"mesh1" -- "input"' in text
+    assert text.startswith("digraph rattle") and "rankdir=LR" in text
+    # along the driveline, from the engine's flywheel to the car
+    for edge in ('"flywheel" -> "clutch"', '"clutch" -> "input"', '"input" -> "mesh1"',
+                 '"mesh1" -> "output"', '"output" -> "halfshaft"', '"halfshaft" -> "car"'):
+        assert edge in text, edge
+    assert '"idler" -> "drag2" [label="flange", constraint=false]' in text  # beside its body
 
 
 def test_python_m_rattle():
