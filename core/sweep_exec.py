@@ -441,7 +441,14 @@ class _DaskRunner:
         """Close the client and the embedded cluster; ``abort``: kill the worker processes
         first (a worker deep in a long solve would make a polite close wait for it)."""
         pids = self._worker_pids() if abort and self.cluster is not None else []
-        for pid in pids:  # the nannies would restart them: close the cluster right after
+        if pids:
+            _silence_dask_logs()
+            for nanny in list(self.cluster.workers.values()):
+                try:  # a nanny closing gracefully does not restart its dead worker
+                    nanny.close_gracefully()
+                except Exception:
+                    pass
+        for pid in pids:
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:
@@ -459,6 +466,24 @@ class _DaskRunner:
         if self.config is not None:
             self.config.__exit__(None, None, None)
             self.config = None
+
+
+def _silence_dask_logs():
+    """Quiet distributed's console logging for good: after its workers were killed, the
+    embedded scheduler reports closed connections and lost workers (at INFO and WARNING,
+    some with a traceback) until the process ends. A filter on its console handlers, not
+    their level: the cluster's own silence_logs resets the levels when it closes."""
+    import logging
+
+    for name in ("distributed", "bokeh"):
+        for handler in logging.getLogger(name).handlers:
+            if isinstance(handler, logging.StreamHandler) and \
+                    _critical_only not in handler.filters:
+                handler.addFilter(_critical_only)
+
+
+def _critical_only(record):
+    return record.levelno >= 50  # logging.CRITICAL
 
 
 def _lost(task, why):

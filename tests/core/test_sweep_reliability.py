@@ -255,8 +255,9 @@ def test_a_killed_pool_worker_loses_only_its_run_and_resume_retries_it(
     assert part.exists() and not out.exists()
     s = load_summary(part)
     assert list(s["run_id"]) == list(range(6))
-    assert list(s["status"]) == ["ok", "ok", "lost", "failed", "ok", "ok"]
-    assert "SIGKILL" in s["error"][2] and "--resume" in s["error"][2]
+    assert list(s["status"]) == ["ok", "ok", "lost", "failed", "ok", "ok"], list(s["error"])
+    assert "worker process died" in s["error"][2] and "killed by SIG" in s["error"][2]
+    assert "--resume" in s["error"][2] and "killed by SIGKILL" in err
     assert "idler.J" in s["error"][3]
     with h5py.File(part, "r") as f:
         assert f.attrs["status"] == "incomplete" and f.attrs["n_done"] == 5
@@ -278,15 +279,26 @@ def test_a_killed_dask_worker_is_a_lost_run(folder, tmp_path, monkeypatch):
     import dask
 
     study = study_file(folder, KILL, "kill_dask.yaml")
+    out = tmp_path / "kill.h5"
     monkeypatch.setenv(HAZARDS, "1")
-    # KilledWorker at the first death, and only the task that ran there: one task per worker
+    # KilledWorker at the first death (dask's default retries the task on 3 more workers)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.scheduler.worker-saturation": 1.0}):
-        res = run_study(load_study(study), tmp_path / "kill.h5", workers=2, use_dask=True)
-    assert res.lost == 1 and res.failed == 1 and not res.interrupted and not res.stopped
+        res = run_study(load_study(study), out, workers=2, use_dask=True)
+    assert not res.interrupted and not res.stopped
     s = load_summary(res.path)
-    assert list(s["status"]) == ["ok", "ok", "lost", "failed", "ok", "ok"]
-    assert "KilledWorker" in s["error"][2]
+    status = list(s["status"])
+    expect = ["ok", "ok", "lost", "failed", "ok", "ok"]
+    assert status[2] == "lost" and "KilledWorker" in s["error"][2]
+    # dask decides what else it lost with the killed worker (a result it held there, a
+    # task it had sent there): such rows are lost too, never failed
+    assert all(st in (want, "lost") for st, want in zip(status, expect)), status
+    lost = [i for i, st in enumerate(status) if st == "lost"]
+    assert res.lost == len(lost) and res.failed == status.count("failed")
+    monkeypatch.delenv(HAZARDS)
+    again = run_study(load_study(study), out, workers=1, use_dask=False, resume=True)
+    assert sorted(again.executed) == lost and again.lost == 0 and again.path == str(out)
+    assert list(load_summary(out)["status"]) == ["ok", "ok", "ok", "failed", "ok", "ok"]
 
 
 def test_workers_that_keep_dying_stop_the_study_with_exit_1(folder, tmp_path, capfd,
