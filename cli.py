@@ -6,8 +6,10 @@
     rattle blocks [NAME]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
+                 [--no-dask] [--max-runs N]
 
-Exit codes: 0 success, 2 bad input, 1 run-time failure.
+Exit codes: 0 success, 2 bad input, 1 run-time failure (a sweep: some runs failed or were
+lost), 130 interrupted (Ctrl-C), 143 a sweep stopped by SIGTERM.
 """
 import argparse
 import sys
