@@ -196,6 +196,52 @@ def block_reference(reg):
     return "\n".join(out) + "\n"
 
 
+def add_report_parser(subparsers):
+    """Add the ``report`` subcommand to the CLI's subparsers."""
+    p = subparsers.add_parser("report", help="figures (PNG) and a summary page of a result "
+                                             "file (needs matplotlib: rattle[plot])")
+    p.add_argument("result", help="result file (HDF5) written by rattle run")
+    p.add_argument("-o", "--output", metavar="OUTDIR",
+                   help="folder for the figures and summary.md; default RESULT_report/")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--window", metavar="SECONDS",
+                   help="fixed windows for the metrics vs engine speed, e.g. 0.05 or '50 ms'")
+    g.add_argument("--per-revolution", metavar="BODY",
+                   help="one window per revolution of this body")
+    p.add_argument("--engine", metavar="BODY",
+                   help="body whose speed is the engine speed (default: the first body "
+                        "named like flywheel/engine/crank, else the first rotational one)")
+    p.set_defaults(func=cmd_report)
+    return p
+
+
+def cmd_report(args):
+    """``rattle report``: write the report, print the summary; returns the exit code."""
+    from .core.units import to_si
+    from .post.report import make_report
+
+    window = None
+    if args.window is not None:
+        try:
+            window = to_si(args.window, "s")
+        except ValueError as exc:
+            raise ModelError(str(exc), "--window", None, "window") from None
+        if not window > 0:
+            raise ModelError("must be positive", "--window", None, "window")
+    from .studies.report import is_study_archive, make_study_report
+
+    if Path(args.result).is_file() and is_study_archive(args.result):
+        text, figures = make_study_report(args.result, args.output)
+    else:
+        text, figures = make_report(args.result, args.output, window=window,
+                                    per_revolution=args.per_revolution, engine=args.engine)
+    out = next(iter(figures.values())).parent if figures else args.output
+    # the summary page is a file to open, not text for the terminal
+    print(f"report written: {Path(out) / 'summary.md'} ({len(figures)} figures: "
+          f"{', '.join(sorted(p.name for p in figures.values()))})")
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="rattle", description=__doc__.split("\n")[0])
     ap.add_argument("--version", action="version", version=f"rattle {__version__}")
@@ -245,8 +291,7 @@ def build_parser():
                    help="print the reference of every built-in block (docs/blocks.md)")
     p.set_defaults(func=cmd_blocks)
 
-    from .core.report import add_parser as add_report_parser
-    from .core.sweep import add_parser as add_sweep_parser
+    from .studies.sweep import add_parser as add_sweep_parser
 
     add_report_parser(sub)
     add_sweep_parser(sub)

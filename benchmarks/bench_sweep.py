@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rattle.core import sweep
+from rattle.studies import sweep
 from rattle.models import builtin
 
 STUDY = """\

@@ -479,7 +479,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         stats = _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0)
         peaks = run.peaks()
         if writer:
-            from .analysis import pair_masses
+            from .system import pair_masses
 
             complete = failure is None
             masses = pair_masses(lay)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rattle.core.analysis import windowed_metrics
+from rattle.post.metrics import windowed_metrics
 from rattle.core.graph import build_graph
 from rattle.core.model import load_model
 from rattle.core.run import simulate

@@ -3,8 +3,8 @@
 A study runs one base model many times with different parameter values, in parallel
 (dask.distributed, or a plain process pool), and keeps every run's rattle metrics in one
 HDF5 archive that only the client process writes. The study file format is in
-:mod:`rattle.core.study`, the archive layout in :mod:`rattle.core.archive`, the workers
-and executors in :mod:`rattle.core.sweep_exec`; this module runs a study and holds the
+:mod:`rattle.studies.study`, the archive layout in :mod:`rattle.studies.archive`, the workers
+and executors in :mod:`rattle.studies.execution`; this module runs a study and holds the
 command line.
 """
 from dataclasses import dataclass
@@ -16,12 +16,12 @@ import signal
 import sys
 import time
 
-from .errors import ModelError, RattleError
+from ..core.errors import ModelError, RattleError
 from .archive import Archive, Summary, load_summary  # noqa: F401 (re-exported)
 from .study import (MAX_RUNS, RESERVED, Study, _column_value, _json_value,  # noqa: F401
                     _override_text, _suggest, grid_design, lhs_design, load_study,
                     perturbation)
-from .sweep_exec import (MAX_BREAKS, Interrupted, StopSignals, WorkerLost,  # noqa: F401
+from .execution import (MAX_BREAKS, Interrupted, StopSignals, WorkerLost,  # noqa: F401
                          _DaskRunner, _PoolRunner, _default_workers, _lost, have_dask,
                          metric_units, run_metrics, run_one)
 
@@ -58,8 +58,8 @@ def warm_up(study, log=None):
     workers then load the machine code from numba's on-disk cache.
 
     Returns (warm task for the workers, metric units {name: unit}, signal names)."""
-    from .model import load_model
-    from .run import simulate
+    from ..core.model import load_model
+    from ..core.run import simulate
 
     structural = [j for j, p in enumerate(study.params) if p.structural]
     combos = {}
@@ -158,9 +158,9 @@ def run_study(study, out, workers=None, scheduler=None, use_dask=None, resume=Fa
     :class:`Outcome`; raises :class:`ModelError` for bad input or an unsafe archive (an
     output that cannot be written, another process writing it). Ctrl-C or SIGTERM stops
     the study (Outcome.interrupted, Outcome.signal); a second one raises
-    :class:`~rattle.core.sweep_exec.Interrupted` (a KeyboardInterrupt) at once.
+    :class:`~rattle.studies.execution.Interrupted` (a KeyboardInterrupt) at once.
     """
-    from .outpath import OutputLock, check_output
+    from ..core.outpath import OutputLock, check_output
 
     t_start = time.perf_counter()
     out = check_output(out, "-o")
@@ -266,7 +266,7 @@ def _loop(study, runner, archive, todo, executed, progress, guard, say):
 
     Returns None when every run of ``todo`` has a row, "interrupted" after a stop signal,
     or the reason it gave up (the workers keep dying). A run whose worker died is recorded
-    lost (see :mod:`rattle.core.sweep_exec`): on a process pool, the runs in flight when a
+    lost (see :mod:`rattle.studies.execution`): on a process pool, the runs in flight when a
     worker died are the suspects, rerun one at a time on a new pool so that the one that
     kills its worker again is the one recorded."""
     from collections import deque
@@ -422,7 +422,7 @@ def add_parser(subparsers):
 
 def cmd_sweep(args):
     """``rattle sweep``: returns the exit code (ModelError propagates: exit 2)."""
-    from .outpath import check_output, default_output
+    from ..core.outpath import check_output, default_output
 
     where = {}  # the archive, once known
     with StopSignals():  # SIGTERM while the study is read stops like Ctrl-C too

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from rattle.cli import main
-from rattle.core.study_report import ensemble_stats
-from rattle.core.sweep import load_study, load_summary, run_study
+from rattle.studies.report import ensemble_stats
+from rattle.studies.sweep import load_study, load_summary, run_study
 
 from test_sweep import PAIR
 

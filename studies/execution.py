@@ -38,7 +38,7 @@ import signal
 import time
 import traceback
 
-from .errors import ModelError, ModelErrors, RattleError
+from ..core.errors import ModelError, ModelErrors, RattleError
 
 #: a study stops after this many worker deaths in a row without a finished run in between
 MAX_BREAKS = 4
@@ -67,7 +67,7 @@ def _rss():
 
 def run_metrics(result, patterns=None):
     """The metrics of one run: flat_metrics per pair plus the final DOF speeds."""
-    from .analysis import flat_metrics
+    from ..post.metrics import flat_metrics
 
     out = flat_metrics(result)
     lay = result.layout
@@ -118,8 +118,8 @@ def _series(result, which):
 
 def run_one(task):
     """Run one study task in a worker; returns a small dict, never raises for a bad run."""
-    from .model import load_model
-    from .run import simulate
+    from ..core.model import load_model
+    from ..core.run import simulate
 
     t0 = time.perf_counter()
     out = {"run_id": task.get("run_id"), "status": "ok", "error": "", "metrics": {},

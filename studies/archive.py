@@ -30,7 +30,7 @@ Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
         cache                           "hit" when the worker loaded the compiled system
                                         from numba's on-disk cache, "miss" if it compiled
         worker, worker_rss              pid and resident memory (B) of the worker process
-        PAIR.METRIC                     rattle metrics (rattle.core.analysis.flat_metrics),
+        PAIR.METRIC                     rattle metrics (rattle.post.metrics.flat_metrics),
                                         attr unit; NaN where a run failed
         final.DOF.omega                 final speed of every degree of freedom
     /runs/NNNN/...         only with save_series: time, signals/BLOCK/OUTPUT (attr unit)
@@ -50,9 +50,9 @@ import datetime as _dt
 import json
 import math
 
-from .errors import ModelError
+from ..core.errors import ModelError
 from .study import COLUMN_DOC, FORMAT, INT_COLUMNS, TEXT_COLUMNS, _column_value
-from .sweep_exec import METRIC_UNITS
+from .execution import METRIC_UNITS
 
 
 class Archive:
@@ -129,7 +129,7 @@ class Archive:
         if ens.path:
             self._column("perturbation", ens.unit, f"ensemble offset of {ens.path}", "f8")
         for name, unit in metric_units.items():
-            self._column(name, unit, "rattle metric (rattle.core.analysis)", "f8")
+            self._column(name, unit, "rattle metric (rattle.post.metrics)", "f8")
         f.flush()
         return self
 
@@ -211,7 +211,7 @@ class Archive:
             if name not in self.columns:
                 kind = "str" if isinstance(v, str) else "f8"
                 unit = METRIC_UNITS.get(name.rpartition(".")[2], "")
-                self._column(name, unit, "rattle metric (rattle.core.analysis)", kind)
+                self._column(name, unit, "rattle metric (rattle.post.metrics)", kind)
         k = self._lost_rows.pop(rid, None)
         new = k is None
         if new:
@@ -238,7 +238,7 @@ class Archive:
         return f"runs/{run_id:0{self.width}d}"
 
     def _write_series(self, rid, row, series):
-        from .results import _split
+        from ..core.results import _split
 
         name = self.run_group(rid)
         if name in self.f:

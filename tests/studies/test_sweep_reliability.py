@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 from rattle.cli import main
-from rattle.core import sweep
+from rattle.studies import sweep
 from rattle.core.errors import ModelError
-from rattle.core.sweep import load_study, load_summary, run_study
+from rattle.studies.sweep import load_study, load_summary, run_study
 
 DATA = Path(__file__).parent.parent / "data"
 HAZARDS = "RATTLE_TEST_WORKER_HAZARDS"
@@ -221,7 +221,7 @@ def test_sigterm_stops_the_dask_cluster_at_once(folder, tmp_path, capsys, monkey
 
 
 def test_stop_signals_defer_then_raise():
-    from rattle.core.sweep_exec import Interrupted, StopSignals
+    from rattle.studies.execution import Interrupted, StopSignals
 
     with StopSignals() as guard:
         with guard.defer():

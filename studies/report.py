@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RattleError
+from ..core.errors import RattleError
 
 METRICS = (("impacts", "impacts", "1"), ("force_peak", "peak force", "N"),
            ("force_rms", "RMS force", "N"), ("rattle_power", "rattle power", "W"))
@@ -53,11 +53,11 @@ def _point_values(summary, param):
 
 def make_study_report(path, outdir=None):
     """Write the figures and summary.md of a study archive; return (text, {name: path})."""
-    from .report import _matplotlib
+    from ..post.report import require_matplotlib
     from .sweep import load_summary
 
     path = Path(path)
-    _matplotlib()
+    require_matplotlib()
     summary = load_summary(path)
     varied = _varied(path)
     if not varied:

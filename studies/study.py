@@ -58,7 +58,7 @@ import json
 import math
 from pathlib import Path
 
-from .errors import ModelError, ModelErrors
+from ..core.errors import ModelError, ModelErrors
 
 FORMAT = "rattle-study/1"
 #: most runs a study may have unless allowed more (load_study's max_runs, --max-runs)
@@ -333,7 +333,7 @@ def _ensemble_size(raw):
 
 def _raw_model(model):
     """The base model file's YAML tree (for the units of model parameters)."""
-    from .yamlio import load_text
+    from ..core.yamlio import load_text
 
     try:
         return load_text(model.text, model.file)
@@ -343,8 +343,8 @@ def _raw_model(model):
 
 def _path_info(model, raw_model, path, file, line, field=None):
     """(SI unit, kind, structural) of a --set path in ``model``; ModelError if unknown."""
-    from .block import Body
-    from .model import SCENARIO_FIELDS, SOLVER_FIELDS
+    from ..core.block import Body
+    from ..core.model import SCENARIO_FIELDS, SOLVER_FIELDS
 
     parts = path.split(".")
     field = field or f"vary.{path}"
@@ -443,7 +443,7 @@ def _base_value(model, path, unit, file, line):
             if what in model.initial[who]:
                 return float(model.initial[who][what])
         spec = model.blocks.get(who)
-        from .block import Body
+        from ..core.block import Body
 
         if spec is not None and issubclass(spec.cls, Body):
             if what == "omega" and "steady" in model.initial:
@@ -459,7 +459,7 @@ def _base_value(model, path, unit, file, line):
 
 
 def _number(value, unit, file, line, field):
-    from .units import UnitMismatch, to_si
+    from ..core.units import UnitMismatch, to_si
 
     try:
         return to_si(value, unit)
@@ -746,8 +746,8 @@ def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS):
     ``max_runs``: the most runs (design points x ensemble size) the study may have; larger
     studies are refused (ModelError naming the vary / design / ensemble field) before their
     design is built. None: no limit."""
-    from .model import load_model
-    from .yamlio import load_text, read_text
+    from ..core.model import load_model
+    from ..core.yamlio import load_text, read_text
 
     if text is None:
         path = Path(path)

@@ -1,4 +1,4 @@
-"""Parameter studies (rattle.core.sweep): designs, the dask and process-pool executors, the
+"""Parameter studies (rattle.studies.sweep): designs, the dask and process-pool executors, the
 archive, failed runs and --resume. Every run uses ONE small topology (two gears, 0.02 s), so
 numba compiles it at most once and every worker loads it from the on-disk cache."""
 import argparse
@@ -15,8 +15,8 @@ from rattle.core.errors import ModelError
 from rattle.core.model import load_model
 from rattle.core.run import simulate
 from rattle.core.units import to_si
-from rattle.core import sweep
-from rattle.core.sweep import lhs_design, load_study, load_summary, run_study
+from rattle.studies import sweep
+from rattle.studies.sweep import lhs_design, load_study, load_summary, run_study
 
 PAIR = """\
 rattle: 1

@@ -15,7 +15,7 @@ report writes into OUTDIR (default ``RESULT_report/``):
 - ``summary.md``            run information, a table of whole-run metrics per pair, links to
   the figures (also printed).
 
-Metrics from a file (:func:`file_metrics`) are those of :mod:`rattle.core.analysis`,
+Metrics from a file (:func:`file_metrics`) are those of :mod:`rattle.post.metrics`,
 computed with its helper ``_window_stats`` on the loaded arrays. The equivalent mass of a pair,
 m_eq = 1 / (R_a^2 / J_a + R_b^2 / J_b), needs the inertia of the degree of freedom at each
 port, reflected to the port's body (bodies joined by rigid couplings or ideal gears move as
@@ -45,8 +45,8 @@ import re
 
 import numpy as np
 
-from .analysis import _window_stats
-from .errors import ModelError, RattleError
+from .metrics import _window_stats
+from ..core.errors import ModelError, RattleError
 
 ENGINE_NAMES = ("flywheel", "engine", "crank")
 VEHICLE_NAMES = ("vehicle", "car", "body")
@@ -103,8 +103,8 @@ def _h5_extras(path):
 
 def _reload_graph(res, overrides):
     """The system graph of the model text stored in the file (no compile, no run)."""
-    from .graph import build_graph
-    from .model import load_model
+    from ..core.graph import build_graph
+    from ..core.model import load_model
 
     name = f"{res.path}:/model/yaml"
     last = None
@@ -331,7 +331,7 @@ def loaded_pairs(res):
 # --------------------------------------------------------------------------------------
 
 def _whole_run(res, topo, peaks):
-    """Whole-run metrics per pair, as :func:`rattle.core.analysis.pair_metrics`."""
+    """Whole-run metrics per pair, as :func:`rattle.post.metrics.pair_metrics`."""
     t = res.time
     t0, t1 = t[0], t[-1]
     out = {}
@@ -370,7 +370,7 @@ def window_edges(t, window=None, theta=None):
 
 
 def _windowed(res, topo, window, per_revolution_of):
-    """Metrics per window, as :func:`rattle.core.analysis.windowed_metrics`."""
+    """Metrics per window, as :func:`rattle.post.metrics.windowed_metrics`."""
     t = res.time
     theta = None
     if per_revolution_of is not None:
@@ -420,7 +420,7 @@ def window_speed(res, body, topo, t_start, t_end):
 # figures
 # --------------------------------------------------------------------------------------
 
-def _matplotlib():
+def require_matplotlib():
     """matplotlib's Figure and Agg canvas, or a clear error when it is not installed."""
     try:
         import matplotlib  # noqa: F401  (the package itself first: submodules may be cached)
@@ -433,7 +433,7 @@ def _matplotlib():
 
 
 def _new_figure(width=8.0, height=4.0):
-    Figure, Canvas = _matplotlib()
+    Figure, Canvas = require_matplotlib()
     fig = Figure(figsize=(width, height), layout="constrained")
     Canvas(fig)
     return fig
@@ -754,12 +754,12 @@ def _windows_for_report(res, topo, engine, window, per_revolution):
 def make_report(path, outdir=None, window=None, per_revolution=None, engine=None):
     """Write the figures and ``summary.md`` of a result file; return the summary text and
     {figure key: path}."""
-    from .results import load_results
+    from ..core.results import load_results
 
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"result file {str(path)!r} not found")
-    _matplotlib()  # fail early, before any work, when matplotlib is missing
+    require_matplotlib()  # fail early, before any work, when matplotlib is missing
     try:
         res = load_results(path)
     except (OSError, KeyError) as exc:
@@ -794,48 +794,3 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
     text = summary_markdown(res, ctx)
     (outdir / "summary.md").write_text(text)
     return text, figures
-
-
-def add_parser(subparsers):
-    """Add the ``report`` subcommand to the CLI's subparsers."""
-    p = subparsers.add_parser("report", help="figures (PNG) and a summary page of a result "
-                                             "file (needs matplotlib: rattle[plot])")
-    p.add_argument("result", help="result file (HDF5) written by rattle run")
-    p.add_argument("-o", "--output", metavar="OUTDIR",
-                   help="folder for the figures and summary.md; default RESULT_report/")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--window", metavar="SECONDS",
-                   help="fixed windows for the metrics vs engine speed, e.g. 0.05 or '50 ms'")
-    g.add_argument("--per-revolution", metavar="BODY",
-                   help="one window per revolution of this body")
-    p.add_argument("--engine", metavar="BODY",
-                   help="body whose speed is the engine speed (default: the first body "
-                        "named like flywheel/engine/crank, else the first rotational one)")
-    p.set_defaults(func=cmd_report)
-    return p
-
-
-def cmd_report(args):
-    """``rattle report``: write the report, print the summary; returns the exit code."""
-    from .units import to_si
-
-    window = None
-    if args.window is not None:
-        try:
-            window = to_si(args.window, "s")
-        except ValueError as exc:
-            raise ModelError(str(exc), "--window", None, "window") from None
-        if not window > 0:
-            raise ModelError("must be positive", "--window", None, "window")
-    from .study_report import is_study_archive, make_study_report
-
-    if Path(args.result).is_file() and is_study_archive(args.result):
-        text, figures = make_study_report(args.result, args.output)
-    else:
-        text, figures = make_report(args.result, args.output, window=window,
-                                    per_revolution=args.per_revolution, engine=args.engine)
-    out = next(iter(figures.values())).parent if figures else args.output
-    # the summary page is a file to open, not text for the terminal
-    print(f"report written: {Path(out) / 'summary.md'} ({len(figures)} figures: "
-          f"{', '.join(sorted(p.name for p in figures.values()))})")
-    return 0

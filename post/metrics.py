@@ -21,22 +21,7 @@ import math
 
 import numpy as np
 
-
-def pair_masses(layout):
-    """m_eq of every clearance element (kg), from the DOF inertias reflected to its bodies."""
-    out = {}
-    for i in layout.clearances:
-        kb = layout.kernels[i]
-        inv = 0.0
-        for bi, key in zip(kb.ports, ("base_radius_a", "base_radius_b")):
-            d = layout.body_dof[bi]
-            if d < 0:
-                continue
-            J = layout.dofs[d].inertia / layout.body_ratio[bi] ** 2
-            R = kb.spec.values.get(key, 1.0)
-            inv += R * R / J
-        out[kb.name] = 1.0 / inv if inv > 0 else math.nan
-    return out
+from ..core.system import pair_masses  # noqa: F401 (part of the metrics' API)
 
 
 def _window_stats(t, force, contact, ev_t, ev_v, t0, t1, m_eq):

@@ -1,6 +1,5 @@
 """``rattle report``: figures and summary from a result file; metrics from a file agree with
 the in-memory analysis."""
-import argparse
 import shutil
 import sys
 import textwrap
@@ -9,7 +8,7 @@ import h5py
 import numpy as np
 import pytest
 
-from rattle.core import analysis, report
+from rattle.post import metrics as analysis, report
 from rattle.core.errors import ModelError, RattleError
 from rattle.core.results import Results, load_results
 
@@ -32,9 +31,9 @@ def demo(tmp_path_factory):
 
 
 def _parse(argv):
-    ap = argparse.ArgumentParser(prog="rattle")
-    report.add_parser(ap.add_subparsers(dest="command", required=True))
-    return ap.parse_args(argv)
+    from rattle.cli import build_parser
+
+    return build_parser().parse_args(argv)
 
 
 def _assert_png(path):
