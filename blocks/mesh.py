@@ -64,9 +64,12 @@ def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     half = 0.5 * p[4]
     law = int(p[5])
     one_way = p[6]  # 1.0: the seed's one-way coupling, 0.0: full
+    c_gap = p[7]
     X = Ra * theta[a] - Rb * theta[b]
     Xd = Ra * omega[a] - Rb * omega[b]
     F, Fc = mesh_force(X, Xd, half, k, c, law)
+    # the oil between the flanks while the gap is open (0 in contact: the law's c acts there)
+    F += c_gap * Xd * (1.0 if -half < X < half else 0.0)
     # branch-free on purpose: numba compiles the branchy form of this kernel ~20x slower
     tau[a] -= (1.0 - one_way) * F * Ra
     tau[b] += F * Rb
@@ -99,6 +102,9 @@ class GearMesh(Block):
         "seed law:  F = k f(X) + c fdot(X), fdot = Xdot in contact, 0 in the gap (eq. 6, 8)\n"
         "no_pull:   F as seed, but 0 where its sign disagrees with f(X) (flanks only push)\n"
         "elasto_backlash: Modelica ElastoBacklash, damping force limited by the spring force\n"
+        "gap damping: F = c_gap Xdot while the gap is open (|X| < b/2), the oil squeezed\n"
+        "    between the flanks; c_gap = c with the seed law damps at all times (Kahraman\n"
+        "    & Singh's form); c_gap = 0 (default) damps only in contact (the seed's)\n"
         "torque -F R_a on a, +F R_b on b  (F > 0 when a drives b on the drive flank);\n"
         "    coupling one_way drops the torque on a (the seed's section 2 approximation)\n"
         "An impact is the entry from the gap into contact: drive flank (X = +b/2) or coast\n"
@@ -116,6 +122,9 @@ class GearMesh(Block):
         Param("coupling", "1", "full: equal and opposite torques; one_way: the seed's "
               "approximation (section 2), gear a is driven kinematically and feels no "
               "reaction", default="full", kind="choice", choices=COUPLINGS),
+        Param("gap_damping", "N*s/m", "viscous coupling c_gap of the flanks while the gap "
+              "is open (oil squeeze); equal to c with the seed law: damping at all times",
+              default=0.0, low=0.0),
     )
     outputs = (
         Output("force", "N", "mesh force F along the line of action"),
@@ -152,6 +161,6 @@ class GearMesh(Block):
         return np.array(
             [values["base_radius_a"], values["base_radius_b"], values["k"], values["c"],
              values["backlash"], float(LAWS.index(values["law"])),
-             float(COUPLINGS.index(values["coupling"]))],
+             float(COUPLINGS.index(values["coupling"])), values["gap_damping"]],
             dtype=np.float64,
         )
