@@ -32,6 +32,7 @@ def main():
     import monolithic_reference as mr
 
     from rattle.core import run as R
+    from rattle.core.system import recorded_signals
     from rattle.core.ixtable import IX
     from rattle.core.model import load_model
     from rattle.core.system import initial_state, initial_work, max_step, tolerances
@@ -66,7 +67,7 @@ def main():
     def framework(name):
         m = models[name]
         lay_v, mod_v = R.prepare(m)
-        recorded = R._recorded(lay_v, m.record)
+        recorded = recorded_signals(lay_v, m.record)
         run = R.Integration(lay_v, mod_v, loop, m.solver, 0.0, args.t_end,
                             1.0 / m.scenario["sample_rate"], recorded)
         if "no events" in name:
