@@ -10,7 +10,8 @@ Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
                                   run was tried but some were lost)
     /study                 attrs: fingerprint, design, n_points, n_runs, ensemble_size,
                                   ensemble_seed, perturb_path, perturb_scale, perturb_unit,
-                                  metrics, save_series, lhs_n, lhs_seed (lhs only)
+                                  metrics, save_series, design_n, design_seed
+                                  (lhs, sobol, halton), lhs_n, lhs_seed (lhs)
     /study/yaml            the study file's text; attr file
     /study/model_yaml      the base model file's text; attrs: file, overrides (the fixed ones)
     /study/points/PATH     (n_points,) the design: each varied parameter in SI, attr unit
@@ -102,8 +103,10 @@ class Archive:
                  "perturb_path": ens.path or "", "perturb_scale": ens.scale,
                  "perturb_unit": ens.unit, "metrics": json.dumps(study.metrics),
                  "save_series": json.dumps(study.save_series)}
-        if study.design == "lhs":
-            attrs.update(lhs_n=study.options["n"], lhs_seed=study.options["seed"])
+        if study.design in ("lhs", "sobol", "halton"):
+            attrs.update(design_n=study.options["n"], design_seed=study.options["seed"])
+            if study.design == "lhs":  # the names of archives before sobol and halton
+                attrs.update(lhs_n=study.options["n"], lhs_seed=study.options["seed"])
         for k, v in attrs.items():
             sg.attrs[k] = v
         m = sg.create_dataset("model_yaml", data=study.model_text)

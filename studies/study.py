@@ -1,5 +1,5 @@
-"""Study files of ``rattle sweep``: parsing, designs (grid, list, Latin hypercube),
-ensembles, and the columns of the summary table.
+"""Study files of ``rattle sweep``: parsing, designs (grid, list, and the space-filling
+Latin hypercube, Sobol and Halton designs of ``scipy.stats.qmc``), ensembles, and the columns of the summary table.
 
 A study runs one base model many times with different parameter values, in parallel
 (dask.distributed, or a plain process pool), and keeps every run's rattle metrics in one
@@ -18,7 +18,7 @@ Study file
     vary:                            # the varied parameters: any --set path
       rattle2.backlash: [0.06 mm, 0.08 mm, 0.10 mm, 0.12 mm]
       idler.J: {linspace: [4.0e-4 kg m^2, 9.0e-4 kg m^2], num: 3}
-    design: grid                     # grid (default) | list | lhs
+    design: grid                     # grid (default) | list | lhs | sobol | halton
     ensemble:                        # optional: K perturbed runs per design point
       size: 4
       seed: 7
@@ -37,7 +37,20 @@ Designs:
   may then be left out).
 - ``lhs``: a Latin hypercube, ``design: {type: lhs, n: 20, seed: 1}`` with
   ``vary: {PATH: [lo, hi]}``: each of the n equal strata of every range holds exactly one
-  point; the same seed gives the same design.
+  point (``scipy.stats.qmc.LatinHypercube``).
+- ``sobol``: a scrambled Sobol sequence, ``design: {type: sobol, n: 32, seed: 1}``, same
+  ranges (``scipy.stats.qmc.Sobol``). n must be a power of 2 (its balance properties hold
+  only for n = 2^m points; any other n is refused, naming ``design.n``).
+- ``halton``: a scrambled Halton sequence, ``design: {type: halton, n: 20, seed: 1}``, same
+  ranges (``scipy.stats.qmc.Halton``); any n.
+
+The three space-filling designs need scipy (``pip install rattle[dask]`` or scipy itself;
+it is imported only when such a design is read). Their points are drawn in the unit cube,
+seeded with ``numpy.random.default_rng(seed)`` (seed default 0), and scaled linearly into
+each range ``lo + u (hi - lo)`` (``lo == hi`` keeps the parameter fixed): the same seed
+gives the same points, so a ``--resume`` regenerates the design it started with (the
+study fingerprint hashes the points themselves; a scipy whose sequences differ makes the
+resume refuse, never mix two designs).
 
 Values may carry units (``"0.06 mm"``); they are converted to the parameter's SI unit when
 the study is read, and each run gets them as SI numbers. ``ensemble`` adds ``size`` runs per
@@ -49,7 +62,7 @@ member ``r % size``.
 Size: a study of more than :data:`MAX_RUNS` runs (design points x ensemble size) is refused
 when it is read, before any design is built (``load_study(..., max_runs=N)``, ``rattle sweep
 --max-runs N`` allow more). The count is the product of the value-list lengths (a grid), the
-rows (a list) or ``n`` (lhs), times the ensemble size.
+rows (a list) or ``n`` (lhs, sobol, halton), times the ensemble size.
 """
 from dataclasses import dataclass, field
 import hashlib
@@ -65,7 +78,10 @@ FORMAT = "rattle-study/1"
 MAX_RUNS = 100_000
 STUDY_KEYS = ("rattle_study", "name", "description", "model", "set", "t_end", "vary",
               "design", "ensemble", "metrics", "save_series")
-DESIGNS = ("grid", "list", "lhs")
+DESIGNS = ("grid", "list", "lhs", "sobol", "halton")
+#: the space-filling designs of scipy.stats.qmc: design type -> its name in messages
+QMC_DESIGNS = {"lhs": "a Latin hypercube", "sobol": "a Sobol sequence",
+               "halton": "a Halton sequence"}
 INT_COLUMNS = ("run_id", "point", "member", "steps", "worker", "worker_rss")
 TEXT_COLUMNS = ("status", "error", "cache")
 RESERVED = INT_COLUMNS + TEXT_COLUMNS + ("perturbation", "wall_time", "solve_time")
@@ -139,7 +155,7 @@ class Study:
     ensemble: Ensemble
     metrics: list = None  # glob patterns, or None for all
     save_series: object = False  # False, True or a list of signal names
-    options: dict = field(default_factory=dict)  # lhs: n, seed
+    options: dict = field(default_factory=dict)  # lhs, sobol, halton: n, seed, ranges
     lines: dict = field(default_factory=dict)  # key -> line in the study file
     scenario: dict = field(default_factory=dict)  # the base model's scenario (SI)
 
@@ -542,21 +558,51 @@ def grid_design(value_lists):
     return [tuple(p) for p in itertools.product(*value_lists)]
 
 
+def _qmc():
+    """scipy.stats.qmc, imported only when a space-filling design is built."""
+    from scipy.stats import qmc
+
+    return qmc
+
+
+def qmc_design(kind, ranges, n, seed):
+    """``n`` points of the ``kind`` design ("lhs", "sobol", "halton") over ``ranges``
+    [(lo, hi), ...], seeded: an (n, d) array, each column scaled into its range.
+
+    The points come from ``scipy.stats.qmc`` (LatinHypercube, scrambled Sobol, scrambled
+    Halton) with ``numpy.random.default_rng(seed)``: the same seed gives the same points.
+    A Sobol design needs n = 2^m (``random_base2``).
+    """
+    import numpy as np
+
+    qmc = _qmc()
+    d = len(ranges)
+    rng = np.random.default_rng(int(seed))
+    cls = {"lhs": qmc.LatinHypercube, "sobol": qmc.Sobol, "halton": qmc.Halton}[kind]
+    try:
+        engine = cls(d, rng=rng)
+    except TypeError:  # scipy < 1.15 names it seed
+        engine = cls(d, seed=rng)
+    if kind == "sobol":
+        m = int(n).bit_length() - 1
+        if n != 2 ** m:
+            raise ValueError(f"a Sobol design needs n = 2^m points, not {n}")
+        u = engine.random_base2(m)
+    else:
+        u = engine.random(int(n))
+    lo = np.array([r[0] for r in ranges], dtype=float)
+    hi = np.array([r[1] for r in ranges], dtype=float)
+    return lo + u * (hi - lo)
+
+
 def lhs_design(ranges, n, seed):
     """Latin hypercube of ``n`` points over ``ranges`` [(lo, hi), ...], seeded.
 
     Each range is cut into n equal strata; every stratum of every dimension holds exactly
-    one point, at a uniform random place inside it. Returns an (n, d) array.
+    one point, at a uniform random place inside it (``scipy.stats.qmc.LatinHypercube``).
+    Returns an (n, d) array.
     """
-    import numpy as np
-
-    rng = np.random.default_rng(int(seed))
-    d = len(ranges)
-    out = np.empty((n, d))
-    for j, (lo, hi) in enumerate(ranges):
-        u = (rng.permutation(n) + rng.random(n)) / n
-        out[:, j] = lo + u * (hi - lo)
-    return out
+    return qmc_design("lhs", ranges, n, seed)
 
 
 def _design_section(raw, file, line):
@@ -574,7 +620,8 @@ def _design_section(raw, file, line):
         raise ModelError(f"unknown design {raw_type!r}; one of {', '.join(DESIGNS)}"
                          f"{_suggest(raw_type, DESIGNS)}", file, _line(opts, "type") or line,
                          "design.type")
-    allowed = {"grid": {"type"}, "list": {"type", "rows"}, "lhs": {"type", "n", "seed"}}
+    allowed = {"grid": {"type"}, "list": {"type", "rows"},
+               **{k: {"type", "n", "seed"} for k in QMC_DESIGNS}}
     for key in opts:
         if key not in allowed[raw_type]:
             raise ModelError(f"unknown key {key!r} of a {raw_type} design "
@@ -645,7 +692,7 @@ def _parse_design(kind, opts, vary, model, raw_model, file, line_vary, limit):
         limit.check(1, line_vary, "vary", "1 point")
         return [], [()], {}
     if not isinstance(vary, dict) or not vary:
-        hint = "PATH: [lo, hi]" if kind == "lhs" else "PATH: [values]"
+        hint = "PATH: [lo, hi]" if kind in QMC_DESIGNS else "PATH: [values]"
         raise ModelError(f"'vary' must map parameter paths to values ({hint})", file,
                          line_vary, "vary")
     paths = [str(p) for p in vary]
@@ -658,10 +705,16 @@ def _parse_design(kind, opts, vary, model, raw_model, file, line_vary, limit):
                     f"a grid of {' x '.join(f'{n:,}' for n in sizes)} points")
         return params, grid_design(lists), {}
     n, seed = opts.get("n"), opts.get("seed", 0)
+    what = QMC_DESIGNS[kind]
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise ModelError("an lhs design needs n, the number of points (an integer >= 1)",
+        raise ModelError(f"an {kind} design needs n, the number of points (an integer >= 1)",
                          file, _line(opts, "n") or _line(opts, "type"), "design.n")
-    limit.check(n, _line(opts, "n"), "design.n", f"a Latin hypercube of n = {n:,} points")
+    limit.check(n, _line(opts, "n"), "design.n", f"{what} of n = {n:,} points")
+    if kind == "sobol" and n & (n - 1):
+        lo2 = 1 << (n.bit_length() - 1)
+        raise ModelError(f"a Sobol design needs n = 2^m points (its balance holds only "
+                         f"then), not {n:,}: use n: {lo2:,} or n: {2 * lo2:,}, or a halton "
+                         f"or lhs design", file, _line(opts, "n"), "design.n")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ModelError("seed must be an integer >= 0", file, _line(opts, "seed"),
                          "design.seed")
@@ -670,7 +723,7 @@ def _parse_design(kind, opts, vary, model, raw_model, file, line_vary, limit):
         r = vary[p.path]
         f = f"vary.{p.path}"
         if p.kind != "number" or p.structural:
-            raise ModelError("a Latin hypercube needs continuous numeric parameters", file,
+            raise ModelError(f"{what} needs continuous numeric parameters", file,
                              p.line, f)
         if not isinstance(r, list) or len(r) != 2:
             raise ModelError("expected a range [lo, hi]", file, p.line, f)
@@ -678,7 +731,13 @@ def _parse_design(kind, opts, vary, model, raw_model, file, line_vary, limit):
         if not hi >= lo:
             raise ModelError(f"empty range: lo ({r[0]}) > hi ({r[1]})", file, p.line, f)
         ranges.append((lo, hi))
-    pts = lhs_design(ranges, n, seed)
+    try:
+        _qmc()
+    except ImportError:
+        raise ModelError(f"design {kind!r} needs scipy (scipy.stats.qmc), which is not "
+                         f"installed: pip install scipy (or rattle[dask]), or use a grid "
+                         f"or list design", file, _line(opts, "type"), "design.type") from None
+    pts = qmc_design(kind, ranges, n, seed)
     return params, [tuple(float(v) for v in row) for row in pts], {"n": n, "seed": seed,
                                                                      "ranges": ranges}
 

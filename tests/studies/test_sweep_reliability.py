@@ -439,7 +439,7 @@ HOSTILE = [
      "vary.mesh.backlash"),
     ("vary unknown path", M + "vary: {a.b.c.d: [1]}\n", "vary.a.b.c.d"),
     ("vary a reserved name", M + "vary: {status: [1]}\n", "vary.status"),
-    ("unknown design", M + "design: sobol\nvary: {mesh.backlash: [0.1 mm]}\n",
+    ("unknown design", M + "design: sobl\nvary: {mesh.backlash: [0.1 mm]}\n",
      "design.type"),
     ("design a list", M + "design: [grid]\nvary: {mesh.backlash: [0.1 mm]}\n", "design"),
     ("design type a list", M + "design: {type: [lhs]}\nvary: {mesh.c: [1, 2]}\n",
