@@ -205,7 +205,7 @@ def build(lay):
     c[C_OIL + 1:C_OIL + 6] = packed("oil")
     check("body", "vehicle", ("car",))
     C_D, A, rho_a, L_a, L_b, H, grade, g, tau_pitch, m_own, m_dof = packed("body")
-    m = m_dof if math.isnan(m_own) else m_own  # the vehicle's own mass, else its DOF's
+    m = m_dof if math.isnan(m_own) else m_own  # its own mass, else its DOF's translational
     c[C_VEH:C_VEH + 9] = [0.5 * rho_a * C_D * A, m * g * math.sin(grade), m, g, grade, L_a,
                           L_b, H, tau_pitch]
     for name, gear, shaft, o in BEARINGS:

@@ -9,10 +9,9 @@ and a_est = (v - v_f)/tau_pitch is then the acceleration passed through that lag
 (tau_pitch d a_est/dt = a - a_est). The block's outputs depend on states only.
 
 The mass m that weighs (axle loads, load transfer, the grade force) is the block's own
-parameter ``m``; without it, the inertia of the body's degree of freedom (``port_inertia``),
-which is the vehicle's mass as long as no rotating body is merged into that degree of
-freedom. A wheel joined to the body through a ``rolling`` constraint adds J / r^2 to the
-inertia of the degree of freedom (the dynamics) but nothing to the weight: give ``m`` there.
+parameter ``m``; without it, the mass of the translational bodies of the body's degree of
+freedom (``port_mass``). A wheel joined to the body through a ``rolling`` constraint adds
+J / r^2 to the inertia of that degree of freedom (the dynamics) but nothing to the weight.
 """
 import math
 
@@ -53,7 +52,7 @@ def vehicle_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     grade = p[6]
     g = p[7]
     tau_pitch = p[8]
-    m = p[9]  # the vehicle's mass, or NaN: then the DOF's inertia (appended by the layout)
+    m = p[9]  # the vehicle's mass, or NaN: then the DOF's translational mass (port_mass)
     if math.isnan(m):
         m = p[10]
     v = omega[body]
@@ -110,8 +109,9 @@ class Vehicle(Block):
               low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True),
         Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0),
         Param("m", "kg", "vehicle mass that weighs on the axles, transfers load and feels "
-              "the grade (default: the inertia of the body's degree of freedom, wrong when a "
-              "rotating body is merged into it)", default=None, low=0.0, low_open=True),
+              "the grade (default: the mass of the translational bodies of its degree of "
+              "freedom, without the J / r^2 of wheels merged into it)", default=None, low=0.0,
+              low_open=True),
         Param("tau_pitch", "s", "time constant of the load transfer (pitch and suspension "
               "response); breaks the loop acceleration -> loads -> tyre forces",
               default=0.1, low=0.0, low_open=True),
@@ -128,7 +128,7 @@ class Vehicle(Block):
     )
     kernel = vehicle_kernel
     feedthrough = False
-    port_inertia = True
+    port_mass = True
 
     @classmethod
     def resolve(cls, values):

@@ -168,6 +168,10 @@ class Block:
     #: if True, the layout appends to the packed parameters the inertia (kg m^2 or kg) of
     #: the degree of freedom at each port, reflected to the port's body (0 for a fixed one)
     port_inertia = False
+    #: if True, the layout appends (after any port inertias) the mass (kg) of the
+    #: translational bodies in the degree of freedom of each port, reflected to the port's
+    #: body: what weighs, without the J / r^2 of rotating bodies merged into that DOF
+    port_mass = False
     #: unit of a clearance block's coordinate X (``clearance_kernel``): m along a line of
     #: action (gear_mesh), rad for an angular gap (backlash); its impact velocity is per s
     clearance_unit = "m"

@@ -141,6 +141,9 @@ def build_layout(sg):
                 r = d.ratios[spec.connect[p.name]]
                 extra.append(d.inertia / r**2 if d.index >= 0 else 0.0)
             packed = np.concatenate([packed, extra])
+        if cls.port_mass:
+            packed = np.concatenate([packed, [_translational_mass(sg, spec.connect[p.name])
+                                              for p in cls.ports]])
         states = cls.internal_states(spec.values)
         kb = KernelBlock(
             name=name, spec=spec, ports=[body_index[spec.connect[p.name]] for p in cls.ports],
@@ -213,6 +216,19 @@ def initial_work(lay):
         for ui, value in kb.constants:
             W[lay.w_U + ui] = value
     return W
+
+
+def _translational_mass(sg, body):
+    """Mass (kg) of the translational bodies in ``body``'s DOF, reflected to ``body``."""
+    from .block import TRANS
+
+    d = sg.body_dof[body]
+    if d.index < 0:
+        return 0.0
+    blocks = sg.model.blocks
+    total = sum(blocks[b].cls.inertia(blocks[b].values) * d.ratios[b] ** 2
+                for b in d.bodies if blocks[b].cls.kind == TRANS)
+    return total / d.ratios[body] ** 2
 
 
 def initial_state(lay):

@@ -104,13 +104,14 @@ def test_axle_loads_do_not_count_a_merged_wheel_as_weight():
     assert sig["veh.acceleration"][-1] == pytest.approx(T / R / (M + JW / R ** 2), rel=1e-7)
 
 
-def test_vehicle_without_m_falls_back_to_the_dof_inertia():
-    """Without m the vehicle weighs the inertia of its body's DOF (documented): right for a
-    car alone, m + J / r^2 with a merged wheel."""
+def test_vehicle_without_m_weighs_the_translational_mass_of_its_dof():
+    """Without m the vehicle weighs the mass of the translational bodies of its body's DOF
+    (port_mass): the car's M, not M + J / r^2 with a merged wheel (which would be +1.96 %)."""
     rest = REST.replace(f"m: {M}, L_a", "L_a").replace(
         "initial: {car: {v: 5.0}, veh: {v_f: 5.0}}", "")
+    assert f"m: {M}, L_a" in REST
     res = run_text(text(WHEEL, CAR, rest), ["T=0"])
-    m_dof = M + JW / R ** 2
-    np.testing.assert_allclose(res.signals["veh.load_front"], m_dof * G * L_B / (L_A + L_B),
+    np.testing.assert_allclose(res.signals["veh.load_front"], M * G * L_B / (L_A + L_B),
                                rtol=1e-15)
-    assert m_dof / M - 1 == pytest.approx(0.0196, abs=1e-4)
+    np.testing.assert_allclose(res.signals["veh.load_rear"], M * G * L_A / (L_A + L_B),
+                               rtol=1e-15)
