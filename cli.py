@@ -29,11 +29,11 @@ def _model_path(arg):
     return builtin(DEFAULT_MODEL)
 
 
-def _load(args):
+def _load(args, t_end=None):
     from .core.model import load_model
 
     return load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [],
-                      max_samples=_max_samples(args))
+                      max_samples=_max_samples(args), t_end=t_end)
 
 
 def _max_samples(args):
@@ -58,17 +58,17 @@ def cmd_run(args):
     from .core import outpath
     from .core.units import to_si
 
-    if args.output:  # before the model: a bad -o fails at once
+    if args.output is not None:  # before the model: a bad -o fails at once
         outpath.check_output(args.output)
-    model = _load(args)
     t_end = None
     if args.t_end is not None:
         try:
             t_end = to_si(args.t_end, "s")
         except ValueError as exc:
-            raise ModelError(str(exc), "--t-end", None, "t_end") from None
+            raise ModelError(str(exc), "--t-end") from None
+    model = _load(args, t_end)
     # the default lands in the working directory, whatever the model's name holds
-    out = Path(args.output) if args.output else outpath.default_output(model.name)
+    out = Path(args.output) if args.output is not None else outpath.default_output(model.name)
     outpath.check_output(out)
     progress = not args.quiet and sys.stderr.isatty()
     with outpath.OutputLock(out) as lock:
@@ -343,8 +343,11 @@ def main(argv=None):
         code = args.func(args)
         sys.stdout.flush()  # here, where a broken pipe can still be caught
         return code
-    except BrokenPipeError:  # `rattle report ... | head`: the reader has what it wanted
-        _silence_stdout()
+    except BrokenPipeError as exc:
+        if not _stdout_broken():  # another pipe (a worker's): a run-time failure
+            print(f"rattle: error: broken pipe: {exc}", file=sys.stderr)
+            return 1
+        _silence_stdout()  # `rattle blocks | head`: the reader has what it wanted
         return 0
     except RattleError as exc:
         print(f"rattle: error: {exc}", file=sys.stderr)
@@ -365,6 +368,18 @@ def main(argv=None):
         where = f"; the samples computed so far are in {partial}" if partial else ""
         print(f"rattle: interrupted{where}", file=sys.stderr)
         return 130
+
+
+def _stdout_broken():
+    """True if the reader of stdout has gone (the pipe reports an error or a hang-up)."""
+    import select
+
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poll.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return True  # no usable stdout at all: nothing to report on it either
 
 
 def _silence_stdout():

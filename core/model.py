@@ -513,10 +513,12 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
     return out
 
 
-def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES):
+def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES,
+               t_end=None):
     """Read, check and convert a model file. Raises :class:`ModelError` on bad input.
 
-    ``max_samples``: the most samples a run may write (None: no limit)."""
+    ``max_samples``: the most samples a run may write (None: no limit), checked with
+    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``)."""
     if text is None:
         path = Path(path)
         text = read_text(path, "model")
@@ -555,6 +557,13 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
         data["name"] = None
     applied = _apply_overrides(data, overrides, errs)
     parameters = dict(data.get("parameters") or {})
+    raw_params = data.get("parameters") or {}
+    for key, value in list(parameters.items()):
+        if value is None:  # "$key" would silently drop the value it stands for
+            errs.add("a model parameter needs a value (null given)",
+                     raw_params.line_of(key) if isinstance(raw_params, LineDict) else None,
+                     f"parameters.{key}")
+            del parameters[key]
     raw_blocks = data.get("blocks")
     if not isinstance(raw_blocks, dict) or not raw_blocks:
         errs.add("the model has no 'blocks' section", data.line_of("blocks"), "blocks")
@@ -625,17 +634,26 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
                               data.line_of("scenario"))
     solver = _parse_section(data.get("solver"), SOLVER_FIELDS, errs, "solver",
                             data.line_of("solver"))
-    sline = (data.get("scenario").line if isinstance(data.get("scenario"), LineDict)
-             else data.line_of("scenario"))
+    raw_sc = data.get("scenario")
+    sline = raw_sc.line if isinstance(raw_sc, LineDict) else data.line_of("scenario")
+    tline = raw_sc.line_of("t_end") if isinstance(raw_sc, LineDict) else sline
+    by_set = [errs.overridden[k] for k in ("scenario.t_end", "scenario.sample_rate",
+                                            "scenario.t_start") if k in errs.overridden]
     if "t_end" not in scenario or "t_start" not in scenario or "sample_rate" not in scenario:
         pass  # reported above
-    elif not scenario["t_end"] > scenario["t_start"]:
-        errs.add(f"t_end ({scenario['t_end']:g} s) must be after t_start "
-                 f"({scenario['t_start']:g} s)", sline, "scenario.t_end")
+    elif not (t_end if t_end is not None else scenario["t_end"]) > scenario["t_start"]:
+        if t_end is None:
+            errs.add(f"t_end ({scenario['t_end']:g} s) must be after t_start "
+                     f"({scenario['t_start']:g} s)", tline, "scenario.t_end")
     else:
-        msg = check_samples(scenario, max_samples)
-        if msg:
-            errs.add(msg, sline, "scenario.t_end")
+        msg = check_samples(scenario, max_samples, t_end)
+        if msg and t_end is not None:
+            errs.items.append(ModelError(msg, "--t-end"))
+        elif msg and by_set:
+            errs.items.append(ModelError(f"{msg} (from --set {', '.join(by_set)})", "--set",
+                                         None, "scenario"))
+        elif msg:
+            errs.add(msg, tline, "scenario.t_end")
     lines = {"scenario": sline, "record": data.line_of("record"),
              "record_from": errs.overridden.get("record")}
     record = data.get("record", "all")
@@ -649,6 +667,8 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
             if not isinstance(name, str):
                 errs.add(f"expected a signal name BLOCK.OUTPUT, got {name!r}",
                          lines[f"record[{i}]"], f"record[{i}]")
+            elif name in record[:i]:
+                errs.add(f"{name!r} is recorded twice", lines[f"record[{i}]"], f"record[{i}]")
     errs.raise_if_any()
     return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,

@@ -66,8 +66,9 @@ def check_output(out, option="-o"):
                              f"{str(out / 'result.h5')!r}", option)
         if not os.access(folder, os.W_OK | os.X_OK):
             raise ModelError(f"the folder {str(folder)!r} is not writable", option)
-        if out.exists() and not out.is_file():
-            raise ModelError(f"{where!r} exists and is not a regular file", option)
+        for path in (out, Path(f"{out}.part"), Path(f"{out}.lock")):
+            if path.exists() and not path.is_file():
+                raise ModelError(f"{str(path)!r} exists and is not a regular file", option)
         if out.exists() and not os.access(out, os.W_OK):
             raise ModelError(f"{where!r} exists and is read-only; it would not be replaced",
                              option)

@@ -17,9 +17,9 @@ file as one Dataset: ``rattle.load(path).to_xarray()``. Layout::
                                  energy ledger)
     /events/PAIR/time       (m,) s, impact times of a clearance element (backlash pair)
     /events/PAIR/flank      (m,) +1 drive flank, -1 coast flank
-    /events/PAIR/velocity   (m,) m/s, Xdot at the impact (signed)
+    /events/PAIR/velocity   (m,) m/s (rad/s for a backlash block), Xdot at the impact
                             attrs: impacts_drive, impacts_coast, time_contact_drive,
-                                   time_contact_coast (s), m_eq (kg, equivalent mass of
+                                   time_contact_coast (s), m_eq (kg; kg m^2 for a backlash: equivalent mass of
                                    the pair, 1 / (R_a^2 / J_a + R_b^2 / J_b))
     /solver                 attrs: settings and statistics (steps, rejected, rhs_evaluations,
                                    events, wall_time, compile_time, cache)
@@ -80,16 +80,20 @@ class DiskFull(OSError):
 _BROKEN = []
 
 
-def _room(path):
-    """Bytes a file may still grow by: its file system's free space and the process's
-    file-size limit (``ulimit -f``), whichever is smaller."""
+#: room needed for a result file's header (datasets, attributes, the model's text), bytes
+HEADER_RESERVE = 256 * 1024
+
+
+def _room(folder, path):
+    """Bytes a file (``path`` in ``folder``; None: a new one) may still grow by: the file
+    system's free space and the process's file-size limit (``ulimit -f``), the smaller."""
     import resource
 
-    st = os.statvfs(os.path.dirname(os.path.abspath(path)) or ".")
+    st = os.statvfs(folder or ".")
     room = st.f_bavail * st.f_frsize
     soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
     if soft != resource.RLIM_INFINITY:
-        room = min(room, soft - os.path.getsize(path))
+        room = min(room, soft - (os.path.getsize(path) if path else 0))
     return room
 
 
@@ -163,7 +167,25 @@ class ResultWriter:
         # HDF5 keeps up to 1 MB of chunks per dataset by default, and partly written chunks
         # of extensible datasets were seen to pile up far beyond it (the RSS grew with the
         # run's length): a cache of four chunks per dataset keeps the memory flat
+        folder = os.path.dirname(os.path.abspath(path))
+        if _room(folder, None) < HEADER_RESERVE + CLOSE_RESERVE:  # before HDF5 sees a byte
+            raise DiskFull(f"no room for the file's header ({_room(folder, None) / 1e6:.2f} "
+                           f"MB left on the disk or under the file-size limit)")
         self.f = h5py.File(path, "w", rdcc_nbytes=4 * 8 * max(16, chunk), rdcc_w0=1.0)
+        try:
+            self._create(model, layout, recorded, version, chunk, compression, scenario)
+        except Exception as exc:
+            self.error = exc  # HDF5 failed on the header: its state is unreliable (_BROKEN)
+            _BROKEN.append(self)
+            from .errors import SolverError
+
+            err = SolverError(f"writing the header of {path} failed: {type(exc).__name__}: "
+                              f"{exc}")
+            err.partial, err.fatal = path, True
+            raise err from None
+
+    def _create(self, model, layout, recorded, version, chunk, compression, scenario):
+        """The header: attributes, every dataset (empty), the model's text and values."""
         f = self.f
         self.samples_written = 0
         f.attrs["format"] = FORMAT
@@ -184,7 +206,7 @@ class ResultWriter:
         opts = dict(maxshape=(None,), chunks=(self.block,),
                     **COMPRESSION[compression or DEFAULT_COMPRESSION])
         ev_opts = dict(opts, chunks=(EVENT_BLOCK,))
-        f.attrs["samples_written"] = 0
+        f.attrs["samples_written"] = np.int64(0)
         self.time = f.create_dataset("time", shape=(0,), dtype="f8", **opts)
         self.time.make_scale("time")  # the netCDF dimension and coordinate of every sample
         self.time.attrs["axis"] = "T"
@@ -229,7 +251,7 @@ class ResultWriter:
             v.dims[0].attach_scale(t)
             self.events.append((g, t, fl, v))
         for g, *_ in self.events:
-            g.attrs["written"] = 0
+            g.attrs["written"] = np.int64(0)
         self._samples = _Pending(self.block, [self.time, *self.sig, *self.states])
         self._ev = [_Pending(EVENT_BLOCK, [t, fl, v]) for _, t, fl, v in self.events]
         mg = f.require_group("model")
@@ -307,7 +329,7 @@ class ResultWriter:
         and the closing of the file fit."""
         need = (8 * n_samples * (1 + len(self.sig) + len(self.states)) + 17 * n_events
                 + CLOSE_RESERVE)
-        room = _room(self.path)
+        room = _room(os.path.dirname(os.path.abspath(self.path)), self.path)
         if room < need:
             n = self.time.shape[0]
             held = (f"the file holds the samples up to t = {self.time[n - 1]:.6g} s" if n
@@ -338,9 +360,11 @@ class ResultWriter:
         for pend in self._ev:
             pend.store(final)
         self.f.flush()
-        self.f.attrs["samples_written"] = self.time.shape[0]
+        # modify: rewritten in place, never deleted and created again (a crash between the
+        # two would lose the watermark)
+        self.f.attrs.modify("samples_written", self.time.shape[0])
         for g, tds, _, _ in self.events:
-            g.attrs["written"] = tds.shape[0]
+            g.attrs.modify("written", tds.shape[0])
         self.f.flush()
 
     def finish(self, status, solver_attrs, peaks, contact_stats, complete, masses=()):
@@ -482,7 +506,9 @@ def load_results(path):
     with h5py.File(path, "r") as f:
         attrs = dict(f.attrs)
         # an incomplete file (a .part) is read as far as it was flushed
-        n = None if attrs.get("complete", True) else attrs.get("samples_written")
+        n = None if attrs.get("complete", True) else (
+            attrs.get("samples_written", 0) if "Conventions" in attrs  # format 2
+            else attrs.get("samples_written"))
         sig = walk(f["signals"]) if "signals" in f else {}
         sts = walk(f["states"]) if "states" in f else {}
         units = {k: _units_of(v) for k, v in {**sts, **sig}.items()}

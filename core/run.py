@@ -150,6 +150,10 @@ class Integration:
         if sv["method"] == "rk4":
             # a fixed step is the user's choice: honour it, but say when it skips contacts
             h0 = sv["step"]
+            if (t1 - t0) / h0 > sv["max_steps"]:
+                raise ModelError(f"a fixed step of {h0:g} s takes {(t1 - t0) / h0:.3g} steps "
+                                 f"for {t1 - t0:g} s, more than solver.max_steps = "
+                                 f"{sv['max_steps']:.3g}", lay.model.file, None, "solver.step")
             limit = min(hmax, 0.2 * contact)
             if h0 > limit:
                 self.warnings.append(
@@ -175,8 +179,9 @@ class Integration:
         ctx[L.CTX_RTOL] = sv["rtol"]
         ctx[L.CTX_ERROLD] = 1e-4
         ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
-        ctx[L.CTX_STEP_BUDGET] = STEP_BUDGET
+        ctx[L.CTX_STEP_BUDGET] = STEP_BUDGET  # absolute: the step count of the first yield
         self.max_steps = sv["max_steps"]
+        self.t_stored = t0  # time of the last sample handed to the writer
         self.t0, self.t1 = t0, t1
         self._progress = (t0, 0)  # (t, steps) at the last check
         cfg = np.zeros(L.NCFG)
@@ -224,23 +229,31 @@ class Integration:
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
         return self.loop.advance(*self.args)
 
-    def check_progress(self):
-        """A SolverError if, at the pace of the steps since the last check, the run would
-        need more than ``solver.max_steps`` steps in all (a collapsed step size); else None."""
+    def check_progress(self, yielded):
+        """A SolverError if the run has taken more than ``solver.max_steps`` steps, or (at
+        a yield, every STEP_BUDGET steps) would need more at the pace of the steps since
+        the last yield (a collapsed step size); else None."""
         t = float(self.ctx[L.CTX_T])
         steps = int(self.istat[L.ST_STEPS] + self.istat[L.ST_REJECTED])
+        if yielded:
+            self.ctx[L.CTX_STEP_BUDGET] = steps + STEP_BUDGET  # the next yield
+        if not yielded and steps <= self.max_steps:
+            return None
         t_last, steps_last = self._progress
         self._progress = (t, steps)
-        if steps - steps_last < STEP_BUDGET // 2:
-            return None  # too few steps to judge (a short chunk)
-        h_mean = (t - t_last) / (steps - steps_last)
-        needed = steps + ((self.t1 - t) / h_mean if h_mean > 0 else math.inf)
+        h_mean = (t - t_last) / max(steps - steps_last, 1)
+        needed = max(steps, steps + ((self.t1 - t) / h_mean if h_mean > 0 else math.inf))
         counts = self.wk[L.WK_WORST]
-        i = int(np.argmax(counts))  # over the steps since the last check
+        i = int(np.argmax(counts)) if counts.any() else -1  # since the last check
         counts[:] = 0.0
         if needed <= self.max_steps:
             return None
         lay = self.lay
+        if i < 0:  # a fixed step: no error estimate names a state
+            return SolverError(
+                f"the run took {steps} steps by t = {t:.9g} s and needs {needed:.3g}, more "
+                f"than solver.max_steps = {self.max_steps:.3g}: a larger step, or raise "
+                f"solver.max_steps", time=t, state="")
         name = lay.state_names[i]
         durations = contact_durations(lay)
         hint = ""
@@ -248,10 +261,12 @@ class Integration:
             pair = min(durations, key=durations.get)
             hint = (f"; the shortest contact is {pair}'s, pi sqrt(m_eq / k) = "
                     f"{durations[pair]:.3g} s")
+        why = (f"the step size collapsed near t = {t:.9g} s: the last {steps - steps_last} "
+               f"steps were {h_mean:.3g} s on average, so the run would need {needed:.3g} "
+               f"steps in all" if steps <= self.max_steps else
+               f"the run took {steps} steps by t = {t:.9g} s ({h_mean:.3g} s on average)")
         return SolverError(
-            f"the step size collapsed near t = {t:.9g} s: the last {steps - steps_last} steps "
-            f"were {h_mean:.3g} s on average, so the run would need {needed:.3g} steps in all "
-            f"(more than solver.max_steps = {self.max_steps:.3g}). The state that limits the "
+            f"{why} (more than solver.max_steps = {self.max_steps:.3g}). The state that limits the "
             f"step most often is {name}{_acting_on(lay, name)}{hint}. Look for a stiffness too "
             f"high for its inertia, or raise solver.max_steps", time=t, state=name)
 
@@ -317,7 +332,27 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
     Returns (seconds in the compiled loop, failure or None)."""
     bar = _progress_bar(model, t0, t1) if progress else None
     t_solve = 0.0
-    failure = None
+
+    handed = []  # the chunk being handed over: kept until the writer has it
+
+    def store():
+        """Hand the chunk in the buffers (or one a Ctrl-C cut short) to the writer and the
+        kept lists; the writer's error, or None."""
+        if not handed:
+            handed.append(run.take_chunk())
+            samples, evs = handed[0]
+            if keep_signals:
+                chunks.append(samples if keep_states else (samples[0], None, samples[2]))
+            for t_ev, pair, flank, v in zip(*evs):
+                events[pair].append((t_ev, flank, v))
+        samples, evs = handed[0]
+        if writer:
+            writer.submit(samples, evs)
+        handed.clear()
+        if len(samples[0]):
+            run.t_stored = float(samples[0][-1])
+        return writer.error if writer else None
+
     try:
         while True:
             t_before = run.ctx[L.CTX_T]
@@ -327,28 +362,25 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
             if (status == L.STATUS_BUFFER and run.istat[L.ST_NSAMP] == 0
                     and run.ctx[L.CTX_T] == t_before):
                 raise RuntimeError("internal error: the solver made no progress")
-            if status == L.STATUS_YIELD:
-                stalled = run.check_progress()
-                if stalled is not None:
-                    status = L.STATUS_STEP_TOO_SMALL
-                    failure = stalled
-            samples, evs = run.take_chunk()
-            if keep_signals:
-                chunks.append(samples if keep_states else (samples[0], None, samples[2]))
-            if writer:
-                writer.submit(samples, evs)
-                if writer.error is not None:
-                    return t_solve, _write_failure(part, writer.error, run)
-            for t_ev, pair, flank, v in zip(*evs):
-                events[pair].append((t_ev, flank, v))
+            failure = run.check_progress(status == L.STATUS_YIELD)
+            error = store()
+            if error is not None:
+                return t_solve, _write_failure(part, error, run)
             if bar is not None:
                 bar.update(run.ctx[L.CTX_T] - t0 - bar.n)
+            if failure is not None:
+                return t_solve, failure
             if status == L.STATUS_DONE:
                 return t_solve, None
             if status < 0:
-                return t_solve, failure if status == L.STATUS_STEP_TOO_SMALL and failure \
-                    else run.failure(status)
+                return t_solve, run.failure(status)
     except KeyboardInterrupt:
+        # the chunk computed before the interrupt is kept: the file reaches what the
+        # counters of impacts and contact times count
+        try:
+            store()
+        except KeyboardInterrupt:  # a second Ctrl-C: stop at once
+            pass
         return t_solve, KeyboardInterrupt()
     finally:
         if bar is not None:
@@ -460,11 +492,15 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     t_solve = write_s = 0.0
     try:
         if out is not None:
-            from .results import ResultWriter
+            from .results import DiskFull, ResultWriter
 
             part = str(out) + ".part"
-            writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
-                                  compression, scenario=sc)
+            try:
+                writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
+                                      compression, scenario=sc)
+            except OSError as exc:  # DiskFull before the header, or the file refused
+                raise (_write_failure(part, exc, run) if isinstance(exc, DiskFull) else
+                       SolverError(f"cannot create {part}: {exc}")) from None
             writer.start()
         for w in run.warnings:
             log.warning(f"warning: {w}")
@@ -484,7 +520,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             complete = failure is None
             masses = pair_masses(lay)
             status = ("complete" if complete else
-                      f"interrupted at t = {run.ctx[L.CTX_T]:.6g} s"
+                      f"interrupted at t = {run.t_stored:.6g} s"
                       if isinstance(failure, KeyboardInterrupt) else f"failed: {failure}")
             try:
                 if writer.broken:

@@ -1,5 +1,6 @@
 """Study files of ``rattle sweep``: parsing, designs (grid, list, and the space-filling
-Latin hypercube, Sobol and Halton designs of ``scipy.stats.qmc``), ensembles, and the columns of the summary table.
+Latin hypercube, Sobol and Halton designs of ``scipy.stats.qmc``), ensembles, and the
+columns of the summary table.
 
 A study runs one base model many times with different parameter values, in parallel
 (dask.distributed, or a plain process pool), and keeps every run's rattle metrics in one

@@ -7,9 +7,10 @@ It needs the stepper's ``stepper_step``, ``stepper_dense_prep``, ``stepper_dense
 arrive as first-class function arguments (a call through a pointer), so that no model's
 code is compiled into the loop.
 
-``advance`` runs until the output buffers are nearly full, the end time is reached or it has
-taken ``ctx[CTX_STEP_BUDGET]`` steps, then returns to Python, which writes the chunk, checks
-the progress and advances the progress bar: no Python per step. ``wk[WK_WORST]`` counts, per
+``advance`` runs until the output buffers are nearly full, the end time is reached or the
+count of tried steps (over all calls) reaches ``ctx[CTX_STEP_BUDGET]``, then returns to
+Python, which writes the chunk, checks the progress, moves the budget on and advances the
+progress bar: no Python per step. ``wk[WK_WORST]`` counts, per
 state, the steps tried whose error that state dominated: the states that limit the step.
 It allocates nothing (the caller passes every work array) and is compiled without numba's
 reference counting and without the GIL, so a writer thread can store the previous chunk
@@ -314,7 +315,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
 
     last_rejected = False
-    budget = istat[ST_STEPS] + istat[ST_REJECTED] + int(ctx[CTX_STEP_BUDGET])
+    budget = int(ctx[CTX_STEP_BUDGET])  # absolute: Python moves it on at each yield
     while True:
         if t >= t_end - t_eps:
             status = STATUS_DONE

@@ -124,6 +124,20 @@ CASES = [
     Case("below absolute zero", "scenario:",
          "  oil: {type: oil, nu_40: 100 cSt, nu_100: 15 cSt, T_rho_ref: -300 degC}\n"
          "scenario:", L_SCEN, ["blocks.oil.T_rho_ref"]),
+    Case("null model parameter", "parameters: {k_shaft: 1000}", "parameters: {k_shaft: null}",
+         L_PARAMS, ["parameters.k_shaft", "null"]),
+    Case("a signal recorded twice", "scenario:", "record: [m.force, m.force]\nscenario:",
+         L_SCEN, ["record[1]", "twice"]),
+    Case("--set record twice", args=["--set", "record=[m.force, m.force]"],
+         words=["--set", "record[1]", "twice"]),
+    Case("too many samples: the line of t_end", "scenario: {t_end: 0.01}",
+         "scenario:\n  sample_rate: 1 kHz\n  t_end: 1e9", L_SCEN + 2,
+         ["scenario.t_end", "samples"]),
+    Case("too many samples from --set", args=["--set", "scenario.sample_rate=1e12"],
+         words=["--set", "scenario.sample_rate", "samples"]),
+    Case("fixed step beyond max_steps", command="run",
+         args=["--set", "solver.method=rk4", "--set", "solver.step=1e-11"],
+         words=["solver.step", "max_steps"]),
     # -- class 3: small inputs that would exhaust the machine ------------------------------
     Case("alias bomb", text=(
         "rattle: 1\n"
@@ -227,3 +241,32 @@ def test_the_speed_of_the_steady_body_moves_the_whole_steady_motion():
         assert moved[name] == pytest.approx(2 * w)
     alone = speeds(["initial.c.omega=5"])  # another body: its own DOF only
     assert alone["c"] == 5 and alone["a"] == pytest.approx(base["a"])
+
+
+def test_t_end_on_the_command_line_rescues_a_long_model(tmp_path, capsys):
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE.replace("{t_end: 0.01}", "{t_end: 1e6}"))
+    assert main(["validate", str(path)]) == 2  # the file alone: 1e9 samples
+    assert "--max-samples" in capsys.readouterr().err
+    assert main(["run", str(path), "--t-end", "0.01", "-o", str(tmp_path / "r.h5"),
+                 "--quiet"]) == 0
+
+
+@pytest.mark.parametrize("target", ["", "part folder"])
+def test_outputs_that_cannot_be_files(tmp_path, capsys, target):
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE)
+    if target == "part folder":
+        (tmp_path / "r.h5.part").mkdir()
+        target = str(tmp_path / "r.h5")
+    assert main(["run", str(path), "-o", target, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "-o:" in err and "Traceback" not in err
+
+
+def test_max_steps_caps_the_total(tmp_path, capsys):
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE)
+    assert main(["run", str(path), "-o", str(tmp_path / "r.h5"), "--quiet",
+                 "--set", "solver.max_steps=5"]) == 1  # it takes 10
+    assert "steps by t =" in capsys.readouterr().err

@@ -168,6 +168,15 @@ def test_a_full_disk_stops_the_run_with_a_readable_part(tmp_path):
     assert r.attrs["status"].startswith("failed: the disk is full")
 
 
+def test_a_disk_full_before_the_header_is_a_clear_error(tmp_path):
+    out = tmp_path / "full.h5"
+    proc = _rattle("run", DEMO, "-o", out, "--quiet", "--t-end", "0.05", limit_file=40_000)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    assert "disk is full" in err and "Traceback" not in err and "Segmentation" not in err
+    assert not out.exists() and not Path(f"{out}.lock").exists()
+
+
 # ---- class 6: run-time failures ----------------------------------------------------------
 
 def test_a_collapsed_step_fails_naming_time_and_state(tmp_path, capsys):
@@ -186,7 +195,10 @@ def test_ctrl_c_says_where_the_samples_are(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and str(part) in err and "Traceback" not in err
     r = _check_readable_part(part)
-    assert r.attrs["status"].startswith("interrupted at t =")
+    assert r.attrs["status"] == f"interrupted at t = {r.time[-1]:.6g} s"  # all it computed
+    for pair, ev in r.events.items():  # the counters count what the file holds
+        n_file = len(ev["time"])
+        assert ev["impacts_drive"] + ev["impacts_coast"] >= n_file - 1, pair
 
 
 # ---- class 4: a plugin kernel numba cannot compile ------------------------------------
