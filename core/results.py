@@ -19,8 +19,9 @@ file as one Dataset: ``rattle.load(path).to_xarray()``. Layout::
     /events/PAIR/flank      (m,) +1 drive flank, -1 coast flank
     /events/PAIR/velocity   (m,) m/s (rad/s for a backlash block), Xdot at the impact
                             attrs: impacts_drive, impacts_coast, time_contact_drive,
-                                   time_contact_coast (s), m_eq (kg; kg m^2 for a backlash: equivalent mass of
-                                   the pair, 1 / (R_a^2 / J_a + R_b^2 / J_b))
+                                   time_contact_coast (s), m_eq (equivalent mass of the
+                                   pair, 1 / (R_a^2 / J_a + R_b^2 / J_b), kg; kg m^2 for
+                                   a backlash block)
     /solver                 attrs: settings and statistics (steps, rejected, rhs_evaluations,
                                    events, wall_time, compile_time, cache)
     /model/yaml             the model file's text; attrs: overrides, plugins, plugin_files,
