@@ -539,6 +539,7 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
     if not isinstance(plugins, list):
         errs.add("'plugins' must be a list", data.line_of("plugins"), "plugins")
         plugins = []
+    registry.forget_plugins()  # this model's plugins only, not an earlier model's
     loaded = []
     for i, spec in enumerate(plugins):
         line = plugins.line_of(i) if hasattr(plugins, "line_of") else None

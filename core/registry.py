@@ -31,6 +31,7 @@ GROUP = "rattle.blocks"
 
 _registry = None  # name -> Block subclass
 _origin = {}  # name -> text saying where it came from
+_installed = {}  # name -> (class, origin) of an entry point (what a plugin may replace)
 
 
 def _entry_points():
@@ -50,6 +51,7 @@ def registry():
                 continue  # the same distribution seen twice (editable installs)
             try:
                 _register(ep.load(), ep.name, f"entry point {ep.value}")
+                _installed[ep.name] = (_registry[ep.name], _origin[ep.name])
             except Exception as exc:  # a broken plugin must not break the others
                 print(f"rattle: cannot load block {ep.name!r} ({ep.value}): {exc}", file=sys.stderr)
     return _registry
@@ -81,6 +83,20 @@ def _register(cls, name=None, origin=""):
 def _key(cls):
     """The same class imported twice (a plugin file loaded again) is not a replacement."""
     return (cls.__module__, cls.__qualname__)
+
+
+def forget_plugins():
+    """Drop the block types that model files' plugins registered (a replaced built-in gets
+    its installed class back). ``load_model`` calls it first, so that a model sees the
+    installed types and its own plugins only, never those of a model loaded before it in
+    the same process; types registered with :func:`register` stay."""
+    registry()
+    for name in [n for n, o in _origin.items() if o.startswith("plugin ")]:
+        if name in _installed:
+            _registry[name], _origin[name] = _installed[name]
+        else:
+            _registry.pop(name, None)
+            _origin.pop(name, None)
 
 
 def register(cls):

@@ -46,19 +46,26 @@ def _path(loader, key=None):
 
 
 def _construct_mapping(loader, node):
-    loader.flatten_mapping(node)
+    n_own = sum(1 for k, _ in node.value if k.tag != "tag:yaml.org,2002:merge")
+    loader.flatten_mapping(node)  # the merged (<<: *base) pairs first, then the own ones
+    n_merged = len(node.value) - n_own
     out = LineDict()
     out.line = node.start_mark.line + 1
     out._lines = {}
+    own = set()
     keys = loader.__dict__.setdefault("_keys", [])
-    for key_node, value_node in node.value:
+    for i, (key_node, value_node) in enumerate(node.value):
         key = loader.construct_object(key_node, deep=True)
         if not isinstance(key, (str, int, float)) or isinstance(key, bool):
             raise ModelError(f"a key must be a name (or a number), not {type(key).__name__} "
                              f"{key!r}", *_where(loader, key_node), _path(loader))
-        if key in out:
+        if key in out and i < n_merged:
+            continue  # merged twice (<<: [*a, *b]): the first one holds, as in YAML
+        if key in own:
             raise ModelError(f"duplicate key {key!r}", *_where(loader, key_node),
                              _path(loader, key))
+        if i >= n_merged:
+            own.add(key)  # an own key may override a merged one: YAML's merge rule
         keys.append(key)
         try:
             out[key] = loader.construct_object(value_node, deep=True)

@@ -270,3 +270,13 @@ def test_max_steps_caps_the_total(tmp_path, capsys):
     assert main(["run", str(path), "-o", str(tmp_path / "r.h5"), "--quiet",
                  "--set", "solver.max_steps=5"]) == 1  # it takes 10
     assert "steps by t =" in capsys.readouterr().err
+
+
+def test_yaml_merge_keys_may_be_overridden_but_own_keys_not_repeated():
+    from rattle.core.errors import ModelError
+    from rattle.core.yamlio import load_text
+
+    data = load_text("base: &b {type: inertia, J: 1}\nx:\n  <<: *b\n  J: 2\n", "m.yaml")
+    assert data["x"] == {"type": "inertia", "J": 2} and data["x"].line_of("J") == 4
+    with pytest.raises(ModelError, match="m.yaml:4: x.J: duplicate key 'J'"):
+        load_text("base: &b {type: inertia, J: 1}\nx:\n  J: 2\n  J: 3\n", "m.yaml")

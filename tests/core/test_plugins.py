@@ -59,3 +59,18 @@ def test_builtin_blocks_are_entry_points():
         assert registry.get(name) is not None
         doc = registry.get(name).describe()
         assert name in doc
+
+
+def test_a_replaced_builtin_does_not_leak_into_the_next_model(tmp_path):
+    """A plugin that replaces 'inertia' (with replaces = 'inertia') serves its own model;
+    the next model loaded in the same process, without the plugin, gets the built-in."""
+    plugin = tmp_path / "repl.py"
+    plugin.write_text(
+        "from rattle.blocks.bodies import Inertia\n\n"
+        "class MyInertia(Inertia):\n    name = 'inertia'\n    replaces = 'inertia'\n")
+    from rattle.blocks.bodies import Inertia
+
+    first = model_from(f"rattle: 1\nplugins: [{plugin}]\nblocks:\n  w: {{type: inertia, J: 1}}\n")
+    assert first.blocks["w"].cls.__name__ == "MyInertia" and first.plugins
+    second = model_from("rattle: 1\nblocks:\n  w: {type: inertia, J: 1}\n")
+    assert second.blocks["w"].cls is Inertia and not second.plugins
