@@ -80,16 +80,27 @@ def run_metrics(result, patterns=None):
     return out
 
 
+#: metric units of a pair whose clearance is an angle (``clearance_unit = "rad"``, e.g. the
+#: backlash block): its X is in rad, its force a torque
+ANGULAR_METRIC_UNITS = {**METRIC_UNITS, "v_impact_mean": "rad/s", "v_impact_max": "rad/s",
+                        "v_impact_rms": "rad/s", "force_peak": "N*m", "force_rms": "N*m",
+                        "force_std": "N*m", "impulse_per_impact": "N*m*s"}
+
+
 def metric_units(result):
     """SI unit of each metric name that :func:`run_metrics` gives for this result."""
     lay = result.layout
+    angular = {lay.kernels[i].name for i in lay.clearances
+               if lay.kernels[i].spec.cls.clearance_unit == "rad"}
     units = {}
     for name in run_metrics(result):
+        pair, _, metric = name.rpartition(".")
         if name.startswith("final.") and name[6:] in lay.state_names:
             # (a block may itself be called "final", e.g. the final-drive mesh)
             units[name] = lay.state_units[lay.state_names.index(name[6:])]
         else:
-            units[name] = METRIC_UNITS.get(name.rpartition(".")[2], "")
+            table = ANGULAR_METRIC_UNITS if pair in angular else METRIC_UNITS
+            units[name] = table.get(metric, "")
     return units
 
 

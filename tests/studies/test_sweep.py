@@ -408,3 +408,21 @@ def test_without_dask_a_process_pool_runs_the_study(folder, monkeypatch):
     res = run_study(load_study(path), folder / "nodask.h5", workers=1)
     assert res.runner == "process pool, 1 worker" and sorted(res.executed) == [0, 1]
     assert list(load_summary(folder / "nodask.h5")["status"]) == ["ok", "ok"]
+
+
+def test_metric_units_of_an_angular_backlash_pair():
+    """A backlash block's clearance is an angle: its impact velocities are rad/s."""
+    from conftest import run_text
+    from rattle.studies.execution import metric_units
+
+    res = run_text("""
+    rattle: 1
+    blocks:
+      a: {type: inertia, J: 0.01}
+      b: {type: inertia, J: 0.002}
+      gap: {type: backlash, c: 1e4, d: 0.1, b: 0.01, connect: {a: a, b: b}}
+      drive: {type: torque_source, torque: 1, connect: {flange: a}}
+    scenario: {t_end: 0.05}
+    """)
+    units = metric_units(res)
+    assert units["gap.v_impact_max"] == "rad/s" and units["gap.impact_rate"] == "1/s"
