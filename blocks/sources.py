@@ -92,13 +92,16 @@ class TorqueSource(Block):
     outputs = (Output("torque", "N*m", "applied torque T"),)
     kernel = torque_source_kernel
 
+    #: units of the tables' speed column (speed_table) and value column
+    speed_unit, value_unit = "rad/s", "N*m"
+
     @classmethod
     def resolve(cls, values):
         if values["mode"] != "constant":
             if values.get("table") is None:
                 raise ParamError("table", f"mode {values['mode']} needs a table")
-            x_unit = "s" if values["mode"] == "time_table" else "rad/s"
-            xs, ys = parse_table(values["table"], x_unit, "N*m", "table")
+            x_unit = "s" if values["mode"] == "time_table" else cls.speed_unit
+            xs, ys = parse_table(values["table"], x_unit, cls.value_unit, "table")
             values = dict(values, _x=xs, _y=ys)
         return values
 
@@ -132,15 +135,7 @@ class ForceSource(TorqueSource):
     outputs = (Output("force", "N", "applied force F"),)
     kernel = torque_source_kernel  # the same law: +F on the port body, power F v
 
-    @classmethod
-    def resolve(cls, values):
-        if values["mode"] != "constant":
-            if values.get("table") is None:
-                raise ParamError("table", f"mode {values['mode']} needs a table")
-            x_unit = "s" if values["mode"] == "time_table" else "m/s"
-            xs, ys = parse_table(values["table"], x_unit, "N", "table")
-            values = dict(values, _x=xs, _y=ys)
-        return values
+    speed_unit, value_unit = "m/s", "N"  # of its tables (resolve: TorqueSource's)
 
     @classmethod
     def pack(cls, values):
