@@ -4,6 +4,7 @@
     rattle validate MODEL [--set ...]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
+    rattle modes MODEL [--set ...] [--at SPEED] [-o OUT.h5]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
                  [--no-dask] [--max-runs N]
@@ -181,6 +182,29 @@ def cmd_blocks(args):
     return 0
 
 
+def cmd_modes(args):
+    """``rattle modes``: linear modes about the operating point; a table, -o an HDF5 group."""
+    from .core.units import to_si
+    from .post.modes import analyse, table, write_h5
+
+    if args.output is not None:
+        from .core.outpath import check_output
+
+        check_output(args.output)
+    at = None
+    if args.at is not None:
+        try:
+            at = to_si(args.at, "rad/s")
+        except ValueError as exc:
+            raise ModelError(str(exc), "--at", None, "at") from None
+    res = analyse(_load(args), at=at)
+    print(table(res))
+    if args.output is not None:
+        write_h5(res, args.output)
+        print(f"written: {args.output} (group /modes)")
+    return 0
+
+
 def block_reference(reg):
     """docs/blocks.md: every built-in block type as ``rattle blocks NAME`` documents it."""
     from .core import registry
@@ -290,6 +314,16 @@ def build_parser():
     p.add_argument("--markdown", action="store_true",
                    help="print the reference of every built-in block (docs/blocks.md)")
     p.set_defaults(func=cmd_blocks)
+
+    p = sub.add_parser("modes", help="natural frequencies, damping and mode shapes about "
+                                     "the operating point (linearised model)")
+    p.add_argument("model")
+    p.add_argument("--at", metavar="SPEED",
+                   help="speed of the steady motion (initial.steady), e.g. 2000rpm")
+    p.add_argument("-o", "--output", metavar="OUT.h5",
+                   help="also write the modes to this HDF5 file (group /modes)")
+    add_set(p)
+    p.set_defaults(func=cmd_modes)
 
     from .studies.sweep import add_parser as add_sweep_parser
 

@@ -1,0 +1,331 @@
+"""Linear modes of a model about an operating point (``rattle modes``).
+
+Linearisation. The compiled right-hand side ``ydot = f(t, y)`` is differentiated by central
+differences about the operating point y0 (by default the model's initial state: with
+``initial.steady`` the kinematic steady motion; ``at`` sets the speed of that motion):
+
+    A[:, i] = (f(y0 + h_i e_i) - f(y0 - h_i e_i)) / (2 h_i)
+
+over the dynamic states only (positions, velocities, the blocks' internal states); the two
+energy-ledger states are integrals, not dynamics, and are left out. The step of state i is
+
+    h_i = sqrt(eps) * max(|y0_i|, scale_i)   (eps = 2.2e-16, sqrt(eps) = 1.5e-8)
+
+with ``scale_i`` = 1e-3 rad (or m) for a position, 1 rad/s (or m/s) for a velocity and the
+block's nominal scale (``State.scale``) for an internal state. For a linear model the
+central difference has no truncation error and the Jacobian is exact to rounding; the
+rounding error of column i is about eps |f| / h_i, so the floor of the scale is chosen
+well above the static twists and speeds' rounding (1e-3 rad: a 100 N m preload on a
+1e5 N m/rad shaft still gives 1e-8 relative), and well below any backlash gap (the step,
+1.5e-11 rad, must not reach the next kink of a dead zone). The divisor is the step as
+represented, (y0_i + h_i) - (y0_i - h_i).
+
+Nonlinear elements are linearised where they are: a backlash mesh in its gap has no
+stiffness (only its gap damping), in contact its full stiffness k; exactly on a flank the
+central difference straddles the kink and gives k / 2 (reported as "on a flank"). Friction
+(sign of a relative speed) at zero relative speed is likewise straddled. The contact state
+of every clearance element at the operating point is reported.
+
+Eigen-analysis (numpy.linalg.eig of A). A complex pair lambda = -zeta w_n +- i w_d gives
+f_d = |Im lambda| / 2 pi, f_n = |lambda| / 2 pi, zeta = -Re lambda / |lambda|. An eigenvalue
+with |lambda| <= zero_tol * max |lambda| (default 1e-6) is a rigid-body mode (zero
+frequency: a free-free chain has a double zero, a Jordan block, which eig splits by about
+sqrt(eps |A|)); any other real eigenvalue an overdamped or first-order mode (listed with its
+time constant -1 / lambda). Mode shape: the position part of the eigenvector (per DOF),
+divided by its component of largest modulus (that component is 1).
+
+Energy fractions of a mode. Kinetic energy per DOF 1/2 J_i |lambda q_i|^2: fractions
+J_i |q_i|^2 / sum_j J_j |q_j|^2. Strain energy per coupling block, for the block types
+covered (``STRAIN_BLOCKS``): spring_damper 1/2 k |theta_a - theta_b|^2, gear_mesh
+1/2 k |R_a theta_a - R_b theta_b|^2 when its contact is closed at the operating point (0 in
+the gap); fractions over those blocks. Other elastic blocks (clutch damper, tires,
+synchronisers, plugins) are not counted: the strain fractions are over the covered blocks
+only, and ``strain_blocks`` names them.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from ..core.block import ROT
+from ..core.codegen import compile_system
+from ..core.errors import ModelError
+from ..core.run import prepare
+from ..core.system import initial_state, initial_work
+
+SQRT_EPS = math.sqrt(np.finfo(float).eps)
+POSITION_SCALE = 1e-3  # rad or m
+SPEED_SCALE = 1.0  # rad/s or m/s
+ZERO_TOL = 1e-6
+STRAIN_BLOCKS = ("spring_damper", "gear_mesh")
+
+
+@dataclass
+class Modes:
+    """The modal analysis of a model at one operating point (see the module docstring)."""
+
+    model: object
+    layout: object
+    y0: np.ndarray  # operating point (all states, ledger included)
+    A: np.ndarray  # Jacobian over the dynamic states
+    state_names: list  # of the dynamic states
+    steps: np.ndarray  # the difference step of each dynamic state
+    eigenvalues: np.ndarray  # all, as eig returns them
+    dof_names: list
+    # oscillatory modes (one per complex pair, Im > 0), by increasing f_n
+    lam: np.ndarray
+    f_n: np.ndarray  # Hz
+    f_d: np.ndarray  # Hz
+    zeta: np.ndarray
+    shapes: np.ndarray  # (mode, dof) complex, max |.| = 1
+    kinetic: np.ndarray  # (mode, dof) fractions
+    strain: np.ndarray  # (mode, covered block) fractions (nan where no strain energy)
+    strain_blocks: list
+    rigid: np.ndarray  # eigenvalues counted as zero
+    real: np.ndarray  # other real eigenvalues (1/s)
+    contacts: dict = field(default_factory=dict)  # clearance element -> description
+    speed: tuple = None  # (body, omega rad/s) of the steady motion, if any
+
+    def dominant_dof(self, m):
+        return self.dof_names[int(np.argmax(self.kinetic[m]))]
+
+    def dominant_block(self, m):
+        row = self.strain[m]
+        if not self.strain_blocks or not np.any(np.isfinite(row)) or np.nansum(row) == 0:
+            return "-"
+        return self.strain_blocks[int(np.nanargmax(row))]
+
+
+def operating_point(model, at=None):
+    """Set the speed of the model's steady motion to ``at`` (rad/s); None leaves it."""
+    if at is None:
+        return
+    steady = model.initial.get("steady")
+    if not steady:
+        raise ModelError("--at needs a model with initial.steady (the speed it sets is that "
+                         "of the steady motion)", model.file, None, "initial.steady")
+    body = steady[0]
+    explicit = model.initial.get(body)
+    if isinstance(explicit, dict) and "omega" in explicit:  # it would override the speed
+        model.initial[body] = {k: v for k, v in explicit.items() if k != "omega"}
+    model.initial["steady"] = (body, float(at))
+
+
+def steps(lay, y0):
+    """The central-difference step of each dynamic state (see the module docstring)."""
+    n = lay.ledger
+    scale = np.empty(n)
+    scale[:lay.ndof] = POSITION_SCALE
+    scale[lay.ndof:2 * lay.ndof] = SPEED_SCALE
+    for kb in lay.kernels:
+        for j, st in enumerate(kb.states):
+            scale[kb.x_off + j] = st.scale if st.scale > 0 else 1.0
+    return SQRT_EPS * np.maximum(np.abs(y0[:n]), scale)
+
+
+def jacobian(lay, mod, y0, t=0.0):
+    """(A, steps): d(ydot)/dy over the dynamic states by central differences."""
+    n = lay.ledger
+    h = steps(lay, y0)
+    p = lay.p.copy()
+    W0 = initial_work(lay)
+    A = np.empty((n, n))
+    yp = np.array(y0, dtype=float)
+    dp = np.zeros(lay.n_states)
+    dm = np.zeros(lay.n_states)
+    for i in range(n):
+        yi = y0[i]
+        hi_p = (yi + h[i]) - yi
+        yp[i] = yi + hi_p
+        _call(lay, mod, t, yp, p, dp, W0)
+        yp[i] = yi - hi_p
+        _call(lay, mod, t, yp, p, dm, W0)
+        yp[i] = yi
+        A[:, i] = (dp[:n] - dm[:n]) / (2.0 * hi_p)
+    return A, h
+
+
+def _call(lay, mod, t, y, p, dy, W0):
+    W = W0.copy()
+    dy[:] = 0.0
+    mod.rhs(t, y, p, dy, W, lay.ix)
+    if W[-1] != 0.0:
+        kb = lay.kernels[int(W[-1]) - 1]
+        raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file)
+    return W
+
+
+def contact_states(lay, mod, y0, t=0.0):
+    """{clearance element: 'closed (drive flank)' | 'closed (coast flank)' | 'open (gap)' |
+    'on a flank' | 'closed (no backlash)'} at the operating point."""
+    ncl = len(lay.clearances)
+    if not ncl:
+        return {}
+    W = _call(lay, mod, t, np.array(y0, dtype=float), lay.p.copy(), np.zeros(lay.n_states),
+              initial_work(lay))
+    X, V, H = np.zeros(ncl), np.zeros(ncl), np.zeros(ncl)
+    mod.clearances(t, np.array(y0, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
+    out = {}
+    for c, i in enumerate(lay.clearances):
+        name = lay.kernels[i].name
+        x, half = X[c], H[c]
+        tol = 1e-9 * max(half, abs(x), 1e-12)
+        if half == 0.0:
+            out[name] = "closed (no backlash)"
+        elif abs(abs(x) - half) <= tol:
+            out[name] = "on a flank (linearised at half its stiffness)"
+        elif abs(x) > half:
+            out[name] = "closed (drive flank)" if x > 0 else "closed (coast flank)"
+        else:
+            out[name] = "open (gap)"
+    return out
+
+
+def analyse(model, at=None, zero_tol=ZERO_TOL, t=None):
+    """The :class:`Modes` of ``model`` at its initial state (``at``: steady speed, rad/s)."""
+    operating_point(model, at)
+    lay, mod = prepare(model)
+    compile_system(mod)
+    if t is None:
+        t = float(model.scenario.get("t_start", 0.0)) if hasattr(model, "scenario") else 0.0
+    y0 = initial_state(lay)
+    A, h = jacobian(lay, mod, y0, t)
+    contacts = contact_states(lay, mod, y0, t)
+    return modes_of(model, lay, y0, A, h, contacts, zero_tol)
+
+
+def modes_of(model, lay, y0, A, h, contacts=None, zero_tol=ZERO_TOL):
+    ndof = lay.ndof
+    lam, vec = np.linalg.eig(A) if A.size else (np.zeros(0, complex), np.zeros((0, 0)))
+    big = float(np.max(np.abs(lam))) if lam.size else 0.0
+    zero = np.abs(lam) <= zero_tol * big
+    osc = (~zero) & (lam.imag > zero_tol * big)
+    real = (~zero) & (np.abs(lam.imag) <= zero_tol * big)
+    order = np.nonzero(osc)[0]
+    order = order[np.argsort(np.abs(lam[order]))]
+    L = lam[order]
+    shapes = vec[:ndof, order].T.copy()  # (mode, dof)
+    for m in range(len(order)):
+        j = int(np.argmax(np.abs(shapes[m])))
+        shapes[m] /= shapes[m, j]
+    J = np.array([d.inertia for d in lay.dofs])
+    ke = J * np.abs(shapes) ** 2
+    kinetic = ke / ke.sum(axis=1, keepdims=True) if len(order) else ke
+    covered, strain = _strain(lay, y0, shapes, contacts or {})
+    steady = model.initial.get("steady")
+    return Modes(
+        model=model, layout=lay, y0=y0, A=A, state_names=lay.state_names[:lay.ledger],
+        steps=h, eigenvalues=lam, dof_names=[d.name for d in lay.dofs], lam=L,
+        f_n=np.abs(L) / (2 * np.pi), f_d=np.abs(L.imag) / (2 * np.pi),
+        zeta=-L.real / np.abs(L), shapes=shapes, kinetic=kinetic, strain=strain,
+        strain_blocks=covered, rigid=lam[zero], real=np.sort(lam[real].real),
+        contacts=contacts or {}, speed=tuple(steady) if steady else None)
+
+
+def _strain(lay, y0, shapes, contacts):
+    """(covered block names, (mode, block) strain-energy fractions)."""
+    names, rows = [], []
+    nm = shapes.shape[0]
+
+    def body_theta(bi):
+        d = lay.body_dof[bi]
+        return lay.body_ratio[bi] * shapes[:, d] if d >= 0 else np.zeros(nm, complex)
+
+    for kb in lay.kernels:
+        typ = kb.spec.cls.name
+        if typ not in STRAIN_BLOCKS:
+            continue
+        v = kb.spec.values
+        ta, tb = body_theta(kb.ports[0]), body_theta(kb.ports[1])
+        if typ == "spring_damper":
+            e = 0.5 * v["k"] * np.abs(ta - tb) ** 2
+        else:
+            closed = not contacts.get(kb.name, "closed").startswith("open")
+            k = v["k"] if closed else 0.0
+            e = 0.5 * k * np.abs(v["base_radius_a"] * ta - v["base_radius_b"] * tb) ** 2
+        names.append(kb.name)
+        rows.append(e)
+    if not names:
+        return [], np.zeros((nm, 0))
+    E = np.array(rows).T  # (mode, block)
+    tot = E.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(tot > 0, E / np.where(tot > 0, tot, 1.0), np.nan)
+    return names, frac
+
+
+def table(res):
+    """The text table of ``rattle modes``."""
+    lines = [f"model {res.model.name}: {len(res.dof_names)} degrees of freedom, "
+             f"{len(res.state_names)} dynamic states"]
+    if res.speed:
+        b, w = res.speed
+        lines.append(f"operating point: steady motion, {b} at {w:.6g} rad/s "
+                     f"({w * 30 / math.pi:.1f} rpm)")
+    else:
+        lines.append("operating point: the model's initial state")
+    if res.contacts:
+        lines.append("clearance elements at the operating point:")
+        for n, s in res.contacts.items():
+            lines.append(f"  {n:<18} {s}")
+    lines.append(f"{'mode':>4}  {'f_n Hz':>12}  {'f_d Hz':>12}  {'zeta':>10}  "
+                 f"{'dominant DOF (kinetic)':<24}  dominant block (strain)")
+    for m in range(len(res.lam)):
+        db = res.dominant_block(m)
+        if db != "-":
+            db += f" ({res.strain[m, res.strain_blocks.index(db)]:.0%})"
+        dd = res.dominant_dof(m)
+        dd += f" ({res.kinetic[m, res.dof_names.index(dd)]:.0%})"
+        lines.append(f"{m + 1:>4}  {res.f_n[m]:12.6g}  {res.f_d[m]:12.6g}  "
+                     f"{res.zeta[m]:10.4g}  {dd:<24}  {db}")
+    lines.append(f"rigid-body (zero) eigenvalues: {len(res.rigid)}")
+    if len(res.real):
+        lines.append("real (overdamped / first-order) eigenvalues, time constant:")
+        for r in res.real:
+            tau = -1.0 / r if r != 0 else math.inf
+            lines.append(f"  {r:12.6g} 1/s  tau = {tau:.6g} s")
+    lines.append(f"strain energy counted in: {', '.join(res.strain_blocks) or 'no block'} "
+                 f"(types {', '.join(STRAIN_BLOCKS)}; others not covered)")
+    return "\n".join(lines)
+
+
+def write_h5(res, path, group="modes"):
+    """Write the modes to ``path`` (HDF5), group ``group``, with units attributes."""
+    import h5py
+
+    def ds(g, name, data, unit, doc):
+        d = g.create_dataset(name, data=data)
+        d.attrs["unit"] = unit
+        d.attrs["description"] = doc
+        return d
+
+    str_t = h5py.string_dtype()
+    with h5py.File(path, "a") as f:
+        if group in f:
+            del f[group]
+        g = f.create_group(group)
+        g.attrs["model"] = str(res.model.name)
+        if res.speed:
+            g.attrs["steady_body"] = res.speed[0]
+            g.attrs["steady_omega"] = res.speed[1]
+        ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency |lambda| / 2 pi")
+        ds(g, "f_d", res.f_d, "Hz", "damped natural frequency |Im lambda| / 2 pi")
+        ds(g, "zeta", res.zeta, "1", "damping ratio -Re lambda / |lambda|")
+        ds(g, "eigenvalue_real", res.lam.real, "1/s", "Re lambda of each mode")
+        ds(g, "eigenvalue_imag", res.lam.imag, "rad/s", "Im lambda of each mode")
+        ds(g, "shapes_real", res.shapes.real, "1",
+           "mode shape (mode, dof): position part of the eigenvector, max |.| = 1")
+        ds(g, "shapes_imag", res.shapes.imag, "1", "imaginary part of the mode shapes")
+        ds(g, "kinetic_fraction", res.kinetic, "1", "kinetic energy fraction (mode, dof)")
+        ds(g, "strain_fraction", res.strain, "1",
+           "strain energy fraction (mode, block) over the covered blocks")
+        ds(g, "rigid_eigenvalues", np.abs(res.rigid), "1/s",
+           "|lambda| of the eigenvalues counted as zero (rigid-body modes)")
+        ds(g, "real_eigenvalues", res.real, "1/s", "other real eigenvalues")
+        ds(g, "jacobian", res.A, "1/s", "A = d(ydot)/dy over the dynamic states")
+        g.create_dataset("dofs", data=np.array(res.dof_names, dtype=object), dtype=str_t)
+        g.create_dataset("blocks", data=np.array(res.strain_blocks, dtype=object), dtype=str_t)
+        g.create_dataset("states", data=np.array(res.state_names, dtype=object), dtype=str_t)
+        c = g.create_group("contacts")
+        for n, s in res.contacts.items():
+            c.attrs[n] = s
