@@ -295,8 +295,8 @@ def write_h5(res, path, group="modes"):
 
     def ds(g, name, data, unit, doc):
         d = g.create_dataset(name, data=data)
-        d.attrs["unit"] = unit
-        d.attrs["description"] = doc
+        d.attrs["units"] = unit.replace("*", " ")  # CF, as the result files
+        d.attrs["long_name"] = doc
         return d
 
     str_t = h5py.string_dtype()

@@ -209,9 +209,9 @@ def test_cli_modes_table_and_hdf5(tmp_path, capsys):
     w = math.sqrt(1e8 * (0.02**2 / 2.0e-4 + 0.05**2 / 1.5e-3))
     with h5py.File(out, "r") as f:
         g = f["modes"]
-        assert g["f_n"].attrs["unit"] == "Hz"
+        assert g["f_n"].attrs["units"] == "Hz"
         assert g["f_n"][0] == pytest.approx(w / (2 * np.pi), rel=1e-9)
-        assert g["zeta"].attrs["unit"] == "1"
+        assert g["zeta"].attrs["units"] == "1"
         assert g["shapes_real"].shape == (1, 2)
         assert list(g["dofs"].asstr()[()]) == ["p", "w"]
         assert g["contacts"].attrs["m"] == "closed (no backlash)"
