@@ -200,7 +200,10 @@ def cmd_modes(args):
     res = analyse(_load(args), at=at)
     print(table(res))
     if args.output is not None:
-        write_h5(res, args.output)
+        try:
+            write_h5(res, args.output)
+        except OSError as exc:  # not an HDF5 file, read-only, a full disk
+            raise ModelError(f"cannot write {args.output!r}: {exc}", "-o") from None
         print(f"written: {args.output} (group /modes)")
     return 0
 

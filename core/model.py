@@ -519,6 +519,11 @@ def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MA
 
     ``max_samples``: the most samples a run may write (None: no limit), checked with
     ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``)."""
+    with registry.LOCK:  # its plugins and block types, consistent against other threads
+        return _load_model(path, text, overrides, filename, max_samples, t_end)
+
+
+def _load_model(path, text, overrides, filename, max_samples, t_end):
     if text is None:
         path = Path(path)
         text = read_text(path, "model")

@@ -21,6 +21,7 @@ import importlib
 import importlib.util
 import inspect
 import sys
+import threading
 from importlib import metadata
 from pathlib import Path
 
@@ -32,6 +33,10 @@ GROUP = "rattle.blocks"
 _registry = None  # name -> Block subclass
 _origin = {}  # name -> text saying where it came from
 _installed = {}  # name -> (class, origin) of an entry point (what a plugin may replace)
+_registered = {}  # name -> (class, origin) of a type added with register()
+#: held by load_model while it forgets and loads plugins and resolves its block types, so
+#: that threads loading models at once (a dask worker's threads) see consistent types
+LOCK = threading.RLock()
 
 
 def _entry_points():
@@ -92,7 +97,9 @@ def forget_plugins():
     the same process; types registered with :func:`register` stay."""
     registry()
     for name in [n for n, o in _origin.items() if o.startswith("plugin ")]:
-        if name in _installed:
+        if name in _registered:
+            _registry[name], _origin[name] = _registered[name]
+        elif name in _installed:
             _registry[name], _origin[name] = _installed[name]
         else:
             _registry.pop(name, None)
@@ -102,7 +109,9 @@ def forget_plugins():
 def register(cls):
     """Register a block class at run time (usable as a decorator)."""
     registry()
-    return _register(cls, cls.name, f"module {cls.__module__}")
+    out = _register(cls, cls.name, f"module {cls.__module__}")
+    _registered[cls.name] = (cls, _origin[cls.name])
+    return out
 
 
 def get(name):

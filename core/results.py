@@ -81,7 +81,7 @@ class DiskFull(OSError):
 _BROKEN = []
 
 
-#: room needed for a result file's header (datasets, attributes, the model's text), bytes
+#: room needed for a result file's header (datasets, attributes) besides the model's text
 HEADER_RESERVE = 256 * 1024
 
 
@@ -161,6 +161,7 @@ class ResultWriter:
         import h5py
 
         self.path = path
+        self._last_seq = -1
         self.write_time = 0.0
         self.error = None
         self._queue = None
@@ -169,7 +170,8 @@ class ResultWriter:
         # of extensible datasets were seen to pile up far beyond it (the RSS grew with the
         # run's length): a cache of four chunks per dataset keeps the memory flat
         folder = os.path.dirname(os.path.abspath(path))
-        if _room(folder, None) < HEADER_RESERVE + CLOSE_RESERVE:  # before HDF5 sees a byte
+        header = HEADER_RESERVE + 2 * len(model.text.encode())  # the model's text is in it
+        if _room(folder, None) < header + CLOSE_RESERVE:  # before HDF5 sees a byte
             raise DiskFull(f"no room for the file's header ({_room(folder, None) / 1e6:.2f} "
                            f"MB left on the disk or under the file-size limit)")
         self.f = h5py.File(path, "w", rdcc_nbytes=4 * 8 * max(16, chunk), rdcc_w0=1.0)
@@ -305,17 +307,21 @@ class ResultWriter:
                 self.error = exc
             self.write_time += time.perf_counter() - t0
 
-    def submit(self, samples, events):
+    def submit(self, samples, events, seq=None):
         """Queue one chunk: ``samples`` = (t, states, signals), ``events`` = (t, pair, flank,
-        velocity); the arrays must not be reused by the caller (pass copies)."""
+        velocity); the arrays must not be reused by the caller (pass copies). ``seq``: the
+        chunk's number; a number already taken is ignored (a Ctrl-C may make the caller
+        hand the same chunk again)."""
+        if seq is not None and seq <= self._last_seq:
+            return
         if self._thread is None:
             t0 = time.perf_counter()
             self.write_chunk(samples, events)
             self.write_time += time.perf_counter() - t0
-            return
-        if self.error is not None:
-            return  # the writer failed: the main thread reports it and stops the run
-        self._queue.put((samples, events))
+        elif self.error is None:  # else the main thread reports it and stops the run
+            self._queue.put((samples, events))  # a Ctrl-C in a blocked put: not yet taken
+        if seq is not None:
+            self._last_seq = seq
 
     def drain(self):
         """Wait until every queued chunk is written; return the writer's error, or None."""
@@ -383,6 +389,9 @@ class ResultWriter:
                 tail_error = exc
                 complete = False
                 status = f"failed: {exc}"
+            except Exception as exc:  # HDF5 itself failed: touch the file no more
+                self.error = exc
+                raise
         f = self.f
         sg = f.require_group("solver")
         for k, v in solver_attrs.items():

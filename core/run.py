@@ -333,21 +333,28 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
     bar = _progress_bar(model, t0, t1) if progress else None
     t_solve = 0.0
 
-    handed = []  # the chunk being handed over: kept until the writer has it
+    handed = []  # [number, chunk, kept]: the chunk being handed over, until the writer has it
+    taken = [0]  # chunks taken from the loop's buffers so far
 
     def store():
         """Hand the chunk in the buffers (or one a Ctrl-C cut short) to the writer and the
-        kept lists; the writer's error, or None."""
+        kept lists, each exactly once (the writer ignores a chunk number it has); the
+        writer's error, or None."""
         if not handed:
-            handed.append(run.take_chunk())
-            samples, evs = handed[0]
+            handed.append([taken[0], run.take_chunk(), False])
+            taken[0] += 1
+        seq, (samples, evs), kept = handed[0]
+        if not kept:
+            new = [[] for _ in events]
+            for t_ev, pair, flank, v in zip(*evs):
+                new[pair].append((t_ev, flank, v))
             if keep_signals:
                 chunks.append(samples if keep_states else (samples[0], None, samples[2]))
-            for t_ev, pair, flank, v in zip(*evs):
-                events[pair].append((t_ev, flank, v))
-        samples, evs = handed[0]
+            for pair, rows in enumerate(new):
+                events[pair].extend(rows)
+            handed[0][2] = True
         if writer:
-            writer.submit(samples, evs)
+            writer.submit(samples, evs, seq=seq)
         handed.clear()
         if len(samples[0]):
             run.t_stored = float(samples[0][-1])

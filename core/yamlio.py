@@ -45,27 +45,47 @@ def _path(loader, key=None):
     return ".".join(parts + ([str(key)] if key is not None else [])) or None
 
 
+_MERGE = "tag:yaml.org,2002:merge"
+
+
+def _own_keys(loader, node):
+    """The ids of the key nodes written in ``node`` itself (not merged in with ``<<``),
+    remembered before PyYAML's flatten_mapping rewrites an anchored node in place."""
+    own = loader.__dict__.setdefault("_own", {})
+    if id(node) not in own:
+        own[id(node)] = {id(k) for k, _ in node.value if k.tag != _MERGE}
+    return own[id(node)]
+
+
 def _construct_mapping(loader, node):
-    n_own = sum(1 for k, _ in node.value if k.tag != "tag:yaml.org,2002:merge")
-    loader.flatten_mapping(node)  # the merged (<<: *base) pairs first, then the own ones
-    n_merged = len(node.value) - n_own
+    """YAML's merge rule (``<<: *base``, ``<<: [*a, *b]``): flatten_mapping lists the
+    merged pairs first, in the order that makes the first listed mapping win, then the
+    node's own pairs; assigning them in that order gives the rule. A key repeated among the
+    node's own pairs is an error that names its full path."""
+    own_ids = _own_keys(loader, node)
+    for _, value in node.value:  # merged mappings keep their own keys' record too
+        if isinstance(value, yaml.MappingNode):
+            _own_keys(loader, value)
+        elif isinstance(value, yaml.SequenceNode):
+            for sub in value.value:
+                if isinstance(sub, yaml.MappingNode):
+                    _own_keys(loader, sub)
+    loader.flatten_mapping(node)
     out = LineDict()
     out.line = node.start_mark.line + 1
     out._lines = {}
-    own = set()
+    seen_own = set()
     keys = loader.__dict__.setdefault("_keys", [])
-    for i, (key_node, value_node) in enumerate(node.value):
+    for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=True)
         if not isinstance(key, (str, int, float)) or isinstance(key, bool):
             raise ModelError(f"a key must be a name (or a number), not {type(key).__name__} "
                              f"{key!r}", *_where(loader, key_node), _path(loader))
-        if key in out and i < n_merged:
-            continue  # merged twice (<<: [*a, *b]): the first one holds, as in YAML
-        if key in own:
-            raise ModelError(f"duplicate key {key!r}", *_where(loader, key_node),
-                             _path(loader, key))
-        if i >= n_merged:
-            own.add(key)  # an own key may override a merged one: YAML's merge rule
+        if id(key_node) in own_ids:
+            if key in seen_own:
+                raise ModelError(f"duplicate key {key!r}", *_where(loader, key_node),
+                                 _path(loader, key))
+            seen_own.add(key)
         keys.append(key)
         try:
             out[key] = loader.construct_object(value_node, deep=True)

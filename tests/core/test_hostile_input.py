@@ -280,3 +280,16 @@ def test_yaml_merge_keys_may_be_overridden_but_own_keys_not_repeated():
     assert data["x"] == {"type": "inertia", "J": 2} and data["x"].line_of("J") == 4
     with pytest.raises(ModelError, match="m.yaml:4: x.J: duplicate key 'J'"):
         load_text("base: &b {type: inertia, J: 1}\nx:\n  J: 2\n  J: 3\n", "m.yaml")
+
+
+@pytest.mark.parametrize("text", [
+    "a: &a {x: 1}\nb: &b {x: 2}\nc: {<<: [*a, *b]}\n",  # the first mapping listed wins
+    "base: &base {x: 1}\na: &a {<<: *base, x: 2}\nc: {<<: *a}\n",  # a merged merge
+    "c: {<<: &a {<<: {x: 1}, x: 2}}\nd: *a\n",  # an anchored node used twice
+])
+def test_yaml_merge_rules_as_pyyaml(text):
+    import yaml
+
+    from rattle.core.yamlio import load_text
+
+    assert load_text(text) == yaml.safe_load(text)

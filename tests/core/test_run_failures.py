@@ -247,3 +247,36 @@ def test_h5py_reads_a_part_without_rattle(tmp_path):
         assert n > 0 and f["time"][:n].shape == (n,)
         for g in f["events"].values():
             assert g["time"][:g.attrs["written"]].shape[0] == g.attrs["written"]
+
+
+def test_a_chunk_handed_twice_is_written_once(tmp_path):
+    """A Ctrl-C between the writer taking a chunk and the caller knowing it makes the caller
+    hand the chunk again: the writer keeps each chunk number once."""
+    from rattle.core.run import prepare
+    from rattle.core.model import load_model
+    from rattle.core.results import ResultWriter
+    from rattle.core.system import recorded_signals
+
+    model = load_model(DEMO)
+    lay, _ = prepare(model)
+    rec = recorded_signals(lay, model.record)
+    w = ResultWriter(str(tmp_path / "w.h5"), model, lay, rec, "test", 16)
+    t = np.arange(16) * 1e-3
+    samples = (t, np.zeros((16, lay.n_states)), np.zeros((16, len(rec))))
+    events = (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8),
+              np.zeros(0))
+    w.submit(samples, events, seq=0)
+    w.submit(samples, events, seq=0)  # the same chunk again
+    w.submit((t + 0.016, *samples[1:]), events, seq=1)
+    w.finish("complete", {}, [(None, None)] * len(rec), [], True)
+    r = load_results(tmp_path / "w.h5")
+    np.testing.assert_allclose(r.time, np.arange(32) * 1e-3)
+
+
+def test_modes_into_a_file_that_is_not_hdf5(tmp_path, capsys):
+    bad = tmp_path / "x.h5"
+    bad.write_text("not HDF5")
+    assert main(["modes", str(DEMO), "-o", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "-o:" in err and "Traceback" not in err
+    assert bad.read_text() == "not HDF5"
