@@ -221,3 +221,38 @@ class HarmonicTorque(Block):
                 values["mean"], float(n)]
         return np.array(head + values["_orders"] + list(values["amplitudes"])
                         + values["_phases"], dtype=np.float64)
+
+
+# --- a schedule: a signal given as a table of time ----------------------------------------
+@jit
+def signal_table_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    y[0] = interp_table(t, p, 1, int(p[0]))
+    e[0] = 0.0
+    e[1] = 0.0
+    e[2] = 0.0
+
+
+class SignalTable(Block):
+    name = "signal_table"
+    summary = "A dimensionless signal given as a table of time (throttle, pedal travel)."
+    equation = (
+        "value = table(t)   (piecewise linear, held at the ends)\n"
+        "No ports: it only outputs a signal, e.g. a tip-in / tip-out of the throttle:\n"
+        "    pedal: {type: signal_table, table: [[0, 0.1], [0.3 s, 1], [0.9 s, 0]]}\n"
+        "    engine: {type: engine, ..., inputs: {throttle: pedal.value}}"
+    )
+    params = (Param("table", "1", "rows [t, value]: t in s (increasing), value "
+                    "dimensionless", kind="table"),)
+    outputs = (Output("value", "1", "the table's value at t"),)
+    kernel = signal_table_kernel
+    feedthrough = False  # no inputs: its output never closes an algebraic loop
+
+    @classmethod
+    def resolve(cls, values):
+        xs, ys = parse_table(values["table"], "s", "1", "table")
+        return dict(values, _x=xs, _y=ys)
+
+    @classmethod
+    def pack(cls, values):
+        xs, ys = values["_x"], values["_y"]
+        return np.array([float(len(xs)), *xs, *ys], dtype=np.float64)

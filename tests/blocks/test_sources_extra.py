@@ -158,3 +158,39 @@ def test_orders_default_and_checks():
                        (", by: time", "frequency"), (", frequency: 10 Hz", "frequency")):
         with pytest.raises(ModelError, match=msg):
             model_from(base.replace("amplitudes: [1, 2, 3]", "amplitudes: [1, 2, 3]" + extra))
+
+
+def test_signal_table_is_the_table_of_time(run_yaml):
+    """A schedule (tip-in / tip-out): value(t) = the piecewise-linear table, held at the
+    ends, sample by sample."""
+    rows = [[0.0, 0.1], [0.003, 1.0], [0.007, 0.0]]
+    res = run_yaml(f"""
+    rattle: 1
+    blocks:
+      w: {{type: inertia, J: 1}}
+      pedal: {{type: signal_table, table: {rows}}}
+      engine: {{type: engine, torque: 100 N m, connect: {{flange: w}},
+               inputs: {{throttle: pedal.value}}}}
+    scenario: {{t_end: 0.01, sample_rate: 10 kHz}}
+    """)
+    t = res.time
+    xs, ys = zip(*rows)
+    np.testing.assert_allclose(res.signals["pedal.value"], np.interp(t, xs, ys), atol=1e-12)
+    # and the engine's mean torque follows it: T_m = throttle * 100 N m (no harmonics)
+    np.testing.assert_allclose(res.signals["engine.torque"], 100 * np.interp(t, xs, ys),
+                               rtol=1e-9)
+
+
+def test_signal_table_drives_a_dimensionless_input(tmp_path):
+    """The README's wiring, inputs: {throttle: pedal.value}, is a valid model."""
+    from conftest import model_from
+
+    model = model_from("""
+    rattle: 1
+    blocks:
+      fw: {type: inertia, J: 0.1}
+      pedal: {type: signal_table, table: [[0, 0.1], [0.3 s, 1], [0.9 s, 0]]}
+      engine: {type: engine, torque: 100 N m, connect: {flange: fw},
+               inputs: {throttle: pedal.value}}
+    """)
+    assert model.blocks["engine"].inputs["throttle"][:2] == ("pedal", "value")
