@@ -44,6 +44,17 @@ def _max_samples(args):
     return MAX_SAMPLES if n is None else n
 
 
+def _quantity(text, unit, option):
+    """A command-line quantity (``'500 ms'``, ``2000rpm``) in the SI ``unit``; exit 2 if
+    unreadable."""
+    from .core.units import to_si
+
+    try:
+        return to_si(text, unit)
+    except ValueError as exc:
+        raise ModelError(str(exc), option) from None
+
+
 def _positive_count(text):
     """argparse type of --max-samples: a positive number such as 2e8."""
     try:
@@ -57,16 +68,12 @@ def _positive_count(text):
 
 def cmd_run(args):
     from .core import outpath
-    from .core.units import to_si
 
     if args.output is not None:  # before the model: a bad -o fails at once
         outpath.check_output(args.output)
     t_end = None
     if args.t_end is not None:
-        try:
-            t_end = to_si(args.t_end, "s")
-        except ValueError as exc:
-            raise ModelError(str(exc), "--t-end") from None
+        t_end = _quantity(args.t_end, "s", "--t-end")
     model = _load(args, t_end)
     # the default lands in the working directory, whatever the model's name holds
     out = Path(args.output) if args.output is not None else outpath.default_output(model.name)
@@ -184,7 +191,6 @@ def cmd_blocks(args):
 
 def cmd_modes(args):
     """``rattle modes``: linear modes about the operating point; a table, -o an HDF5 group."""
-    from .core.units import to_si
     from .post.modes import analyse, table, write_h5
 
     if args.output is not None:
@@ -193,10 +199,7 @@ def cmd_modes(args):
         check_output(args.output)
     at = None
     if args.at is not None:
-        try:
-            at = to_si(args.at, "rad/s")
-        except ValueError as exc:
-            raise ModelError(str(exc), "--at", None, "at") from None
+        at = _quantity(args.at, "rad/s", "--at")
     res = analyse(_load(args), at=at)
     print(table(res))
     if args.output is not None:
@@ -244,15 +247,11 @@ def add_report_parser(subparsers):
 
 def cmd_report(args):
     """``rattle report``: write the report, print the summary; returns the exit code."""
-    from .core.units import to_si
     from .post.report import make_report
 
     window = None
     if args.window is not None:
-        try:
-            window = to_si(args.window, "s")
-        except ValueError as exc:
-            raise ModelError(str(exc), "--window", None, "window") from None
+        window = _quantity(args.window, "s", "--window")
         if not window > 0:
             raise ModelError("must be positive", "--window", None, "window")
     from .studies.report import is_study_archive, make_study_report
@@ -335,27 +334,6 @@ def build_parser():
     return ap
 
 
-def _stderr_handler_class():
-    import logging
-
-    class StderrHandler(logging.StreamHandler):
-        """Writes to ``sys.stderr`` as it is at each message (tests replace it)."""
-
-        @property
-        def stream(self):
-            return sys.stderr
-
-        @stream.setter
-        def stream(self, value):
-            pass
-
-    return StderrHandler
-
-
-def _StderrHandler():
-    return _stderr_handler_class()()
-
-
 def _configure_logging(args):
     """rattle's messages (``logging.getLogger("rattle")``) on stderr: info by default,
     warnings only with --quiet, debug with --verbose."""
@@ -366,7 +344,12 @@ def _configure_logging(args):
     log = logging.getLogger("rattle")
     log.setLevel(level)
     if not any(getattr(h, "_rattle", False) for h in log.handlers):
-        handler = _StderrHandler()
+        class StderrHandler(logging.StreamHandler):
+            def emit(self, record):
+                self.stream = sys.stderr  # the one of the moment (tests replace it)
+                super().emit(record)
+
+        handler = StderrHandler()
         handler.setFormatter(logging.Formatter("rattle: %(message)s"))
         handler._rattle = True
         log.addHandler(handler)

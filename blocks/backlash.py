@@ -7,13 +7,12 @@ signs follow rattle's couplings (spring_damper, clutch_damper): the transmitted 
 positive when a drives b, and the clearance coordinate X = theta_a - theta_b is at +b/2 on
 that (drive) flank. Modelica writes phi_rel = theta_b - theta_a = -X and tau = -T.
 """
-import math
 
 import numpy as np
 from ..core.jit import jit
 
 from ..core.block import Block, Flange, Output, Param
-from .mesh import LAWS, dead_zone, mesh_force
+from .mesh import LAWS, contact_duration, dead_zone, mesh_force
 
 
 @jit
@@ -92,13 +91,7 @@ class Backlash(Block):
     @classmethod
     def contact_duration(cls, values, inertia_a, inertia_b):
         """pi sqrt(J_eq / c) with J_eq = 1 / (1/J_a + 1/J_b) (a fixed body: 1/J = 0)."""
-        inv = 0.0
-        for J in (inertia_a, inertia_b):
-            if J is not None and J > 0 and math.isfinite(J):
-                inv += 1.0 / J
-        if inv == 0.0:
-            return None
-        return math.pi * math.sqrt(1.0 / inv / values["c"])
+        return contact_duration(values["c"], ((inertia_a, 1.0), (inertia_b, 1.0)))
 
     @classmethod
     def position_scale(cls, values):

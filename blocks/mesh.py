@@ -53,6 +53,14 @@ def mesh_force(X, Xd, half, k, c, law):
     return Fc + max(Fc, Fd), Fc
 
 
+def contact_duration(k, bodies):
+    """pi sqrt(m_eq / k), m_eq = 1 / sum(R^2 / J) over ``bodies`` = ((J, R), ...): half a
+    period of the contact spring between the bodies (a fixed or unknown body adds 0);
+    None if no body can move."""
+    inv = sum(R * R / J for J, R in bodies if J is not None and J > 0 and math.isfinite(J))
+    return math.pi * math.sqrt(1.0 / inv / k) if inv > 0.0 else None
+
+
 @jit
 def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
@@ -141,13 +149,8 @@ class GearMesh(Block):
     @classmethod
     def contact_duration(cls, values, inertia_a, inertia_b):
         """pi sqrt(m_eq / k) with m_eq = 1 / (R_a^2 / J_a + R_b^2 / J_b)."""
-        inv = 0.0
-        for J, R in ((inertia_a, values["base_radius_a"]), (inertia_b, values["base_radius_b"])):
-            if J is not None and J > 0 and math.isfinite(J):
-                inv += R * R / J
-        if inv == 0.0:
-            return None
-        return math.pi * math.sqrt(1.0 / inv / values["k"])
+        return contact_duration(values["k"], ((inertia_a, values["base_radius_a"]),
+                                              (inertia_b, values["base_radius_b"])))
 
     @classmethod
     def position_scale(cls, values):
