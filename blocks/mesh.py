@@ -4,7 +4,7 @@ import math
 import numpy as np
 from ..core.jit import jit
 
-from ..core.block import Block, Flange, Output, Param
+from ..core.block import Block, Flange, Output, Param, ParamError
 
 LAWS = ("seed", "no_pull", "elasto_backlash")
 COUPLINGS = ("full", "one_way")
@@ -61,20 +61,46 @@ def contact_duration(k, bodies):
     return math.pi * math.sqrt(1.0 / inv / k) if inv > 0.0 else None
 
 
+# Packed slots of the optional tooth-passing variation, after the 8 base entries. The flag
+# is 0.0 unless a stiffness harmonic or a transmission error is given, so the default mesh
+# (the hottest kernel of a driveline) pays one compare for the option.
+P_VARY, P_TEETH, P_EPS, P_PHI, P_TE, P_TE_PHASE = 8, 9, 10, 13, 16, 17
+N_HARMONICS = 3
+
+
 @jit
-def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
-    a = ports[0]
-    b = ports[1]
+def mesh_modulation(theta_a, p):
+    """(g, dg, e, de) at the angle theta_a of gear a, with z_a teeth (mesh angle z_a theta_a):
+
+    g  = k(theta_a) / k_m = 1 + sum_n eps_n cos(n z_a theta_a + phi_n)   (n = 1..3)
+    e  = e_0 cos(z_a theta_a + phi_e)     static transmission error (m)
+    dg = dg/dtheta_a (1/rad), de = de/dtheta_a (m/rad)
+    """
+    z = p[P_TEETH]
+    g = 1.0
+    dg = 0.0
+    for i in range(N_HARMONICS):
+        nz = (i + 1) * z
+        arg = nz * theta_a + p[P_PHI + i]
+        g += p[P_EPS + i] * math.cos(arg)
+        dg -= p[P_EPS + i] * nz * math.sin(arg)
+    arg = z * theta_a + p[P_TE_PHASE]
+    te = p[P_TE] * math.cos(arg)
+    dte = -p[P_TE] * z * math.sin(arg)
+    return g, dg, te, dte
+
+
+@jit
+def mesh_response(a, b, X, Xd, k, omega, p, y, tau, e):
+    """The contact law on the spring coordinate X (rate Xd) with stiffness k: adds the
+    torques, writes the force and contact outputs and the ledger; returns (F, f)."""
     Ra = p[0]
     Rb = p[1]
-    k = p[2]
     c = p[3]
     half = 0.5 * p[4]
     law = int(p[5])
     one_way = p[6]  # 1.0: the seed's one-way coupling, 0.0: full
     c_gap = p[7]
-    X = Ra * theta[a] - Rb * theta[b]
-    Xd = Ra * omega[a] - Rb * omega[b]
     F, Fc = mesh_force(X, Xd, half, k, c, law)
     # the oil between the flanks while the gap is open (0 in contact: the law's c acts there)
     F += c_gap * Xd * (1.0 if -half < X < half else 0.0)
@@ -83,13 +109,38 @@ def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     tau[b] += F * Rb
     f = dead_zone(X, half)
     y[0] = F
-    y[1] = X
     y[2] = 1.0 if f > 0.0 else (-1.0 if f < 0.0 else 0.0)
     # power taken from the bodies is F Xdot; the spring stores 1/2 k f^2 (d/dt = Fc Xdot)
     e[0] = 0.5 * k * f * f
     e[1] = (F - Fc) * Xd
     # one way, the driver feels no reaction: the mesh then supplies F R_a omega_a
     e[2] = one_way * F * Ra * omega[a]
+    return F, f
+
+
+@jit
+def modulated_mesh(a, b, X, Xd, theta, omega, p, y, tau, e):
+    """The mesh with k(theta_a) and the transmission error e(theta_a): the law acts on
+    X - e at the rate Xd - e' omega_a. With the stored energy 1/2 k(theta_a) f^2 and the
+    torques of the law (no -dV/dtheta_a on a), the excitation supplies
+    omega_a (1/2 k_m g' f^2 - F e'): the work of the parametric and TE excitation."""
+    g, dg, te, dte = mesh_modulation(theta[a], p)
+    wa = omega[a]
+    F, f = mesh_response(a, b, X - te, Xd - dte * wa, p[2] * g, omega, p, y, tau, e)
+    e[2] += wa * (0.5 * p[2] * dg * f * f - F * dte)
+
+
+@jit
+def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    a = ports[0]
+    b = ports[1]
+    X = p[0] * theta[a] - p[1] * theta[b]
+    Xd = p[0] * omega[a] - p[1] * omega[b]
+    y[1] = X
+    if p[P_VARY] != 0.0:
+        modulated_mesh(a, b, X, Xd, theta, omega, p, y, tau, e)
+        return
+    mesh_response(a, b, X, Xd, p[2], omega, p, y, tau, e)
 
 
 @jit
@@ -98,7 +149,17 @@ def gear_mesh_clearance(theta, omega, ports, p):
     b = ports[1]
     X = p[0] * theta[a] - p[1] * theta[b]
     Xd = p[0] * omega[a] - p[1] * omega[b]
+    if p[P_VARY] != 0.0:
+        # the flanks touch where the spring coordinate X - e reaches the gap
+        _, _, te, dte = mesh_modulation(theta[a], p)
+        return X - te, Xd - dte * omega[a], 0.5 * p[4]
     return X, Xd, 0.5 * p[4]
+
+
+def varies(values):
+    """Does the mesh have a tooth-passing variation (a stiffness harmonic or a TE)?"""
+    eps = values.get("stiffness_harmonics") or ()
+    return any(a != 0.0 for a in eps) or values.get("te_amplitude", 0.0) > 0.0
 
 
 class GearMesh(Block):
@@ -116,7 +177,13 @@ class GearMesh(Block):
         "torque -F R_a on a, +F R_b on b  (F > 0 when a drives b on the drive flank);\n"
         "    coupling one_way drops the torque on a (the seed's section 2 approximation)\n"
         "An impact is the entry from the gap into contact: drive flank (X = +b/2) or coast\n"
-        "flank (X = -b/2); the solver locates it and records time, flank and Xdot."
+        "flank (X = -b/2); the solver locates it and records time, flank and Xdot.\n"
+        "Tooth-passing variation (optional; off by default: constant k_m, no error):\n"
+        "    k(theta_a) = k_m (1 + sum_n eps_n cos(n z_a theta_a + phi_n)),  n = 1..3\n"
+        "    e(theta_a) = e_0 cos(z_a theta_a + phi_e)   static transmission error\n"
+        "    the law acts on X - e(theta_a) (rate Xdot - e' omega_a) with k(theta_a);\n"
+        "    the output X stays R_a theta_a - R_b theta_b; the excitation supplies\n"
+        "    omega_a (1/2 dk/dtheta_a f^2 - F de/dtheta_a) to the energy ledger"
     )
     ports = (Flange("a", "driving gear (pinion) body"), Flange("b", "driven gear body"))
     params = (
@@ -133,6 +200,19 @@ class GearMesh(Block):
         Param("gap_damping", "N*s/m", "viscous coupling c_gap of the flanks while the gap "
               "is open (oil squeeze); equal to c with the seed law: damping at all times",
               default=0.0, low=0.0),
+        Param("teeth_a", "1", "number of teeth z_a of gear a: the mesh (tooth-passing) "
+              "angle is 2 pi / z_a of theta_a; needed by stiffness_harmonics and "
+              "te_amplitude", default=None, low=1, kind="int"),
+        Param("stiffness_harmonics", "1", "relative amplitudes eps_n of the first n <= 3 "
+              "harmonics of the mesh stiffness, k = k_m (1 + sum eps_n cos(n z_a theta_a + "
+              "phi_n)); sum |eps_n| < 1 (default: constant k_m)", default=None, kind="list"),
+        Param("stiffness_phases", "rad", "phases phi_n of the stiffness harmonics, one per "
+              "harmonic (default 0)", default=None, kind="list"),
+        Param("te_amplitude", "m", "amplitude e_0 of the static transmission error at the "
+              "mesh frequency, e = e_0 cos(z_a theta_a + phi_e) along the line of action",
+              default=0.0, low=0.0),
+        Param("te_phase", "rad", "phase phi_e of the static transmission error",
+              default=0.0),
     )
     outputs = (
         Output("force", "N", "mesh force F along the line of action"),
@@ -148,8 +228,11 @@ class GearMesh(Block):
 
     @classmethod
     def contact_duration(cls, values, inertia_a, inertia_b):
-        """pi sqrt(m_eq / k) with m_eq = 1 / (R_a^2 / J_a + R_b^2 / J_b)."""
-        return contact_duration(values["k"], ((inertia_a, values["base_radius_a"]),
+        """pi sqrt(m_eq / k) with m_eq = 1 / (R_a^2 / J_a + R_b^2 / J_b); k is the
+        largest mesh stiffness, k_m (1 + sum |eps_n|), with a stiffness variation."""
+        eps = values.get("stiffness_harmonics") or ()
+        k_max = values["k"] * (1.0 + sum(abs(a) for a in eps))
+        return contact_duration(k_max, ((inertia_a, values["base_radius_a"]),
                                               (inertia_b, values["base_radius_b"])))
 
     @classmethod
@@ -160,10 +243,37 @@ class GearMesh(Block):
         return (b / values["base_radius_a"], b / values["base_radius_b"])
 
     @classmethod
+    def resolve(cls, values):
+        v = dict(values)
+        eps = list(v.get("stiffness_harmonics") or ())
+        phases = v.get("stiffness_phases")
+        if len(eps) > N_HARMONICS:
+            raise ParamError("stiffness_harmonics", f"at most {N_HARMONICS} harmonics, got "
+                             f"{len(eps)}")
+        if phases is not None and len(phases) != len(eps):
+            raise ParamError("stiffness_phases", f"{len(phases)} phases for {len(eps)} "
+                             "stiffness harmonics: give one phase per harmonic")
+        if not sum(abs(a) for a in eps) < 1.0:
+            # k(theta_a) must stay positive at every mesh angle
+            raise ParamError("stiffness_harmonics", "sum of |eps_n| must be < 1 (the mesh "
+                             "stiffness would reach zero or below)")
+        if varies(v) and v.get("teeth_a") is None:
+            field = "stiffness_harmonics" if eps else "te_amplitude"
+            raise ParamError(field, "a tooth-passing variation needs teeth_a, the number of "
+                             "teeth of gear a")
+        return v
+
+    @classmethod
     def pack(cls, values):
+        eps = list(values.get("stiffness_harmonics") or ())
+        phases = list(values.get("stiffness_phases") or [0.0] * len(eps))
+        pad = [0.0] * (N_HARMONICS - len(eps))
+        teeth = values.get("teeth_a")
         return np.array(
             [values["base_radius_a"], values["base_radius_b"], values["k"], values["c"],
              values["backlash"], float(LAWS.index(values["law"])),
-             float(COUPLINGS.index(values["coupling"])), values["gap_damping"]],
+             float(COUPLINGS.index(values["coupling"])), values["gap_damping"],
+             1.0 if varies(values) else 0.0, 0.0 if teeth is None else float(teeth),
+             *eps, *pad, *phases, *pad, values["te_amplitude"], values["te_phase"]],
             dtype=np.float64,
         )
