@@ -5,6 +5,8 @@
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
     rattle modes MODEL [--set ...] [--at SPEED] [-o OUT.h5]
+    rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [-o OUT.h5]
+                    [--plot OUT.png] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
                  [--no-dask] [--max-runs N]
@@ -211,6 +213,49 @@ def cmd_modes(args):
     return 0
 
 
+def cmd_response(args):
+    """``rattle response``: forced response to engine orders and the rattle onset ratio of
+    each idle gear over a speed range; a table, -o an HDF5 group, --plot a PNG."""
+    import numpy as np
+
+    from .core.outpath import check_output
+    from .post.response import forced_response, plot, table, write_h5
+
+    for path, option in ((args.output, "-o"), (args.plot, "--plot")):
+        if path is not None:
+            check_output(path, option)
+    if args.plot is not None:
+        try:
+            import matplotlib  # noqa: F401 (an optional extra)
+        except ImportError:
+            raise ModelError("needs matplotlib: pip install 'rattle[plot]'", "--plot") from None
+    try:
+        orders = [float(o) for o in args.orders.split(",")]
+    except ValueError:
+        raise ModelError(f"expected orders such as 2,4, got {args.orders!r}", "--orders") from None
+    lo, sep, hi = args.speed.partition("..")
+    if not sep:
+        raise ModelError(f"expected a range LOW..HIGH such as 800rpm..6000rpm, got "
+                         f"{args.speed!r}", "--speed")
+    w0, w1 = _quantity(lo, "rad/s", "--speed"), _quantity(hi, "rad/s", "--speed")
+    if not 0 < w0 < w1:
+        raise ModelError(f"need 0 < LOW < HIGH, got {args.speed!r}", "--speed")
+    if args.points < 2:
+        raise ModelError(f"need at least 2 points, got {args.points}", "--points")
+    res = forced_response(_load(args), orders, np.linspace(w0, w1, args.points))
+    print(table(res))
+    if args.output is not None:
+        try:
+            write_h5(res, args.output)
+        except OSError as exc:
+            raise ModelError(f"cannot write {args.output!r}: {exc}", "-o") from None
+        print(f"written: {args.output} (group /response)")
+    if args.plot is not None:
+        plot(res, args.plot)
+        print(f"plot written: {args.plot}")
+    return 0
+
+
 def block_reference(reg):
     """docs/blocks.md: every built-in block type as ``rattle blocks NAME`` documents it."""
     from .core import registry
@@ -326,6 +371,21 @@ def build_parser():
                    help="also write the modes to this HDF5 file (group /modes)")
     add_set(p)
     p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("response", help="steady-state response to engine orders over a "
+                                        "speed range and the rattle onset of each idle gear")
+    p.add_argument("model")
+    p.add_argument("--orders", required=True, help="engine orders per crank revolution, "
+                   "e.g. 2,4 (several: their onset ratios are summed, the worst case)")
+    p.add_argument("--speed", required=True, metavar="LOW..HIGH",
+                   help="engine speed range, e.g. 800rpm..6000rpm")
+    p.add_argument("--points", type=int, default=100, help="speeds on the grid (default 100)")
+    p.add_argument("-o", "--output", metavar="OUT.h5",
+                   help="also write the curves to this HDF5 file (group /response)")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help="onset ratio vs engine speed as a PNG (needs matplotlib)")
+    add_set(p)
+    p.set_defaults(func=cmd_response)
 
     from .studies.sweep import add_parser as add_sweep_parser
 

@@ -1,0 +1,543 @@
+"""Steady-state forced response to the engine orders and the rattle onset of each idle gear
+(``rattle response``; docs/physics.md section 13).
+
+Excitation. The model's one ``engine`` block gives, at the crank speed omega_e, the pulsating
+torque T_p = sum_k A_k(omega_e) cos(o_k theta_e + phi_k) (blocks/engine.py: ``orders`` are
+per crank revolution, 2, 4, 6 for a four-stroke four-cylinder; A_k from ``amplitudes`` or
+the ``amplitude_table``, times the throttle when ``harmonic_load: throttle``). Order o_k
+excites at Omega_k = o_k omega_e (rad/s). Its complex amplitude U_k = A_k e^(i phi_k) is
+read from the engine's own compiled law (``engine_torque``) at that speed and throttle, by
+least squares over crank-angle samples, so that table, throttle and phases are the block's.
+Only the crank-angle phasing is accepted: the time form is right at omega_ref alone.
+
+Linear model. At each speed the operating point is the kinematic steady motion
+(``initial.steady``, as ``rattle modes --at``), with every backlash ``gear_mesh`` placed in
+contact so that the linear model is that of a closed driveline:
+
+- an idle gear (a body other than the engine's whose only kinematic coupling is its
+  backlash mesh) on the flank its drag presses it against, at the static deflection
+  T_D / (R_idle k) of that drag: the idle gear follows its driver, which is what the onset
+  criterion assumes. A braking drag (T_D > 0) leaves the gear lagging, on the flank its
+  driver pushes; a drag that drives it forward (an idle gear slower than the shaft its
+  bearing turns on: T_D < 0 in the outputs) makes it lead, on the other flank;
+- a loaded mesh on the flank on which the engine's side drives the other: the part of the
+  driveline beyond the mesh is turned kinematically (every body by the same angle referred
+  through the speed ratios, so that no spring's twist changes) until the mesh is
+  1e-3 b/2 inside its contact (the slope of a closed mesh does not depend on how far).
+
+The Jacobian A of the compiled rhs (post/modes.py, central differences) is taken with the
+engine's harmonics set to zero (the model is reloaded with ``amplitudes: 0``,
+``amplitude_table: null``), so that A holds the engine's mean-torque slope but not the
+crank-angle derivative of the excitation. The input enters the engine body's DOF as
+B = ratio / M (a torque on the body). Per order, X = (i Omega I - A)^-1 B U_k; rigid-body
+modes are no obstacle at Omega > 0.
+
+Outputs per order and speed: |alpha| = Omega |omega_hat| of every body (rad/s^2), the twist
+amplitude |theta_a - theta_b| of every spring-like block (2 rotational ports, speed ratio 1;
+rad) and |X| of every gear mesh (m).
+
+Rattle onset (docs/sources.md 4.1). An idle gear i with driver d follows it while the flank
+can push it: J_i (R_d / R_i) |alpha_d| < T_D. The ratio
+
+    r = J_i (R_d / R_i) |alpha_d| / |T_D(omega_i, oil)|
+
+predicts rattle where r > 1. T_D is the torque of every block on the idle gear other than
+its mesh, from the compiled rhs at the operating point with the mesh in the middle of its
+gap (the idle gear at its kinematic speed, the oil as the model's oil block gives it).
+Several orders combine as the sum of their ratios: the worst case, where the peaks of the
+orders coincide (the true peak of the summed acceleration lies between the largest term
+and the sum).
+
+Limits: linear (no gap dynamics: it predicts where rattle starts, not how strong it is);
+a mesh inside a kinematic loop is left in the contact state it has; the drive flank of the
+loaded meshes assumes the engine drives (no overrun); the idle gear must be its own
+degree of freedom.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from ..core.block import ROT
+from ..core.codegen import compile_system
+from ..core.errors import ModelError
+from ..core.model import load_model
+from ..core.run import prepare
+from ..core.system import initial_state, initial_work
+from .modes import _call, contact_states, jacobian, operating_point
+
+LOADED_DEPTH = 1e-3  # how far inside its contact a loaded mesh is placed, in units of b/2
+CLOSED_NO_BACKLASH = 1e-9  # m: the same for a mesh without backlash (off its kink)
+AMPLITUDE_SAMPLES = 64  # crank-angle samples per unit of the highest order
+
+
+@dataclass
+class IdleGear:
+    name: str  # the idle gear's body
+    driver: str
+    mesh: str
+    R_drive: float  # m
+    R_idle: float  # m
+    J: float  # kg m^2, the idle gear's own inertia
+    flank: int  # +1: the idle gear is port b of its mesh (a braking drag: drive flank), -1 a
+
+
+@dataclass
+class Response:
+    """The forced response of a model over a speed grid (see the module docstring)."""
+
+    model: object
+    engine: str
+    orders: np.ndarray
+    omega: np.ndarray  # engine speeds, rad/s
+    torque_amplitude: np.ndarray  # (order, speed) N m, |U_k|
+    bodies: list
+    alpha: np.ndarray  # (order, speed, body) rad/s^2
+    springs: list
+    twist: np.ndarray  # (order, speed, spring) rad
+    meshes: list
+    mesh_X: np.ndarray  # (order, speed, mesh) m
+    idle: list  # IdleGear
+    drag: np.ndarray  # (speed, idle) N m: > 0 brakes the idle gear, < 0 drives it forward
+    inertia_torque: np.ndarray  # (order, speed, idle) N m, J_i (R_d / R_i) |alpha_d|
+    contacts: dict = field(default_factory=dict)  # at the first speed, as linearised
+
+    @property
+    def ratio(self):
+        """(order, speed, idle) onset ratio per order."""
+        return self.inertia_torque / np.abs(self.drag)[None, :, :]
+
+    @property
+    def ratio_sum(self):
+        """(speed, idle) the orders' ratios summed (worst case)."""
+        return self.ratio.sum(axis=0)
+
+    def onset(self):
+        """{idle gear: engine speed (rad/s) where the summed ratio first reaches 1, linearly
+        interpolated; -inf if it is above 1 at the lowest speed, None if it never is}."""
+        out = {}
+        r = self.ratio_sum
+        for j, g in enumerate(self.idle):
+            above = np.nonzero(r[:, j] >= 1.0)[0]
+            if not above.size:
+                out[g.name] = None
+            elif above[0] == 0:
+                out[g.name] = -math.inf
+            else:
+                i = above[0]
+                r0, r1 = r[i - 1, j], r[i, j]
+                w0, w1 = self.omega[i - 1], self.omega[i]
+                out[g.name] = w0 + (1.0 - r0) * (w1 - w0) / (r1 - r0)
+        return out
+
+
+def engine_block(model):
+    engines = [n for n, s in model.blocks.items() if s.cls.name == "engine"]
+    if len(engines) != 1:
+        raise ModelError(f"the forced response needs exactly one engine block, the model has "
+                         f"{len(engines)}", model.file, None, "blocks")
+    spec = model.blocks[engines[0]]
+    if spec.values["phasing"] != "crank_angle":
+        raise ModelError("the forced response needs phasing crank_angle (the time form is "
+                         "right only at omega_ref)", model.file, spec.line,
+                         f"blocks.{spec.name}.phasing")
+    return spec
+
+
+def order_indices(spec, orders, file):
+    """Index of each requested order among the engine's orders; bad input if it lacks one."""
+    have = list(spec.values["_orders"])
+    out = []
+    for o in orders:
+        hit = [k for k, h in enumerate(have) if math.isclose(h, o, rel_tol=1e-9, abs_tol=1e-12)]
+        if not hit:
+            listed = ", ".join(f"{h:g}" for h in have) or "none"
+            raise ModelError(f"the engine has no order {o:g} (its orders: {listed})", file,
+                             spec.line, f"blocks.{spec.name}.orders")
+        out.append(hit[0])
+    return out
+
+
+def harmonic_amplitudes(spec, omega_e, throttle):
+    """Complex amplitudes U_k (N m) of the engine's harmonics at crank speed omega_e: the
+    engine block's own law sampled over the crank angle and fitted with
+    sum_k Re(U_k e^(i o_k theta)) by least squares (exact: the law has this form)."""
+    from ..blocks.engine import engine_torque
+
+    p = spec.cls.pack(spec.values)
+    orders = np.array(spec.values["_orders"])
+    span = 4.0 * 2.0 * np.pi  # whole periods of every order that is a multiple of 1/4
+    n = int(AMPLITUDE_SAMPLES * max(1.0, orders.max()) * 4) + 1
+    theta = np.linspace(0.0, span, n, endpoint=False)
+    T = np.array([engine_torque(0.0, th, omega_e, throttle, p)[1] for th in theta])
+    M = np.hstack([np.cos(np.outer(theta, orders)), -np.sin(np.outer(theta, orders))])
+    coef, *_ = np.linalg.lstsq(M, T, rcond=None)
+    resid = np.max(np.abs(M @ coef - T))
+    if resid > 1e-9 * max(np.max(np.abs(T)), 1e-300):
+        raise ModelError(f"the engine's pulsating torque at {omega_e:.6g} rad/s is not a sum "
+                         f"of its orders (residual {resid:.3g} N m)", None, spec.line,
+                         f"blocks.{spec.name}")
+    k = len(orders)
+    return coef[:k] + 1j * coef[k:]
+
+
+def idle_gears(model, engine_body):
+    """The idle gears: a body other than the engine's whose only kinematic coupling (a
+    2-port block with a speed ratio) is one backlash gear_mesh (port b first)."""
+    kin = _kinematic_blocks(model)
+    count = {}
+    for name in kin:
+        for b in model.blocks[name].connect.values():
+            count[b] = count.get(b, 0) + 1
+    out = []
+    for name in kin:
+        spec = model.blocks[name]
+        if spec.cls.name != "gear_mesh" or not spec.values["backlash"] > 0:
+            continue
+        a, b = spec.connect["a"], spec.connect["b"]
+        Ra, Rb = spec.values["base_radius_a"], spec.values["base_radius_b"]
+        for idle, drv, Ri, Rd, flank in ((b, a, Rb, Ra, 1), (a, b, Ra, Rb, -1)):
+            if count.get(idle) == 1 and idle != engine_body:
+                out.append(IdleGear(idle, drv, name, Rd, Ri, 0.0, flank))
+                break
+    return out
+
+
+def _kinematic_blocks(model):
+    bodies = model.bodies()
+    out = []
+    for name, spec in model.blocks.items():
+        if len(spec.cls.ports) != 2 or name in bodies:
+            continue
+        if spec.cls.speed_ratio(spec.values) is None:
+            continue
+        if all(b in bodies for b in spec.connect.values()):
+            out.append(name)
+    return out
+
+
+def _harmonics_off(model, spec):
+    """The model reloaded with the engine's harmonics at zero amplitude."""
+    n = len(spec.values["_orders"])
+    zeros = "[" + ", ".join("0" for _ in range(n)) + "]"
+    extra = [f"{spec.name}.amplitude_table=null", f"{spec.name}.amplitudes={zeros}"]
+    return load_model(path=model.file, text=model.text, filename=model.file,
+                      overrides=list(model.overrides) + extra, max_samples=None)
+
+
+class _Point:
+    """Body angles, speeds and shifts of one operating point (state vector y)."""
+
+    def __init__(self, lay, y):
+        self.lay = lay
+        self.y = y
+
+    def theta(self, body):
+        bi = self.lay.body_index[body]
+        d = self.lay.body_dof[bi]
+        return self.lay.body_ratio[bi] * self.y[d] if d >= 0 else 0.0
+
+    def omega(self, body):
+        bi = self.lay.body_index[body]
+        d = self.lay.body_dof[bi]
+        return self.lay.body_ratio[bi] * self.y[self.lay.ndof + d] if d >= 0 else 0.0
+
+    def turn(self, bodies, base, dtheta):
+        """Turn ``bodies`` kinematically: ``base`` by dtheta, each other body by dtheta
+        times its speed over base's (no twist changes inside the group)."""
+        if list(bodies) == [base]:
+            bi = self.lay.body_index[base]
+            self.y[self.lay.body_dof[bi]] += dtheta / self.lay.body_ratio[bi]
+            return
+        w0 = self.omega(base)
+        if w0 == 0.0:
+            raise ModelError(f"body {base!r} is at rest at the operating point: a mesh on it "
+                             f"cannot be closed by turning it", self.lay.model.file)
+        done = set()
+        for b in bodies:
+            bi = self.lay.body_index[b]
+            d = self.lay.body_dof[bi]
+            if d < 0 or d in done:
+                continue
+            done.add(d)
+            self.y[d] += dtheta * self.omega(b) / w0 / self.lay.body_ratio[bi]
+
+
+def _mesh_X(pt, spec):
+    v = spec.values
+    return (v["base_radius_a"] * pt.theta(spec.connect["a"])
+            - v["base_radius_b"] * pt.theta(spec.connect["b"]))
+
+
+def _close_loaded_meshes(model, pt, engine_body, idle_meshes):
+    """Put every gear_mesh that is not an idle gear's on the flank on which the engine's
+    side drives; returns the meshes in a kinematic loop, left as they are."""
+    import networkx as nx
+
+    kin = _kinematic_blocks(model)
+    G = nx.MultiGraph()
+    G.add_nodes_from(model.bodies())
+    for name in kin:
+        spec = model.blocks[name]
+        G.add_edge(spec.connect[spec.cls.ports[0].name], spec.connect[spec.cls.ports[1].name],
+                   key=name)
+    left = []
+    for name in kin:
+        spec = model.blocks[name]
+        if spec.cls.name != "gear_mesh" or name in idle_meshes:
+            continue
+        a, b = spec.connect["a"], spec.connect["b"]
+        H = G.copy()
+        H.remove_edge(a, b, key=name)
+        side = nx.node_connected_component(H, engine_body)
+        half = 0.5 * spec.values["backlash"]
+        depth = LOADED_DEPTH * half if half > 0 else CLOSED_NO_BACKLASH
+        X = _mesh_X(pt, spec)
+        v = spec.values
+        if a in side and b not in side:  # a drives: X = half + depth, turn b's side
+            target = half + depth
+            pt.turn(nx.node_connected_component(H, b), b, -(target - X) / v["base_radius_b"])
+        elif b in side and a not in side:  # b drives: X = -(half + depth), turn a's side
+            target = -(half + depth)
+            pt.turn(nx.node_connected_component(H, a), a, (target - X) / v["base_radius_a"])
+        else:
+            left.append(name)
+    return left
+
+
+def _set_idle_X(pt, g, spec, X_target):
+    """Turn the idle gear alone so that its mesh's X is X_target."""
+    X = _mesh_X(pt, spec)
+    R = g.R_idle
+    # X = R_a theta_a - R_b theta_b: the idle gear is b (flank +1) or a (flank -1)
+    pt.turn([g.name], g.name, -g.flank * (X_target - X) / R)
+
+
+def forced_response(model, orders, omega):
+    """The :class:`Response` of ``model`` to the engine ``orders`` at the engine speeds
+    ``omega`` (rad/s, an increasing array)."""
+    spec = engine_block(model)
+    idx = order_indices(spec, orders, model.file)
+    if not model.initial.get("steady"):
+        raise ModelError("the forced response needs a model with initial.steady (the speed "
+                         "grid sets the speed of its steady motion)", model.file, None,
+                         "initial.steady")
+    idle = idle_gears(model, spec.connect["flange"])
+    for g in idle:
+        acting = [n for n, b in model.blocks.items() if n != g.mesh
+                  and g.name in b.connect.values()]
+        if not acting:
+            raise ModelError(f"idle gear {g.name!r} has no drag block (nothing acts on it but "
+                             f"its mesh {g.mesh!r}): the onset criterion compares its inertia "
+                             f"torque with its drag", model.file, model.blocks[g.name].line,
+                             f"blocks.{g.name}")
+    lin = _harmonics_off(model, spec)
+    lay, mod = prepare(lin)
+    compile_system(mod)
+    t = float(lin.scenario.get("t_start", 0.0))
+    engine_body = spec.connect["flange"]
+    e_bi = lay.body_index[engine_body]
+    e_dof = lay.body_dof[e_bi]
+    if e_dof < 0:
+        raise ModelError(f"the engine's body {engine_body!r} is fixed", model.file, spec.line,
+                         f"blocks.{spec.name}.connect")
+    kb_e = next(k for k in lay.kernels if k.name == spec.name)
+    for g in idle:
+        bi = lay.body_index[g.name]
+        d = lay.body_dof[bi]
+        members = [b for b in lay.dofs[d].bodies] if d >= 0 else []
+        if d < 0 or len(members) != 1:
+            raise ModelError(f"idle gear {g.name!r} must be a degree of freedom of its own",
+                             model.file, model.blocks[g.name].line, f"blocks.{g.name}")
+        g.J = lay.dofs[d].inertia / lay.body_ratio[bi] ** 2
+    names = [b for b in lay.bodies if lay.body_dof[lay.body_index[b]] >= 0
+             and lay.body_kind[b] == ROT]
+    springs = [n for n in _kinematic_blocks(lin) if lin.blocks[n].cls.name != "gear_mesh"
+               and lin.blocks[n].cls.speed_ratio(lin.blocks[n].values) == 1.0
+               and all(lay.body_kind[b] == ROT for b in lin.blocks[n].connect.values())]
+    meshes = [n for n in _kinematic_blocks(lin) if lin.blocks[n].cls.name == "gear_mesh"]
+    no, ns = len(idx), len(omega)
+    out = dict(U=np.zeros((no, ns)), alpha=np.zeros((no, ns, len(names))),
+               twist=np.zeros((no, ns, len(springs))), X=np.zeros((no, ns, len(meshes))),
+               drag=np.zeros((ns, len(idle))), inertia=np.zeros((no, ns, len(idle))))
+    n = lay.ledger
+    contacts = {}
+    for s, w_target in enumerate(omega):
+        pt = _operating_point(lin, lay, engine_body, w_target)
+        for g in idle:
+            _set_idle_X(pt, g, lin.blocks[g.mesh], 0.0)  # mid-gap: the mesh transmits nothing
+        W = _call(lay, mod, t, pt.y, lay.p.copy(), np.zeros(lay.n_states), initial_work(lay))
+        throttle = W[lay.w_U + kb_e.u_off] if kb_e.u_len else 1.0
+        for j, g in enumerate(idle):
+            bi = lay.body_index[g.name]
+            w_i = pt.omega(g.name)
+            # braking (> 0) or driving (< 0) torque of everything but the mesh
+            T_D = -math.copysign(1.0, w_i) * W[lay.w_tau + bi]
+            if not abs(T_D) > 0.0 or not math.isfinite(T_D):
+                raise ModelError(
+                    f"idle gear {g.name!r} has no drag at {w_target * 30 / math.pi:.1f} rpm "
+                    f"(the torque on it apart from its mesh is {T_D:.4g} N m): the onset "
+                    f"criterion compares its inertia torque with its drag", model.file,
+                    model.blocks[g.name].line, f"blocks.{g.name}")
+            out["drag"][s, j] = T_D
+            v = lin.blocks[g.mesh].values
+            # a braked gear lags: its driver pushes it (flank g.flank); a gear driven by its
+            # drag leads and rests on the other flank
+            side = g.flank * (1 if T_D > 0 else -1)
+            depth = 0.5 * v["backlash"] + abs(T_D) / (g.R_idle * v["k"])
+            _set_idle_X(pt, g, lin.blocks[g.mesh], side * depth)
+        _close_loaded_meshes(lin, pt, engine_body, {g.mesh for g in idle})
+        A, _ = jacobian(lay, mod, pt.y, t)
+        if s == 0:
+            contacts = contact_states(lay, mod, pt.y, t)
+        w_e = pt.omega(engine_body)
+        U_all = harmonic_amplitudes(spec, w_e, throttle)
+        B = np.zeros(n)
+        B[lay.ndof + e_dof] = lay.p[lay.p_ratio + e_bi] * lay.p[lay.p_invm + e_dof]  # as rhs
+        for o, k in enumerate(idx):
+            Omega = spec.values["_orders"][k] * w_e
+            U = U_all[k]
+            out["U"][o, s] = abs(U)
+            Xs = np.linalg.solve(1j * Omega * np.eye(n) - A, B * U)
+            th = {b: _body_amp(lay, Xs, b, 0) for b in lay.bodies}
+            for m, b in enumerate(names):
+                out["alpha"][o, s, m] = Omega * abs(_body_amp(lay, Xs, b, lay.ndof))
+            for m, sp in enumerate(springs):
+                c = lin.blocks[sp].connect
+                pa, pb = (c[p.name] for p in lin.blocks[sp].cls.ports)
+                out["twist"][o, s, m] = abs(th[pa] - th[pb])
+            for m, ms in enumerate(meshes):
+                v = lin.blocks[ms].values
+                out["X"][o, s, m] = abs(v["base_radius_a"] * th[lin.blocks[ms].connect["a"]]
+                                        - v["base_radius_b"] * th[lin.blocks[ms].connect["b"]])
+            for j, g in enumerate(idle):
+                a_d = Omega * abs(_body_amp(lay, Xs, g.driver, lay.ndof))
+                out["inertia"][o, s, j] = g.J * (g.R_drive / g.R_idle) * a_d
+    return Response(model=model, engine=spec.name,
+                    orders=np.array([spec.values["_orders"][k] for k in idx]),
+                    omega=np.asarray(omega, dtype=float), torque_amplitude=out["U"],
+                    bodies=names, alpha=out["alpha"], springs=springs, twist=out["twist"],
+                    meshes=meshes, mesh_X=out["X"], idle=idle, drag=out["drag"],
+                    inertia_torque=out["inertia"], contacts=contacts)
+
+
+def _body_amp(lay, Xs, body, offset):
+    bi = lay.body_index[body]
+    d = lay.body_dof[bi]
+    return lay.body_ratio[bi] * Xs[offset + d] if d >= 0 else 0.0
+
+
+def _operating_point(model, lay, engine_body, w_target):
+    """The steady motion with the engine body at w_target (rad/s)."""
+    at = w_target
+    for _ in range(2):  # the steady body may be another than the engine's
+        operating_point(model, at)
+        pt = _Point(lay, initial_state(lay))
+        w_e = pt.omega(engine_body)
+        if w_e == 0.0:
+            raise ModelError(f"the engine's body {engine_body!r} does not turn in the steady "
+                             f"motion", model.file, None, "initial.steady")
+        if math.isclose(w_e, w_target, rel_tol=1e-12):
+            return pt
+        at *= w_target / w_e
+    return pt
+
+
+def table(res):
+    """The text table of ``rattle response``."""
+    rpm = 30.0 / math.pi
+    orders = ", ".join(f"{o:g}" for o in res.orders)
+    lines = [f"model {res.model.name}: forced response to engine {res.engine!r}, orders "
+             f"{orders} (per crank revolution; Omega = order x omega_e)"]
+    lines.append("idle gears (onset ratio J (R_drive / R_idle) |alpha_drive| / T_drag"
+                 + (", summed over the orders: worst case" if len(res.orders) > 1 else "")
+                 + "):")
+    for g in res.idle:
+        lines.append(f"  {g.name:<10} driven by {g.driver} through {g.mesh}: J = {g.J:.4g} "
+                     f"kg m^2, R_drive / R_idle = {g.R_drive / g.R_idle:.6g}")
+    head = f"{'speed rpm':>10}" + "".join(f"  {g.name + ' ratio':>14}  {g.name + ' T_D N m':>14}"
+                                           for g in res.idle)
+    lines.append(head)
+    r = res.ratio_sum
+    for s, w in enumerate(res.omega):
+        lines.append(f"{w * rpm:10.1f}" + "".join(f"  {r[s, j]:14.4g}  {res.drag[s, j]:14.4g}"
+                                                  for j in range(len(res.idle))))
+    if not res.idle:
+        lines.append("no idle gear (a body whose only kinematic coupling is one gear_mesh "
+                     "with backlash): no onset ratio")
+        return "\n".join(lines)
+    lines.append("rattle onset (ratio first >= 1):")
+    for name, w in res.onset().items():
+        if w is None:
+            text = f"none up to {res.omega[-1] * rpm:.1f} rpm"
+        elif w == -math.inf:
+            text = f"at or below {res.omega[0] * rpm:.1f} rpm (the lowest speed)"
+        else:
+            text = f"{w * rpm:.1f} rpm"
+        lines.append(f"  {name:<10} {text}")
+    return "\n".join(lines)
+
+
+def write_h5(res, path, group="response"):
+    """Write the curves to ``path`` (HDF5), group ``group``, with units attributes."""
+    import h5py
+
+    def ds(g, name, data, unit, doc):
+        d = g.create_dataset(name, data=data)
+        d.attrs["units"] = unit
+        d.attrs["long_name"] = doc
+        return d
+
+    str_t = h5py.string_dtype()
+    onset = res.onset()
+    with h5py.File(path, "a") as f:
+        if group in f:
+            del f[group]
+        g = f.create_group(group)
+        g.attrs["model"] = str(res.model.name)
+        g.attrs["engine"] = res.engine
+        g.attrs["combination"] = "sum of the orders' ratios (worst case)"
+        ds(g, "speed", res.omega, "rad/s", "engine speed omega_e")
+        ds(g, "orders", res.orders, "1", "engine orders per crank revolution")
+        ds(g, "torque_amplitude", res.torque_amplitude, "N m",
+           "engine harmonic amplitude |U| (order, speed)")
+        ds(g, "alpha", res.alpha, "rad/s^2", "angular acceleration amplitude (order, speed, body)")
+        ds(g, "twist", res.twist, "rad", "twist amplitude (order, speed, spring)")
+        ds(g, "mesh_displacement", res.mesh_X, "m", "mesh displacement amplitude |X| "
+           "(order, speed, mesh)")
+        ds(g, "drag_torque", res.drag, "N m", "drag torque on the idle gear (speed, idle)")
+        ds(g, "inertia_torque", res.inertia_torque, "N m",
+           "J_idle (R_drive / R_idle) |alpha_drive| (order, speed, idle)")
+        ds(g, "onset_ratio", res.ratio, "1", "inertia torque / drag torque (order, speed, idle)")
+        ds(g, "onset_ratio_sum", res.ratio_sum, "1", "onset ratio summed over the orders "
+           "(speed, idle)")
+        ds(g, "onset_speed", np.array([np.nan if w is None else w for w in onset.values()]),
+           "rad/s", "engine speed where the summed ratio first reaches 1 (nan: never, "
+           "-inf: at the lowest speed)")
+        for key, items in (("bodies", res.bodies), ("springs", res.springs),
+                           ("meshes", res.meshes), ("idle_gears", [i.name for i in res.idle]),
+                           ("drivers", [i.driver for i in res.idle])):
+            g.create_dataset(key, data=np.array(items, dtype=object), dtype=str_t)
+
+
+def plot(res, path):
+    """The summed onset ratio of each idle gear vs engine speed (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    rpm = res.omega * 30.0 / math.pi
+    for j, g in enumerate(res.idle):
+        ax.plot(rpm, res.ratio_sum[:, j], label=g.name)
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("onset ratio J (R_d/R_i) |alpha_d| / T_D (1)")
+    orders = ", ".join(f"{o:g}" for o in res.orders)
+    ax.set_title(f"{res.model.name}: orders {orders}" + (" (summed)" if len(res.orders) > 1 else ""))
+    ax.set_yscale("log")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
