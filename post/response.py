@@ -1,5 +1,5 @@
 """Steady-state forced response to the engine orders and the rattle onset of each idle gear
-(``rattle response``; docs/physics.md section 13).
+(``rattle response``; docs/physics.md section 14).
 
 Excitation. The model's one ``engine`` block gives, at the crank speed omega_e, the pulsating
 torque T_p = sum_k A_k(omega_e) cos(o_k theta_e + phi_k) (blocks/engine.py: ``orders`` are
