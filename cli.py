@@ -68,6 +68,19 @@ def _positive_count(text):
     return n
 
 
+def _store_metrics(out, res):
+    """The windowed rattle metrics into the finished file; the run's data stay as they are
+    if this fails (a warning says so)."""
+    from .post.metrics import store_windowed
+
+    try:
+        store_windowed(out, res.layout)
+    except (OSError, ValueError, KeyError) as exc:
+        import logging
+
+        logging.getLogger("rattle").warning(f"warning: the windowed metrics were not stored in {out}: {exc}")
+
+
 def cmd_run(args):
     from .core import outpath
 
@@ -92,6 +105,7 @@ def cmd_run(args):
 
         res = simulate(model, out=out, progress=progress, t_end=t_end, keep=False,
                        compression=args.compression, max_samples=_max_samples(args))
+        _store_metrics(out, res)
     if not args.quiet:
         print(summary(res))
     return 0
@@ -112,16 +126,19 @@ def summary(res):
         else:
             lines.append(f"  {d.name:<18} {w:12.4f} m/s    {w * 3.6:10.2f} km/h")
     if res.events:
-        lines.append("impacts (drive / coast), peak |force|, time in contact:")
+        e_min = next(iter(res.events.values()))["impact_energy_threshold"]
+        lines.append(f"contacts: entries, impacts (>= {e_min:g} J; drive / coast), peak "
+                     "|force|, time in contact:")
         for name, ev in res.events.items():
             mx, mn = res.peaks.get(f"{name}.force", (None, None))
             peak = max(abs(mx), abs(mn)) if mx is not None else float("nan")
             tc = ev["time_contact_drive"] + ev["time_contact_coast"]
-            lines.append(f"  {name:<18} {ev['impacts_drive']:7d} / {ev['impacts_coast']:<7d} "
-                         f"{peak:12.4g} N   {tc:.4g} s")
+            entries = ev["entries_drive"] + ev["entries_coast"]
+            lines.append(f"  {name:<18} {entries:7d}  {ev['impacts_drive']:7d} / "
+                         f"{ev['impacts_coast']:<7d} {peak:12.4g} N   {tc:.4g} s")
     lines.append(
         f"solver {st['method']}: {st['steps']} steps ({st['rejected']} rejected), "
-        f"{st['rhs_evaluations']} rhs evaluations, {st['events']} impacts located")
+        f"{st['rhs_evaluations']} rhs evaluations, {st['events']} contacts located")
     lines.append(
         f"time: solve {st['solve_time']:.3f} s, write {st.get('write_time', 0.0):.3f} s "
         f"(in parallel), compile/cache {st['compile_time']:.3f} s ({st['cache']}), wall "

@@ -17,11 +17,13 @@ Layout of the table (int64)::
     bdof[nb]    the DOF of every body (a fixed body: 0, with ratio 0 in the parameters)
     ports       the body index of every port of every kernel block, block by block
     movable     the bodies whose DOF depends on a switching block (graph.movable_bodies)
+    clf[ncl]    the W index of each clearance element's contact force (its block's first
+                output), -1 for a block without outputs
 """
 import numpy as np
 
 HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports", "movable", "nmovable",
-          "w_err")
+          "w_err", "clf")
 IX = {name: i for i, name in enumerate(HEADER)}
 
 
@@ -84,6 +86,10 @@ def build_table(lay):
     ix[IX["movable"]] = len(ix)
     ix[IX["nmovable"]] = len(lay.movable)
     ix += lay.movable
+    ix[IX["clf"]] = len(ix)
+    for c in lay.clearances:
+        kb = lay.kernels[c]
+        ix.append(lay.w_Y + kb.y_off if kb.y_len > 0 else -1)
     return np.asarray(ix, dtype=np.int64)
 
 

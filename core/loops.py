@@ -28,7 +28,7 @@ from .ixtable import HEADER
 
 SOLVER_DIR = Path(__file__).parent / "solvers"
 STEPPERS = {"dopri5": "dopri5.py", "rk4": "rk4.py"}
-LOOP_VERSION = "1"
+LOOP_VERSION = "2"
 
 _f8 = types.float64
 _a1 = types.Array(types.float64, 1, "C")
@@ -44,7 +44,7 @@ CLEARANCES = FunctionType(CLEARANCES_SIG)
 
 # the loop's entry points and the types of their arguments (see solvers/loop.py)
 _ADVANCE = (RHS, CLEARANCES, _a1, _i1, _a1, _a1, _a2, _a1, _a1, _i1, _a1, _a1, _a2, _a2, _a2,
-            _a1, _a2, _a2, _i1, _a1, _i1, _i1, _a1, _a2, _a2, _a1, _a1)
+            _a1, _a2, _a2, _i1, _a2, _i1, _a2, _a2, _a1, _a1)
 _START = (RHS, _f8, _a1, _a1, _a1, _i1, _a2)
 _INIT_CLEARANCES = (CLEARANCES, _f8, _a1, _a1, _a1, _i1, _a2, _a1, _a2)
 

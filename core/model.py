@@ -54,7 +54,9 @@ SOLVER_FIELDS = {
     "length_scale": ("m", 1e-3, 0.0, True),
     "speed_scale": ("rad/s", 1.0, 0.0, True),
     "state_scale": ("1", 1.0, 0.0, True),
-    "chatter": ("1", 1e-3, 0.0, False),
+    # an entry into contact is an impact when 1/2 m_eq Xdot^2 reaches this (docs/physics.md
+    # section 11: the entries below it are the micro re-contacts of a gear on its flank)
+    "impact_energy": ("J", 1e-7, 0.0, False),
     "event_xtol": ("1", 1e-6, 0.0, True),
     "chunk": ("1", 4096, 16, False),
     "max_events": ("1", 65536, 16, False),
@@ -73,6 +75,11 @@ SOLVER_CHOICES = {
     "peaks": (("on", "off"), "on"),
 }
 METHODS = SOLVER_CHOICES["method"][0]
+#: settings of earlier versions, and what replaced them
+REMOVED_SOLVER = {
+    "chatter": "solver.chatter was removed: every contact is recorded now, and an entry is "
+               "an impact when its energy 1/2 m_eq Xdot^2 reaches solver.impact_energy",
+}
 
 #: most samples one run may write, (t_end - t_start) * sample_rate, unless the caller allows
 #: more (``rattle run --max-samples N``): 1e7 samples of a 20-signal model are 1.6 GB of
@@ -422,7 +429,10 @@ def _parse_section(raw, fields, errs, section, file_line):
         return {k: v[1] for k, v in fields.items()}
     choices = SOLVER_CHOICES if section == "solver" else {}
     for key in raw:
-        if key not in fields and key not in choices:
+        if section == "solver" and key in REMOVED_SOLVER:
+            errs.add(REMOVED_SOLVER[key], raw.line_of(key) if isinstance(raw, LineDict)
+                     else None, f"solver.{key}")
+        elif key not in fields and key not in choices:
             errs.add(f"unknown {section} setting {key!r}{_suggest(key, list(fields))}",
                      raw.line_of(key) if isinstance(raw, LineDict) else None, f"{section}.{key}")
     for key, (unit, default, low, low_open) in fields.items():

@@ -15,10 +15,16 @@ file as one Dataset: ``rattle.load(path).to_xarray()``. Layout::
     /signals/BLOCK/OUTPUT   (n,) recorded outputs; attrs also max / min over solver steps
     /states/NAME/STATE      (n,) the state vector (DOF positions and speeds, internal states,
                                  energy ledger)
-    /events/PAIR/time       (m,) s, impact times of a clearance element (backlash pair)
+    /events/PAIR/time       (m,) s, one row per contact of a clearance element (backlash
+                                 pair): the time of entry
+    /events/PAIR/velocity   (m,) m/s (rad/s for a backlash block), Xdot at the entry (NaN:
+                                 the contact was closed at the start)
+    /events/PAIR/exit_time, exit_velocity   the same at the exit (NaN: closed at the end)
+    /events/PAIR/peak_force (m,) N (N m for a backlash block), peak |F| of the contact
     /events/PAIR/flank      (m,) +1 drive flank, -1 coast flank
-    /events/PAIR/velocity   (m,) m/s (rad/s for a backlash block), Xdot at the impact
-                            attrs: impacts_drive, impacts_coast, time_contact_drive,
+                            attrs: entries_drive, entries_coast, impacts_drive,
+                                   impacts_coast (the entries with 1/2 m_eq Xdot^2 >=
+                                   impact_energy_threshold, J), time_contact_drive,
                                    time_contact_coast (s), m_eq (equivalent mass of the
                                    pair, 1 / (R_a^2 / J_a + R_b^2 / J_b), kg; kg m^2 for
                                    a backlash block)
@@ -48,7 +54,7 @@ import time
 
 import numpy as np
 
-FORMAT = "rattle-result/2"
+FORMAT = "rattle-result/3"
 
 
 def udunits(unit):
@@ -100,6 +106,9 @@ def _room(folder, path):
 
 #: events per HDF5 chunk of an event dataset (impacts come by the hundred per second)
 EVENT_BLOCK = 256
+#: the record column of each event dataset: the loop's columns (EV_*) are in the order of
+#: impacts.COLUMNS, which is also the order of the datasets
+EVENT_COLUMNS = tuple(range(6))
 
 
 class _Pending:
@@ -239,24 +248,35 @@ class ResultWriter:
         for i in layout.clearances:
             kb = layout.kernels[i]
             g = ev.require_group(kb.name)
-            g.attrs["long_name"] = f"impacts of clearance element {kb.name} ({kb.spec.cls.name})"
-            t = g.create_dataset("time", shape=(0,), dtype="f8", **ev_opts)
-            t.attrs["units"] = udunits("s")
-            t.attrs["long_name"] = "time of entry into contact"
-            t.make_scale("time")  # each pair's impacts on a dimension of their own
-            fl = g.create_dataset("flank", shape=(0,), dtype="i1", **ev_opts)
-            fl.attrs["units"] = udunits("1")
-            fl.attrs["long_name"] = "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"
-            v = g.create_dataset("velocity", shape=(0,), dtype="f8", **ev_opts)
-            v.attrs["units"] = udunits(f"{kb.spec.cls.clearance_unit}/s")
-            v.attrs["long_name"] = "impact velocity Xdot at the entry (signed)"
-            fl.dims[0].attach_scale(t)
-            v.dims[0].attach_scale(t)
-            self.events.append((g, t, fl, v))
-        for g, *_ in self.events:
+            g.attrs["long_name"] = (f"contacts of clearance element {kb.name} "
+                                    f"({kb.spec.cls.name}), one row per contact")
+            xdot = udunits(f"{kb.spec.cls.clearance_unit}/s")
+            force = next(iter(kb.spec.cls.outputs), None)
+            dsets = []
+            for name, dtype, unit, long_name in (
+                    ("time", "f8", "s", "time of entry into contact (the run's start for a "
+                     "contact closed then)"),
+                    ("velocity", "f8", xdot, "Xdot at the entry (signed; NaN: closed at the "
+                     "start)"),
+                    ("exit_time", "f8", "s", "time of exit from contact (NaN: still closed "
+                     "at the end)"),
+                    ("exit_velocity", "f8", xdot, "Xdot at the exit (signed)"),
+                    ("peak_force", "f8", udunits(force.unit) if force else "1",
+                     f"peak |{force.name if force else 'force'}| of the contact"),
+                    ("flank", "i1", "1", "+1 drive flank (X = +b/2), -1 coast flank "
+                     "(X = -b/2)")):
+                ds = g.create_dataset(name, shape=(0,), dtype=dtype, **ev_opts)
+                ds.attrs["units"] = udunits(unit)
+                ds.attrs["long_name"] = long_name
+                dsets.append(ds)
+            dsets[0].make_scale("time")  # each pair's contacts on a dimension of their own
+            for ds in dsets[1:]:
+                ds.dims[0].attach_scale(dsets[0])
+            self.events.append((g, dsets))
+        for g, _ in self.events:
             g.attrs["written"] = np.int64(0)
         self._samples = _Pending(self.block, [self.time, *self.sig, *self.states])
-        self._ev = [_Pending(EVENT_BLOCK, [t, fl, v]) for _, t, fl, v in self.events]
+        self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
         mg = f.require_group("model")
         mg.create_dataset("yaml", data=model.text)
         mg["yaml"].attrs["long_name"] = "text of the model file as run"
@@ -334,7 +354,7 @@ class ResultWriter:
     def _check_room(self, n_samples, n_events):
         """Raise DiskFull unless the samples and events (bounded by their uncompressed size)
         and the closing of the file fit."""
-        need = (8 * n_samples * (1 + len(self.sig) + len(self.states)) + 17 * n_events
+        need = (8 * n_samples * (1 + len(self.sig) + len(self.states)) + 41 * n_events
                 + CLOSE_RESERVE)
         room = _room(os.path.dirname(os.path.abspath(self.path)), self.path)
         if room < need:
@@ -353,11 +373,11 @@ class ResultWriter:
         leave the flushed index pointing at overwritten data."""
         t, states, sigs = samples
         self._samples.add([t, *sigs.T, *states.T])
-        ev_t, ev_pair, ev_flank, ev_v = events
+        rows, pair = events
         for c, pend in enumerate(self._ev):
-            m = ev_pair == c
+            m = pair == c
             if m.any():
-                pend.add([ev_t[m], ev_flank[m], ev_v[m]])
+                pend.add([rows[m, j] for j in EVENT_COLUMNS])
         n_ev = sum(p.ready(final) for p in self._ev)
         n = self._samples.ready(final)
         if n == 0 and n_ev == 0:
@@ -370,11 +390,11 @@ class ResultWriter:
         # modify: rewritten in place, never deleted and created again (a crash between the
         # two would lose the watermark)
         self.f.attrs.modify("samples_written", self.time.shape[0])
-        for g, tds, _, _ in self.events:
-            g.attrs.modify("written", tds.shape[0])
+        for g, dsets in self.events:
+            g.attrs.modify("written", dsets[0].shape[0])
         self.f.flush()
 
-    def finish(self, status, solver_attrs, peaks, contact_stats, complete, masses=()):
+    def finish(self, status, solver_attrs, peaks, contact_counts, complete):
         """Store the last samples and the run's attributes, and close the file. Raises
         DiskFull (after closing) if the last samples did not fit."""
         self.drain()
@@ -383,8 +403,8 @@ class ResultWriter:
             try:  # the tail that did not fill a whole chunk
                 self.write_chunk((np.zeros(0), np.zeros((0, len(self.states))),
                                   np.zeros((0, len(self.sig)))),
-                                 (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0),
-                                  np.zeros(0)), final=True)
+                                 (np.zeros((0, len(EVENT_COLUMNS))),
+                                  np.zeros(0, dtype=np.int64)), final=True)
             except DiskFull as exc:
                 tail_error = exc
                 complete = False
@@ -400,13 +420,9 @@ class ResultWriter:
             if mx is not None:
                 ds.attrs["max"] = mx
                 ds.attrs["min"] = mn
-        for (g, *_), row in zip(self.events, contact_stats):
-            g.attrs["impacts_drive"] = int(row[0])
-            g.attrs["impacts_coast"] = int(row[1])
-            g.attrs["time_contact_drive"] = float(row[2])
-            g.attrs["time_contact_coast"] = float(row[3])
-        for (g, *_), m in zip(self.events, masses):
-            g.attrs["m_eq"] = float(m)
+        for (g, _), counts in zip(self.events, contact_counts):
+            for k, v in counts.items():
+                g.attrs[k] = v
         f.attrs["status"] = status
         f.attrs["complete"] = np.int8(bool(complete))
         f.close()
@@ -448,6 +464,7 @@ class Results:
     model_yaml: str
     parameters: dict = field(default_factory=dict)
     long_names: dict = field(default_factory=dict)
+    peaks: dict = field(default_factory=dict)  # signal -> (max, min) over the solver's steps
 
     def __getitem__(self, name):
         if name in self.signals:
@@ -457,8 +474,9 @@ class Results:
     def to_xarray(self, states=False):
         """One ``xarray.Dataset``: every signal (and, with ``states=True``, every state) as
         a variable named ``BLOCK.OUTPUT`` on the ``time`` coordinate, with ``units`` and
-        ``long_name``; each pair's impacts as ``PAIR.impact_time``, ``PAIR.flank``,
-        ``PAIR.velocity`` on a dimension ``PAIR.impact``; the file's attributes. Needs
+        ``long_name``; each pair's contact records as ``PAIR.contact_time`` (entry),
+        ``PAIR.flank``, ``PAIR.velocity``, ``PAIR.exit_time``, ``PAIR.exit_velocity``,
+        ``PAIR.peak_force`` on a dimension ``PAIR.contact``; the file's attributes. Needs
         xarray (``pip install xarray``)."""
         try:
             import xarray as xr
@@ -470,11 +488,14 @@ class Results:
             data[name] = ("time", values, {"units": udunits(self.units.get(name, "")),
                                            "long_name": self.long_names.get(name, name)})
         for pair, ev in self.events.items():
-            dim = f"{pair}.impact"
-            data[f"{pair}.impact_time"] = (dim, ev["time"], {"units": "s"})
-            data[f"{pair}.flank"] = (dim, ev["flank"], {"units": "1"})
-            data[f"{pair}.velocity"] = (dim, ev["velocity"],
-                                        {"units": ev.get("velocity_units", "m/s")})
+            dim = f"{pair}.contact"
+            data[f"{pair}.contact_time"] = (dim, ev["time"], {"units": "s"})
+            xdot = {"units": ev.get("velocity_units", "m/s")}
+            for key, attrs in (("flank", {"units": "1"}), ("velocity", xdot),
+                               ("exit_time", {"units": "s"}), ("exit_velocity", xdot),
+                               ("peak_force", {})):
+                if key in ev:
+                    data[f"{pair}.{key}"] = (dim, ev[key], attrs)
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
         return xr.Dataset(data, coords={"time": ("time", self.time,
                                                  {"units": "s", "standard_name": "time"})},
@@ -525,6 +546,8 @@ def load_results(path):
         long_names = {k: str(v.attrs.get("long_name", v.attrs.get("description", k)))
                       for k, v in {**sts, **sig}.items()}
         signals = {k: v[:n] for k, v in sig.items()}
+        peaks = {k: (float(v.attrs["max"]), float(v.attrs["min"])) for k, v in sig.items()
+                 if "max" in v.attrs and "min" in v.attrs}
         states = {k: v[:n] for k, v in sts.items()}
         events = {}
         for name, g in f.get("events", {}).items():
@@ -543,4 +566,4 @@ def load_results(path):
                        units=units, states=states, events=events, solver=solver,
                        model_yaml=f["model/yaml"][()].decode()
                        if isinstance(f["model/yaml"][()], bytes) else f["model/yaml"][()],
-                       parameters=params, long_names=long_names)
+                       parameters=params, long_names=long_names, peaks=peaks)

@@ -188,7 +188,6 @@ class Integration:
         cfg[L.CFG_SAFETY] = 0.9
         cfg[L.CFG_FACMIN] = 0.2
         cfg[L.CFG_FACMAX] = 10.0
-        cfg[L.CFG_CHATTER] = sv["chatter"]
         cfg[L.CFG_XTOL] = sv["event_xtol"]
         cfg[L.CFG_BETA] = sv["beta"]
         cfg[L.CFG_PEAKS] = 1.0 if sv["peaks"] == "on" else 0.0
@@ -198,12 +197,10 @@ class Integration:
         self.out_y = np.zeros((nbuf, n))
         self.out_sig = np.zeros((nbuf, len(recorded)))
         rec_idx = np.array([s.w_index for s in recorded], dtype=np.int64)
-        nev = max(sv["max_events"], 2 * ncl + 2)
-        self.ev_t = np.zeros(nev)
+        nev = max(sv["max_events"], 3 * ncl + 2)
+        self.ev = np.zeros((nev, L.NEVC))  # contact records (loop.EV_*)
         self.ev_pair = np.zeros(nev, dtype=np.int64)
-        self.ev_flank = np.zeros(nev, dtype=np.int64)
-        self.ev_v = np.zeros(nev)
-        self.cl = np.zeros((max(ncl, 1), 6))
+        self.cl = np.zeros((max(ncl, 1), L.NCLC))
         self.cls = np.zeros((max(ncl, 1), 4))
         self.peak_max = np.full(lay.nY, -np.inf)
         self.peak_min = np.full(lay.nY, np.inf)
@@ -214,8 +211,7 @@ class Integration:
         clearances = loops.Compiled(mod.clearances, loops.CLEARANCES_SIG)
         self.args = (rhs, clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
                      self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
-                     self.out_sig, rec_idx, self.ev_t, self.ev_pair, self.ev_flank, self.ev_v,
-                     self.cl, self.cls, self.peak_max, self.peak_min)
+                     self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls, self.peak_max, self.peak_min)
         loop.start(rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
         self.istat[L.ST_RHS] += 1
         if ncl:
@@ -275,8 +271,7 @@ class Integration:
         m = int(self.istat[L.ST_NSAMP])
         k = int(self.istat[L.ST_NEV])
         samples = (self.out_t[:m].copy(), self.out_y[:m].copy(), self.out_sig[:m].copy())
-        events = (self.ev_t[:k].copy(), self.ev_pair[:k].copy(), self.ev_flank[:k].copy(),
-                  self.ev_v[:k].copy())
+        events = (self.ev[:k].copy(), self.ev_pair[:k].copy())
         self.istat[L.ST_NSAMP] = 0
         self.istat[L.ST_NEV] = 0
         return samples, events
@@ -304,10 +299,10 @@ class Integration:
         """A contact still open at the end counts up to the final time."""
         t = self.ctx[L.CTX_T]
         for c in range(len(self.lay.clearances)):
-            if self.cl[c, 0] > 0.0:
-                self.cls[c, 2] += t - self.cl[c, 3]
-            elif self.cl[c, 0] < 0.0:
-                self.cls[c, 3] += t - self.cl[c, 3]
+            if self.cl[c, L.CL_REGION] > 0.0:
+                self.cls[c, 2] += t - self.cl[c, L.CL_T_REGION]
+            elif self.cl[c, L.CL_REGION] < 0.0:
+                self.cls[c, 3] += t - self.cl[c, L.CL_T_REGION]
 
     def peaks(self):
         out = {}
@@ -346,8 +341,8 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
         seq, (samples, evs), kept = handed[0]
         if not kept:
             new = [[] for _ in events]
-            for t_ev, pair, flank, v in zip(*evs):
-                new[pair].append((t_ev, flank, v))
+            for row, pair in zip(*evs):
+                new[pair].append(row)
             if keep_signals:
                 chunks.append(samples if keep_states else (samples[0], None, samples[2]))
             for pair, rows in enumerate(new):
@@ -416,10 +411,37 @@ def _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0):
         "solve_time": t_solve, "write_time": write_s, "compile_time": compile_s,
         "cache": "hit" if cached else "miss", "wall_time": time.perf_counter() - t_wall0,
         "t_final": float(run.ctx[L.CTX_T]), "states": lay.n_states, "dofs": lay.ndof,
-        "chatter": sv["chatter"], "beta": sv["beta"], "speed_error": sv["speed_error"],
+        "impact_energy": sv["impact_energy"], "beta": sv["beta"], "speed_error": sv["speed_error"],
         "ledger_error": sv["ledger_error"], "max_step_fraction": sv["max_step_fraction"],
         "peaks": sv["peaks"], "warnings": "; ".join(run.warnings),
     }
+
+
+def _counts(records):
+    """The scalar entries of one element's contact records (its counts and constants)."""
+    return {k: v for k, v in records.items() if np.ndim(v) == 0}
+
+
+def _contact_records(lay, events, cls, e_min):
+    """{pair: its contact records (impacts.COLUMNS) and counts} from the loop's rows."""
+    from . import impacts
+    from .system import pair_masses
+
+    masses = pair_masses(lay)
+    out = {}
+    for c, i in enumerate(lay.clearances):
+        name = lay.kernels[i].name
+        arr = np.array(events[c]).reshape(-1, L.NEVC)
+        rec = {col: arr[:, j] for j, col in zip(
+            (L.EV_T_IN, L.EV_V_IN, L.EV_T_OUT, L.EV_V_OUT, L.EV_F_PEAK, L.EV_FLANK),
+            impacts.COLUMNS)}
+        rec["flank"] = rec["flank"].astype(np.int8)
+        rec.update(impacts.counts(rec, masses[name], e_min))
+        rec.update({"time_contact_drive": float(cls[c, 2]),
+                    "time_contact_coast": float(cls[c, 3]), "m_eq": masses[name],
+                    "impact_energy_threshold": e_min})
+        out[name] = rec
+    return out
 
 
 def _series(chunks, out, lay, recorded, keep_signals, keep_states):
@@ -514,6 +536,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         t_solve, failure = _integrate(run, model, t0, t1, progress, keep_signals,
                                       keep_states, chunks, events, writer, part)
         run.close_contacts()
+        ev = _contact_records(lay, events, run.cls, sv["impact_energy"])
         if writer:
             error = writer.drain()
             write_s = writer.write_time
@@ -522,10 +545,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         stats = _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0)
         peaks = run.peaks()
         if writer:
-            from .system import pair_masses
-
             complete = failure is None
-            masses = pair_masses(lay)
             status = ("complete" if complete else
                       f"interrupted at t = {run.t_stored:.6g} s"
                       if isinstance(failure, KeyboardInterrupt) else f"failed: {failure}")
@@ -534,8 +554,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                     raise writer.error  # HDF5 failed: touch the file no more
                 writer.finish(status, stats,
                               [peaks.get(s.name, (None, None)) for s in recorded],
-                              [run.cls[c] for c in range(ncl)], complete,
-                              [masses[lay.kernels[i].name] for i in lay.clearances])
+                              [_counts(ev[lay.kernels[i].name]) for i in lay.clearances],
+                              complete)
             except Exception as exc:  # the file cannot take its last attributes (disk)
                 failure = failure or _write_failure(part, exc, run)
                 complete = False
@@ -544,15 +564,6 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     finally:
         if writer is not None:
             writer.close()
-    ev = {}
-    for c, i in enumerate(lay.clearances):
-        arr = np.array(events[c]).reshape(-1, 3)
-        ev[lay.kernels[i].name] = {
-            "time": arr[:, 0], "flank": arr[:, 1].astype(np.int8), "velocity": arr[:, 2],
-            "impacts_drive": int(run.cls[c, 0]), "impacts_coast": int(run.cls[c, 1]),
-            "time_contact_drive": float(run.cls[c, 2]),
-            "time_contact_coast": float(run.cls[c, 3]),
-        }
     if isinstance(failure, KeyboardInterrupt):
         failure.partial = part
         raise failure

@@ -45,7 +45,7 @@ import re
 
 import numpy as np
 
-from .metrics import _window_stats
+from .metrics import _window_stats, impact_threshold
 from ..core.errors import ModelError, RattleError
 
 ENGINE_NAMES = ("flywheel", "engine", "crank")
@@ -338,11 +338,8 @@ def _whole_run(res, topo, peaks):
     for name, ev in res.events.items():
         force = res.signals.get(f"{name}.force")
         contact = res.signals.get(f"{name}.contact")
-        stats = _window_stats(t, force, contact, ev["time"], ev["velocity"], t0, t1,
-                              topo.masses[name])
-        flank = ev["flank"][(ev["time"] >= t0) & (ev["time"] < t1)]
-        stats["impacts_drive"] = int(np.sum(flank > 0))
-        stats["impacts_coast"] = int(np.sum(flank < 0))
+        stats = _window_stats(t, force, contact, ev, t0, t1, topo.masses[name],
+                              impact_threshold(ev))
         mx, mn = peaks.get(f"{name}.force", (None, None))
         if mx is not None:
             stats["force_peak"] = max(abs(mx), abs(mn))
@@ -385,8 +382,8 @@ def _windowed(res, topo, window, per_revolution_of):
     for name, ev in res.events.items():
         force = res.signals.get(f"{name}.force")
         contact = res.signals.get(f"{name}.contact")
-        rows = [_window_stats(t, force, contact, ev["time"], ev["velocity"], a, b,
-                              topo.masses[name]) for a, b in zip(edges[:-1], edges[1:])]
+        rows = [_window_stats(t, force, contact, ev, a, b, topo.masses[name],
+                              impact_threshold(ev)) for a, b in zip(edges[:-1], edges[1:])]
         out[name] = {k: np.array([r.get(k, math.nan) for r in rows]) for k in rows[0]}
     return out
 
@@ -649,7 +646,7 @@ def _run_info(res, overrides):
     return lines
 
 
-PAIR_COLUMNS = ("pair", "state", "impacts drive", "impacts coast", "impact rate (1/s)",
+PAIR_COLUMNS = ("pair", "state", "entries", "impacts drive", "impacts coast", "impact rate (1/s)",
                 "mean / max impact velocity (mm/s)", "peak force (N)", "RMS force (N)",
                 "std force (N)", "impulse per impact (N s)", "rattle power (W)",
                 "time in the gap (%)", "m_eq (kg)")
@@ -657,7 +654,8 @@ PAIR_COLUMNS = ("pair", "state", "impacts drive", "impacts coast", "impact rate 
 
 def _pair_row(pair, ev, st, fraction, loaded, m_eq):
     state = f"{'loaded' if pair in loaded else 'unloaded'} ({100 * fraction:.0f} % contact)"
-    cells = [pair, state, str(int(ev.get("impacts_drive", st["impacts_drive"]))),
+    cells = [pair, state, str(int(st["entries"])),
+             str(int(ev.get("impacts_drive", st["impacts_drive"]))),
              str(int(ev.get("impacts_coast", st["impacts_coast"]))), _g(st["impact_rate"]),
              f"{_g(1e3 * st['v_impact_mean'])} / {_g(1e3 * st['v_impact_max'])}",
              _g(st.get("force_peak", math.nan)), _g(st.get("force_rms", math.nan)),

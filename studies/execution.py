@@ -39,17 +39,10 @@ import time
 import traceback
 
 from ..core.errors import ModelError, ModelErrors, RattleError
+from ..post.metrics import ANGULAR_METRIC_UNITS, METRIC_UNITS  # noqa: F401 (studies' API)
 
 #: a study stops after this many worker deaths in a row without a finished run in between
 MAX_BREAKS = 4
-
-METRIC_UNITS = {
-    "impacts": "1", "impacts_drive": "1", "impacts_coast": "1", "impact_rate": "1/s",
-    "v_impact_mean": "m/s", "v_impact_max": "m/s", "v_impact_rms": "m/s",
-    "impact_energy": "J", "rattle_power": "W", "force_peak": "N", "force_rms": "N",
-    "force_std": "N", "impulse_per_impact": "N*s", "separation_fraction": "1",
-}
-
 
 def _rss():
     """Resident memory of this process (B): VmRSS, else the peak from getrusage."""
@@ -78,13 +71,6 @@ def run_metrics(result, patterns=None):
         out = {k: v for k, v in out.items()
                if any(fnmatch.fnmatchcase(k, p) for p in patterns)}
     return out
-
-
-#: metric units of a pair whose clearance is an angle (``clearance_unit = "rad"``, e.g. the
-#: backlash block): its X is in rad, its force a torque
-ANGULAR_METRIC_UNITS = {**METRIC_UNITS, "v_impact_mean": "rad/s", "v_impact_max": "rad/s",
-                        "v_impact_rms": "rad/s", "force_peak": "N*m", "force_rms": "N*m",
-                        "force_std": "N*m", "impulse_per_impact": "N*m*s"}
 
 
 def metric_units(result):
@@ -122,7 +108,8 @@ def _series(result, which):
         "time": result.time,
         "signals": {n: result.signals[n] for n in names if n in result.signals},
         "units": {n: result.units.get(n, "") for n in names},
-        "events": {p: {k: ev[k] for k in ("time", "flank", "velocity")}
+        "events": {p: {k: ev[k] for k in ("time", "flank", "velocity", "exit_time",
+                                           "exit_velocity", "peak_force")}
                    for p, ev in result.events.items()},
     }
 

@@ -26,12 +26,17 @@ matters is the twist and the mesh displacement. The new step is
 PI (Lund-stabilised) controller of Hairer's code with ``beta = cfg[CFG_BETA]`` (0: the
 classical I controller); after a rejection the step does not grow.
 
-Contact events. For each clearance element (X, Xdot, half gap H) the region is +1 (X >= H),
--1 (X <= -H) or 0 (gap). A change of region within a step is located on the dense output
-(Illinois method, |X - H| to ``cfg[CFG_XTOL]`` times H). An entry into contact is an impact
-only when the element is *armed*: after the last contact on that flank, X went at least
-``delta`` (``cfg[CFG_CHATTER]`` times the backlash) back into the gap. This stops a gear that
-rests on a flank under numerical noise from producing a storm of events.
+Contact records. For each clearance element (X, Xdot, half gap H) the region is +1
+(X >= H), -1 (X <= -H) or 0 (gap). A change of region within a step is located on the dense
+output (Illinois method, |X - H| to ``cfg[CFG_XTOL]`` times H). Every contact is recorded,
+at its exit, as one row of ``ev`` (columns ``EV_*``): entry time and Xdot, exit time and
+Xdot, the peak contact force, the flank; ``ev_pair`` names the element. The entry's Xdot
+comes from a step of the method to the located entry (see ``_impact_velocity``), the exit's
+from the dense output. The peak force is the largest |F| of the contact over the step ends
+(where W holds the outputs at the accepted state; F is the element's first output, its
+W index in the index table at ``ix[IX_CLF]``), refined by the vertex of the parabola
+through the largest value and its two neighbours. Which entries are impacts is decided
+afterwards, from the records (an impact-energy threshold, ``rattle.post.metrics``).
 """
 import math
 
@@ -48,17 +53,27 @@ ST_STEPS, ST_REJECTED, ST_RHS, ST_EVENTS, ST_NSAMP, ST_NEV, ST_SAMPLE_K, ST_FAIL
 ST_LOCATE, ST_CROSSINGS = 8, 9
 NSTAT = 10
 # cfg (float64 array)
-CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_CHATTER, CFG_XTOL, CFG_BETA, CFG_PEAKS = 0, 1, 2, 3, 4, 5, 6
-NCFG = 7
+CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_XTOL, CFG_BETA, CFG_PEAKS = 0, 1, 2, 3, 4, 5
+NCFG = 6
 # work arrays: wk (NWK x n) rows, wc (NWC x max(ncl, 1)) rows
 WK_YTMP, WK_YNEW, WK_YERR, WK_DTMP, WK_SUB_TMP, WK_SUB_NEW, WK_SUB_ERR = 0, 1, 2, 3, 4, 5, 6
 WK_WORST = 7  # per state: the tried steps whose error it dominated (Python resets it)
 NWK = 8
 # K holds 2 NK rows: the step's stages, then those of the sub-step to an impact
-WC_XN, WC_VN, WC_HN, WC_XC, WC_VC, WC_HC = 0, 1, 2, 3, 4, 5
-NWC = 6
-# per-clearance state cl (float64, NCL x 6): region, armed_pos, armed_neg, t_last, X_last, V_last
-# per-clearance stats cls (float64, NCL x 4): impacts_pos, impacts_neg, t_contact_pos, t_contact_neg
+WC_XN, WC_VN, WC_HN, WC_XC, WC_VC, WC_HC, WC_FN = 0, 1, 2, 3, 4, 5, 6
+NWC = 7
+# per-clearance state cl (float64, NCL x NCLC): the region, when it began, X and Xdot at the
+# last step end; of the open contact: entry time and Xdot, and the step-end samples of |F|
+# that give its peak (the largest, the one before it, the one after it, the last one)
+CL_REGION, CL_T_REGION, CL_X, CL_V, CL_T_IN, CL_V_IN = 0, 1, 2, 3, 4, 5
+CL_F_MAX, CL_T_MAX, CL_F_BEFORE, CL_T_BEFORE, CL_F_AFTER, CL_T_AFTER, CL_F_LAST, CL_T_LAST = (
+    6, 7, 8, 9, 10, 11, 12, 13)
+NCLC = 14
+# per-clearance stats cls (float64, NCL x 4): entries_pos, entries_neg, t_contact_pos,
+# t_contact_neg
+# contact records ev (float64, NEV_BUF x NEVC), one row per contact, written at its exit
+EV_T_IN, EV_V_IN, EV_T_OUT, EV_V_OUT, EV_F_PEAK, EV_FLANK = 0, 1, 2, 3, 4, 5
+NEVC = 6
 
 STATUS_BUFFER = 0
 STATUS_DONE = 1
@@ -119,57 +134,111 @@ def _locate(clearances, target, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc, 
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
+def _open_contact(i, t_in, v_in, cl):
+    """A contact of element i begins at t_in with Xdot v_in (NaN: in contact at the start)."""
+    cl[i, CL_T_IN] = t_in
+    cl[i, CL_V_IN] = v_in
+    cl[i, CL_F_MAX] = -1.0  # no step-end sample yet
+    cl[i, CL_F_BEFORE] = -1.0
+    cl[i, CL_F_AFTER] = -1.0
+    cl[i, CL_F_LAST] = -1.0
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sample_force(i, t, F, cl):
+    """One step-end sample |F| at t of element i's open contact (see _peak_force)."""
+    if F > cl[i, CL_F_MAX]:
+        cl[i, CL_F_BEFORE] = cl[i, CL_F_LAST]
+        cl[i, CL_T_BEFORE] = cl[i, CL_T_LAST]
+        cl[i, CL_F_MAX] = F
+        cl[i, CL_T_MAX] = t
+        cl[i, CL_F_AFTER] = -1.0
+    elif cl[i, CL_F_AFTER] < 0.0:
+        cl[i, CL_F_AFTER] = F
+        cl[i, CL_T_AFTER] = t
+    cl[i, CL_F_LAST] = F
+    cl[i, CL_T_LAST] = t
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _peak_force(i, cl):
+    """Peak |F| of element i's open contact: the largest step-end sample, raised to the vertex
+    of the parabola through it and its neighbours when that vertex lies between them
+    (NaN without a sample: a contact shorter than a step)."""
+    f1 = cl[i, CL_F_MAX]
+    if f1 < 0.0:
+        return math.nan
+    f0 = cl[i, CL_F_BEFORE]
+    f2 = cl[i, CL_F_AFTER]
+    if f0 < 0.0 or f2 < 0.0:
+        return f1
+    d0 = cl[i, CL_T_BEFORE] - cl[i, CL_T_MAX]
+    d2 = cl[i, CL_T_AFTER] - cl[i, CL_T_MAX]
+    if not (d0 < 0.0 < d2):
+        return f1
+    # p(t) = f1 + b (t - t1) + a (t - t1)^2 through the three samples
+    a = ((f0 - f1) / d0 - (f2 - f1) / d2) / (d0 - d2)
+    b = (f0 - f1) / d0 - a * d0
+    if not (a < 0.0):
+        return f1
+    s = -b / (2.0 * a)
+    if s <= d0 or s >= d2:
+        return f1
+    return f1 - b * b / (4.0 * a)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def init_clearances(clearances, t, y, p, W, ix, cl, cfg, wc):
-    """Regions and arming of every clearance element at the initial state."""
+    """Regions of every clearance element at the initial state; a contact closed there is
+    recorded from t with an unknown entry velocity (NaN)."""
     Xc = wc[WC_XC]
     Vc = wc[WC_VC]
     Hc = wc[WC_HC]
     clearances(t, y, p, W, ix, Xc, Vc, Hc)
     for i in range(ix[IX_NCL]):
-        H = Hc[i]
-        delta = cfg[CFG_CHATTER] * 2.0 * H
-        cl[i, 0] = _region(Xc[i], H)
-        cl[i, 1] = 1.0 if Xc[i] < H - delta else 0.0
-        cl[i, 2] = 1.0 if Xc[i] > -H + delta else 0.0
-        cl[i, 3] = t
-        cl[i, 4] = Xc[i]
-        cl[i, 5] = Vc[i]
+        cl[i, CL_REGION] = _region(Xc[i], Hc[i])
+        cl[i, CL_T_REGION] = t
+        cl[i, CL_X] = Xc[i]
+        cl[i, CL_V] = Vc[i]
+        _open_contact(i, t, math.nan, cl)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _close_contact(i, region, t_event, cl, cls):
+def _close_region(i, t_event, cl, cls):
     """Book the time spent in the region that ends at t_event."""
+    region = cl[i, CL_REGION]
     if region > 0.0:
-        cls[i, 2] += t_event - cl[i, 3]
+        cls[i, 2] += t_event - cl[i, CL_T_REGION]
     elif region < 0.0:
-        cls[i, 3] += t_event - cl[i, 3]
-    cl[i, 3] = t_event
+        cls[i, 3] += t_event - cl[i, CL_T_REGION]
+    cl[i, CL_T_REGION] = t_event
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v):
-    """Element i crosses the boundary of ``flank`` (+1 / -1) at t_ev: entry or exit."""
-    entering = cl[i, 0] != flank
+def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev, ev_pair):
+    """Element i crosses the boundary of ``flank`` (+1 / -1) at t_ev with Xdot v_ev: an exit
+    writes the contact's record, an entry opens a contact."""
     istat[ST_CROSSINGS] += 1  # every change of contact state, entries and exits
-    _close_contact(i, cl[i, 0], t_ev, cl, cls)
-    if not entering:
-        cl[i, 0] = 0.0
-        return
-    cl[i, 0] = flank
-    armed_col = 1 if flank > 0.0 else 2
-    if cl[i, armed_col] > 0.0:
-        cl[i, armed_col] = 0.0
+    _close_region(i, t_ev, cl, cls)
+    if cl[i, CL_REGION] == flank:  # an exit
         n = istat[ST_NEV]
-        ev_t[n] = t_ev
+        ev[n, EV_T_IN] = cl[i, CL_T_IN]
+        ev[n, EV_V_IN] = cl[i, CL_V_IN]
+        ev[n, EV_T_OUT] = t_ev
+        ev[n, EV_V_OUT] = v_ev
+        ev[n, EV_F_PEAK] = _peak_force(i, cl)
+        ev[n, EV_FLANK] = flank
         ev_pair[n] = i
-        ev_flank[n] = int(flank)
-        ev_v[n] = v_ev
         istat[ST_NEV] = n + 1
         istat[ST_EVENTS] += 1
-        if flank > 0.0:
-            cls[i, 0] += 1.0
-        else:
-            cls[i, 1] += 1.0
+        cl[i, CL_REGION] = 0.0
+        return
+    cl[i, CL_REGION] = flank
+    _open_contact(i, t_ev, v_ev, cl)
+    if flank > 0.0:
+        cls[i, 0] += 1.0
+    else:
+        cls[i, 1] += 1.0
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -184,13 +253,11 @@ def _kernel_failed(W, w_err, istat):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc, Vc, Hc, cl,
                      istat, v_dense):
-    """Xdot at an entry located at t + s h that will count as an impact: from a step of the
-    method from t to the impact, not from the dense output (whose error in the middle of a
-    long free flight was 2e-3 of Xdot at the default tolerance); 6 rhs evaluations."""
-    if cl[i, 0] == flank:
+    """Xdot at a crossing located at t + s h: for an entry from a step of the method from t
+    to the entry, not from the dense output (whose error in the middle of a long free flight
+    was 2e-3 of Xdot at the default tolerance); 6 rhs evaluations. An exit keeps v_dense."""
+    if cl[i, CL_REGION] == flank:
         return v_dense  # an exit
-    if cl[i, 1 if flank > 0.0 else 2] <= 0.0:
-        return v_dense  # not armed: no impact is recorded
     Ks = K[NK:2 * NK]
     for j in range(y.size):
         Ks[0, j] = K[0, j]  # f(t, y): the step's first stage is the sub-step's too
@@ -203,22 +270,27 @@ def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc,
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytmp, Xn, Vn, Hn,
-            Xc, Vc, Hc, cl, cls, cfg, istat, ev_t, ev_pair, ev_flank, ev_v):
+            Xc, Vc, Hc, cl, cls, cfg, istat, ev, ev_pair, Fn):
     """Regions of every clearance element at the end of the step; a change of region is
     located on the dense output (prepared here on first need). Returns dense_ready."""
+    ncl = ix[IX_NCL]
+    clf = ix[IX_CLF]
+    for i in range(ncl):  # W holds the outputs at (t + h, ynew) until a sub-step below
+        k = ix[clf + i]
+        Fn[i] = abs(W[k]) if k >= 0 else math.nan
     clearances(t + h, ynew, p, W, ix, Xn, Vn, Hn)
     xtol_f = cfg[CFG_XTOL]
-    for i in range(ix[IX_NCL]):
+    for i in range(ncl):
         H = Hn[i]
         if H <= 0.0:
             continue
-        r_old = cl[i, 0]
+        r_old = cl[i, CL_REGION]
         r_new = _region(Xn[i], H)
         if r_new != r_old:
             if not dense_ready:
                 stepper_dense_prep(y, ynew, h, K, D)
                 dense_ready = True
-            Xa = cl[i, 4]
+            Xa = cl[i, CL_X]
             Xb = Xn[i]
             # crossings of +H and of -H within the step, in time order
             s_pos = -1.0
@@ -234,31 +306,42 @@ def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytm
             if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
                 v = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix, wk,
                                      Xc, Vc, Hc, cl, istat, v_neg)
-                _cross(i, -1.0, t + s_neg * h, v, cl, cls, istat, ev_t, ev_pair, ev_flank, ev_v)
+                _cross(i, -1.0, t + s_neg * h, v, cl, cls, istat, ev, ev_pair)
                 s_neg = -1.0
             for flank, s, v in ((1.0, s_pos, v_pos), (-1.0, s_neg, v_neg)):
                 if s >= 0.0:
                     v = _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix,
                                          wk, Xc, Vc, Hc, cl, istat, v)
-                    _cross(i, flank, t + s * h, v, cl, cls, istat, ev_t, ev_pair, ev_flank,
-                           ev_v)
-            cl[i, 0] = r_new
-        # arming: the gear moved back into the gap by at least delta
-        delta = cfg[CFG_CHATTER] * 2.0 * H
-        if Xn[i] < H - delta:
-            cl[i, 1] = 1.0
-        if Xn[i] > -H + delta:
-            cl[i, 2] = 1.0
-        cl[i, 4] = Xn[i]
-        cl[i, 5] = Vn[i]
+                    _cross(i, flank, t + s * h, v, cl, cls, istat, ev, ev_pair)
+            cl[i, CL_REGION] = r_new
+        if r_new != 0.0 and Fn[i] == Fn[i]:
+            _sample_force(i, t + h, Fn[i], cl)
+        cl[i, CL_X] = Xn[i]
+        cl[i, CL_V] = Vn[i]
     return dense_ready
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _record_open_contacts(ncl, cl, istat, ev, ev_pair):
+    """At the end of the run: a record of each contact still closed (exit time NaN)."""
+    for i in range(ncl):
+        if cl[i, CL_REGION] == 0.0:
+            continue
+        n = istat[ST_NEV]
+        ev[n, EV_T_IN] = cl[i, CL_T_IN]
+        ev[n, EV_V_IN] = cl[i, CL_V_IN]
+        ev[n, EV_T_OUT] = math.nan
+        ev[n, EV_V_OUT] = math.nan
+        ev[n, EV_F_PEAK] = _peak_force(i, cl)
+        ev[n, EV_FLANK] = cl[i, CL_REGION]
+        ev_pair[n] = i
+        istat[ST_NEV] = n + 1
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, nogil=True)
 def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc, D,
             out_t, out_y, out_sig, rec_idx,
-            ev_t, ev_pair, ev_flank, ev_v,
-            cl, cls, peak_max, peak_min):
+            ev, ev_pair, cl, cls, peak_max, peak_min):
     """Integrate until the end time or until the output buffers are nearly full.
 
     Returns a status: 1 done, 0 sample buffer full, 2 event buffer full, -1 step size too
@@ -266,7 +349,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     """
     n = y.size
     nbuf = out_t.size
-    nevbuf = ev_t.size
+    nevbuf = ev.shape[0]
     ncl = ix[IX_NCL]
     ytmp = wk[WK_YTMP]
     ynew = wk[WK_YNEW]
@@ -279,6 +362,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     Xc = wc[WC_XC]
     Vc = wc[WC_VC]
     Hc = wc[WC_HC]
+    Fn = wc[WC_FN]
     nrec = rec_idx.size
     y_off = ix[IX_W_Y]
     n_y = ix[IX_NY] if cfg[CFG_PEAKS] > 0.0 else 0
@@ -319,6 +403,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     while True:
         if t >= t_end - t_eps:
             status = STATUS_DONE
+            _record_open_contacts(ncl, cl, istat, ev, ev_pair)
             break
         if istat[ST_STEPS] + istat[ST_REJECTED] >= budget:
             status = STATUS_YIELD
@@ -327,7 +412,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         if room < int(min(h, hmax) / dt) + 2:
             status = STATUS_BUFFER
             break
-        if nevbuf - istat[ST_NEV] < 2 * ncl + 1:
+        if nevbuf - istat[ST_NEV] < 3 * ncl + 1:  # a step's records and the open ones
             status = STATUS_EVENTS_FULL
             break
         if h > hmax:
@@ -388,8 +473,8 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         dense_ready = False
         if ncl > 0:
             dense_ready = _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix,
-                                  wk, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev_t,
-                                  ev_pair, ev_flank, ev_v)
+                                  wk, ytmp, Xn, Vn, Hn, Xc, Vc, Hc, cl, cls, cfg, istat, ev,
+                                  ev_pair, Fn)
             if _kernel_failed(W, w_err, istat):
                 status = STATUS_KERNEL_ERROR
                 break

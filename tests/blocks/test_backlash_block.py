@@ -13,6 +13,7 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import model_from, run_text
+from rattle.core.impacts import entries
 from rattle.blocks.backlash import Backlash
 from rattle.core.errors import ModelError
 
@@ -48,7 +49,7 @@ def test_undamped_contact_duration_rebound_and_gap_crossing():
     Tolerances: 1e-9 s on the times (located events), 1e-7 on the speeds."""
     Tc = math.pi * math.sqrt(J_EQ / C)
     res = run_pair()
-    ev = res.events["bl"]
+    ev = entries(res.events["bl"])
     assert list(ev["flank"]) == [1, -1, 1, -1]
     t1 = B / 2 / W0
     period = Tc + B / W0  # one contact and one crossing of the whole gap
@@ -111,7 +112,7 @@ def test_damped_rebound_is_reduced_by_the_closed_form(zeta):
              ("seed", math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), math.pi / wd))
     for law, e_expected, duration in cases:
         res = run_pair(d=d, law=law, t_end=0.03)
-        ev = res.events["bl"]
+        ev = entries(res.events["bl"])
         assert ev["flank"][0] == 1 and ev["velocity"][0] == pytest.approx(W0, rel=1e-7)
         t = res.time
         after = np.searchsorted(t, ev["time"][0] + 0.006)  # in flight after the first contact

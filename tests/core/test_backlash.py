@@ -6,6 +6,7 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import run_text
+from rattle.core.impacts import entries
 
 # An idle gear (J, R_g) meshes with a driver that turns at constant speed (huge inertia).
 FLIGHT = """
@@ -47,7 +48,7 @@ def test_free_flight_hits_the_other_flank_at_the_closed_form():
     a = Rg * TD / J  # Xddot under drag alone, m/s^2
     V0 = -0.05  # leaving the drive flank towards the coast flank
     res = run_text(FLIGHT + flight_initial(V0, b / 2))
-    ev = res.events["mesh"]
+    ev = entries(res.events["mesh"])
     # flight from X = +b/2 to X = -b/2: 1/2 a t^2 + V0 t + b = 0
     t_hit = (-V0 - math.sqrt(V0 ** 2 - 2 * a * b)) / a
     v_hit = -math.sqrt(V0 ** 2 - 2 * a * b)
@@ -64,7 +65,7 @@ def test_flight_back_to_the_same_flank():
     V0 = -0.01  # too slow to cross the gap: drag brings it back to the drive flank
     assert V0 ** 2 < a * b
     res = run_text(FLIGHT + flight_initial(V0, 0.0))
-    ev = res.events["mesh"]
+    ev = entries(res.events["mesh"])
     t_hit = (-V0 + math.sqrt(V0 ** 2 + a * b)) / a
     assert ev["flank"][0] == 1
     assert ev["time"][0] == pytest.approx(t_hit, rel=1e-8)
@@ -81,7 +82,7 @@ def test_impact_velocity_at_the_default_settings():
     text = FLIGHT.replace("solver: {rtol: 1e-9, speed_error: absolute, max_step_fraction: 0.2}",
                           "solver: {}")
     res = run_text(text + flight_initial(V0, 0.0))
-    ev = res.events["mesh"]
+    ev = entries(res.events["mesh"])
     t_hit = (-V0 + math.sqrt(V0 ** 2 + a * b)) / a
     assert res.stats["steps"] < 100  # long steps: the case the refinement is for
     assert ev["time"][0] == pytest.approx(t_hit, rel=1e-6)
@@ -91,14 +92,16 @@ def test_impact_velocity_at_the_default_settings():
 def test_resting_gear_produces_no_event_storm():
     """Under drag the gear bounces on the drive flank, then rests: the count stops growing.
 
-    With c = 5000 N s/m the restitution is about 0.4, so the bounce heights fall below the
-    chatter threshold (1e-3 of the backlash) after a few impacts, within about 20 ms.
+    With c = 5000 N s/m the restitution is about 0.4: the bounces shrink geometrically until
+    the contact's oscillation no longer overcomes the drag's preload of the flank
+    (amplitude v / omega_c below F_drag / k), after a few entries within about 20 ms. Every
+    entry is recorded; none is invented by numerical noise once the gear rests.
     """
     model = FLIGHT.replace("c: 500", "c: 5000")
     short = run_text(model.replace("t_end: 0.01", "t_end: 0.05") + flight_initial(-0.01, 0.0))
     long = run_text(model.replace("t_end: 0.01", "t_end: 0.2") + flight_initial(-0.01, 0.0))
-    n_short = len(short.events["mesh"]["time"])
-    n_long = len(long.events["mesh"]["time"])
+    n_short = len(entries(short.events["mesh"])["time"])
+    n_long = len(entries(long.events["mesh"])["time"])
     assert 1 <= n_short < 40
     assert n_long == n_short
     # it rests on the drive flank with the drag torque as the mesh load
@@ -136,7 +139,7 @@ def bounce_model(law, c, omega):
 def restitution(law, c, v0=0.05):
     J, R = 7.0e-4, 0.045
     res = run_text(bounce_model(law, c, v0 / R))
-    v = res.events["mesh"]["velocity"]
+    v = entries(res.events["mesh"])["velocity"]
     assert len(v) >= 2
     return abs(v[1] / v[0]), res
 

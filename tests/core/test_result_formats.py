@@ -111,7 +111,7 @@ def test_load_to_xarray_and_dataframe(result):
     ds = r.to_xarray()
     np.testing.assert_array_equal(ds["mesh.force"].values, r.signals["mesh.force"])
     assert ds["mesh.force"].attrs["units"] == "N"
-    assert ds["mesh.impact_time"].dims == ("mesh.impact",)
+    assert ds["mesh.contact_time"].dims == ("mesh.contact",)
     np.testing.assert_array_equal(ds["mesh.velocity"].values, r.events["mesh"]["velocity"])
     df = r.to_dataframe(states=True)
     assert df.index.name == "time" and len(df) == len(r.time)

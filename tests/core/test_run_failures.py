@@ -197,8 +197,8 @@ def test_ctrl_c_says_where_the_samples_are(tmp_path):
     r = _check_readable_part(part)
     assert r.attrs["status"] == f"interrupted at t = {r.time[-1]:.6g} s"  # all it computed
     for pair, ev in r.events.items():  # the counters count what the file holds
-        n_file = len(ev["time"])
-        assert ev["impacts_drive"] + ev["impacts_coast"] >= n_file - 1, pair
+        n_file = int(np.isfinite(ev["velocity"]).sum())  # the records that are entries
+        assert ev["entries_drive"] + ev["entries_coast"] >= n_file - 1, pair
 
 
 # ---- class 4: a plugin kernel numba cannot compile ------------------------------------
@@ -263,8 +263,7 @@ def test_a_chunk_handed_twice_is_written_once(tmp_path):
     w = ResultWriter(str(tmp_path / "w.h5"), model, lay, rec, "test", 16)
     t = np.arange(16) * 1e-3
     samples = (t, np.zeros((16, lay.n_states)), np.zeros((16, len(rec))))
-    events = (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8),
-              np.zeros(0))
+    events = (np.zeros((0, 6)), np.zeros(0, dtype=np.int64))
     w.submit(samples, events, seq=0)
     w.submit(samples, events, seq=0)  # the same chunk again
     w.submit((t + 0.016, *samples[1:]), events, seq=1)

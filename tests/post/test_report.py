@@ -69,8 +69,10 @@ def test_cmd_report_writes_figures_and_summary(demo, tmp_path, capsys):
         assert pairs == ["mesh1", "rattle2"]
         for pair in pairs:
             row = _table_row(text, pair)
-            assert int(row[2]) == f["events"][pair].attrs["impacts_drive"]
-            assert int(row[3]) == f["events"][pair].attrs["impacts_coast"]
+            g = f["events"][pair]
+            assert int(row[2]) == g.attrs["entries_drive"] + g.attrs["entries_coast"]
+            assert int(row[3]) == g.attrs["impacts_drive"]
+            assert int(row[4]) == g.attrs["impacts_coast"]
     for name in CORE_FIGURES:
         assert f"({name}.png)" in text
     # the idle pair rattles: in contact a few % of the time at most

@@ -1,0 +1,165 @@
+"""Contact records: every entry and exit of a clearance element, its peak force, and which
+entries are impacts (rattle.core.impacts, the records in the result file, the metrics)."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import run_text
+from rattle import load
+from rattle.core import impacts
+from rattle.post.metrics import pair_metrics, windowed_metrics
+
+# A gear between two fixed flanks (the driver is the housing), no drag, no damping: it flies
+# across the gap at constant speed, and each contact is half a period of the contact spring.
+J, RB, K, B = 7.0e-4, 0.045, 1.5e8, 1.0e-4
+M_EQ = J / RB ** 2  # kg
+BOUNCE = f"""
+rattle: 1
+name: bounce
+blocks:
+  housing: {{type: ground}}
+  gear: {{type: inertia, J: {J}}}
+  mesh:
+    type: gear_mesh
+    connect: {{a: housing, b: gear}}
+    base_radius_a: 0.03
+    base_radius_b: {RB}
+    k: {K}
+    c: 0
+    backlash: {B}
+initial: {{gear: {{omega: @omega@}}}}
+scenario: {{t_end: 0.01, sample_rate: 1000}}
+solver: {{rtol: 1e-10}}
+"""
+
+
+def closed_form(V, t_end):
+    """Entries and exits of the undamped bounce from X = 0 with Xdot = V > 0: flights of
+    b / V across the gap (b / (2 V) for the first), contacts of pi sqrt(m_eq / k) in which
+    the velocity reverses; the peak force V sqrt(k m_eq)."""
+    t_c = math.pi * math.sqrt(M_EQ / K)
+    rows, t, flank = [], B / 2 / V, 1
+    while t < t_end:
+        rows.append((t, flank * V, t + t_c, -flank * V, flank))
+        t += t_c + B / V
+        flank = -flank
+    return rows
+
+
+@pytest.fixture(scope="module")
+def bounce():
+    omega = -0.05 / RB  # X = -R_b theta_b: Xdot = +0.05 m/s, towards the drive flank
+    return run_text(BOUNCE.replace("@omega@", repr(omega))), 0.05
+
+
+def test_every_entry_and_exit_at_the_closed_form_times(bounce):
+    res, V = bounce
+    ev = res.events["mesh"]
+    want = closed_form(V, 0.01)
+    assert len(want) >= 4
+    # the last contact may still be closed at the end (exit time NaN); the others are whole
+    n = len(ev["time"])
+    assert n == len(want) or (n == len(want) + 1 and ev["time"][-1] > 0.01)
+    for k, (t_in, v_in, t_out, v_out, flank) in enumerate(want):
+        assert ev["flank"][k] == flank
+        assert ev["time"][k] == pytest.approx(t_in, rel=1e-7)
+        assert ev["velocity"][k] == pytest.approx(v_in, rel=1e-6)
+        if t_out < 0.01:
+            assert ev["exit_time"][k] == pytest.approx(t_out, rel=1e-7)
+            assert ev["exit_velocity"][k] == pytest.approx(v_out, rel=1e-5)
+        else:
+            assert math.isnan(ev["exit_time"][k])
+
+
+def test_peak_force_of_each_contact(bounce):
+    """Undamped contact: F_peak = k * (V / omega_c) = V sqrt(k m_eq), from the step ends and
+    the parabola through the largest three."""
+    res, V = bounce
+    ev = res.events["mesh"]
+    whole = np.isfinite(ev["exit_time"])
+    assert whole.sum() >= 3
+    np.testing.assert_allclose(ev["peak_force"][whole], V * math.sqrt(K * M_EQ), rtol=1e-6)
+    # at the default tolerance (fewer steps per contact) the parabola keeps it to 1e-4
+    default = run_text(BOUNCE.replace("@omega@", repr(-V / RB)).replace("rtol: 1e-10", ""))
+    ev = default.events["mesh"]
+    whole = np.isfinite(ev["exit_time"])
+    np.testing.assert_allclose(ev["peak_force"][whole], V * math.sqrt(K * M_EQ), rtol=2e-4)
+
+
+def test_counts_and_threshold(bounce):
+    res, V = bounce
+    ev = res.events["mesh"]
+    energy = 0.5 * M_EQ * V ** 2
+    assert ev["m_eq"] == pytest.approx(M_EQ, rel=1e-12)
+    assert ev["entries_drive"] + ev["entries_coast"] == len(ev["time"])
+    assert ev["impacts_drive"] == ev["entries_drive"] and ev["impacts_coast"] == ev["entries_coast"]
+    # above the impact's energy every entry is a mere contact
+    c = impacts.counts(ev, M_EQ, 1.01 * energy)
+    assert c["impacts_drive"] == c["impacts_coast"] == 0
+    assert c["entries_drive"] == ev["entries_drive"]
+    assert impacts.counts(ev, M_EQ, 0.99 * energy)["impacts_drive"] == ev["entries_drive"]
+
+
+def test_a_contact_closed_at_the_start_is_a_record_but_not_an_entry():
+    # X = +b/2 + 1e-6 m (in contact), moving out of it
+    theta = -(B / 2 + 1e-6) / RB
+    text = BOUNCE.replace("{gear: {omega: @omega@}}",
+                          f"{{gear: {{theta: {theta!r}, omega: {0.05 / RB!r}}}}}")
+    ev = run_text(text).events["mesh"]
+    assert ev["time"][0] == 0.0 and math.isnan(ev["velocity"][0])
+    assert ev["exit_time"][0] > 0.0 and ev["flank"][0] == 1
+    only = impacts.entries(ev)
+    assert len(only["time"]) == len(ev["time"]) - 1 == ev["entries_drive"] + ev["entries_coast"]
+    assert np.isfinite(only["velocity"]).all()
+
+
+def test_threshold_setting_reaches_the_file(tmp_path):
+    """solver.impact_energy is the threshold of the counts in memory, in the file and in
+    the metrics of the loaded file."""
+    omega = -0.05 / RB
+    path = tmp_path / "b.h5"
+    text = BOUNCE.replace("@omega@", repr(omega)).replace("rtol: 1e-10",
+                                                           "rtol: 1e-10, impact_energy: 1 J")
+    res = run_text(text, out=path)
+    back = load(path)
+    ev = back.events["mesh"]
+    assert ev["impact_energy_threshold"] == 1.0
+    assert ev["impacts_drive"] == ev["impacts_coast"] == 0 < ev["entries_drive"]
+    mem, disk = pair_metrics(res)["mesh"], pair_metrics(back)["mesh"]
+    assert disk["impacts"] == mem["impacts"] == 0
+    assert disk["entries"] == mem["entries"] == ev["entries_drive"] + ev["entries_coast"]
+    for key, value in mem.items():
+        assert disk[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+    w_mem = windowed_metrics(res, window=0.002)["mesh"]
+    w_disk = windowed_metrics(back, window=0.002)["mesh"]
+    np.testing.assert_allclose(w_disk["entries"], w_mem["entries"])
+    assert w_mem["entries"].sum() == mem["entries"]
+
+
+def test_rattle_run_stores_the_windowed_metrics(tmp_path):
+    """The file of ``rattle run`` holds the metrics per window, equal to those computed from
+    the loaded file, with units; the engine speed of each window is the mean of the
+    driven body's speed."""
+    import h5py
+
+    from rattle.cli import main
+    from rattle.models import builtin
+
+    out = tmp_path / "demo.h5"
+    assert main(["run", str(builtin("demo")), "-o", str(out), "--quiet", "--t-end", "0.05"]) == 0
+    back = load(out)
+    with h5py.File(out, "r") as f:
+        g = f["metrics"]
+        t_start, t_end = g["window/t_start"][()], g["window/t_end"][()]
+        assert len(t_start) == 20 and t_end[-1] == pytest.approx(back.time[-1])
+        assert g["window/engine_speed"].attrs["units"] == "rad/s"
+        for pair in back.events:
+            assert g[pair]["impact_rate"].attrs["units"] == "1/s"
+            want = windowed_metrics(back, window=t_end[0] - t_start[0])[pair]
+            for key in ("impacts", "entries", "force_rms", "rattle_power"):
+                np.testing.assert_allclose(g[pair][key][()], want[key], rtol=1e-12)
+            assert g[pair]["impacts"][()].sum() == back.events[pair]["impacts_drive"] + \
+                back.events[pair]["impacts_coast"]
+        speed = g["window/engine_speed"][()]
+        assert np.all(np.isfinite(speed)) and np.all(speed > 0)
