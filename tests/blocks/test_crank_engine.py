@@ -254,3 +254,20 @@ def test_run_follows_the_kernel_and_the_ledger_balances():
     # dissipated = integral of the friction power T_f omega (trapezoid over the samples)
     expect = np.trapezoid(s["eng.friction_torque"] * omega, res.time)
     assert D[-1] == pytest.approx(expect, rel=1e-4)
+
+
+def test_reference_crank_model_keeps_the_reference_mean_torque():
+    """models/reference_crank.yaml: the crank engine's cycle mean at wide-open throttle is
+    the reference model's full-load curve, so only the harmonics differ."""
+    from rattle.core.model import load_model
+    from rattle.models import builtin
+
+    ref = load_model(builtin("reference")).blocks["engine"].values
+    v = load_model(builtin("reference_crank")).blocks["engine"].values
+    p = CrankEngine.pack(v)
+    n_nodes = v["_phi"].size - 1
+    theta = 4 * np.pi * np.arange(n_nodes * 2) / (n_nodes * 2)
+    for rpm in (1200, 3000):
+        T_gas, T_in, T_f = torque_on_grid(p, theta, rpm * RPM)
+        expect = np.interp(rpm * RPM, ref["_full_x"], ref["_full_y"])
+        assert simpson_mean(T_gas + T_in - T_f) == pytest.approx(expect, rel=1e-6)
