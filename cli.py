@@ -7,6 +7,8 @@
     rattle modes MODEL [--set ...] [--at SPEED] [-o OUT.h5]
     rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [-o OUT.h5]
                     [--plot OUT.png] [--set ...]
+    rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
+                    [--plot OUT.png] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
                  [--no-dask] [--max-runs N]
@@ -273,6 +275,84 @@ def cmd_response(args):
     return 0
 
 
+def cmd_campbell(args):
+    """``rattle campbell``: natural frequencies vs engine speed and the crossings of the
+    order lines; a table, -o an HDF5 group, --plot a PNG."""
+    import numpy as np
+
+    from .core.outpath import check_output
+    from .post.campbell import campbell, plot, table, write_h5
+
+    for path, option in ((args.output, "-o"), (args.plot, "--plot")):
+        if path is not None:
+            check_output(path, option)
+    if args.plot is not None:
+        try:
+            import matplotlib  # noqa: F401 (an optional extra)
+        except ImportError:
+            raise ModelError("needs matplotlib: pip install 'rattle[plot]'", "--plot") from None
+    orders = _campbell_orders(args.orders)
+    w0, w1 = _campbell_speeds(args.speed)
+    if args.points < 2:
+        raise ModelError(f"need at least 2 points, got {args.points}", "--points")
+    res = campbell(_load(args), np.linspace(w0, w1, args.points), orders)
+    print(table(res))
+    if args.output is not None:
+        try:
+            write_h5(res, args.output)
+        except OSError as exc:
+            raise ModelError(f"cannot write {args.output!r}: {exc}", "-o") from None
+        print(f"written: {args.output} (group /campbell)")
+    if args.plot is not None:
+        plot(res, args.plot)
+        print(f"plot written: {args.plot}")
+    return 0
+
+
+def _campbell_orders(text):
+    """--orders of rattle campbell: positive numbers such as 2,4,6,8."""
+    try:
+        orders = [float(o) for o in text.split(",")]
+    except ValueError:
+        raise ModelError(f"expected orders such as 2,4,6,8, got {text!r}", "--orders") from None
+    if not all(o > 0 and o != float("inf") for o in orders):
+        raise ModelError(f"orders must be positive, got {text!r}", "--orders")
+    return orders
+
+
+def _campbell_speeds(text):
+    """--speed LOW..HIGH of rattle campbell, in rad/s."""
+    lo, sep, hi = text.partition("..")
+    if not sep:
+        raise ModelError(f"expected a range LOW..HIGH such as 800rpm..6000rpm, got "
+                         f"{text!r}", "--speed")
+    w0, w1 = _quantity(lo, "rad/s", "--speed"), _quantity(hi, "rad/s", "--speed")
+    if not 0 <= w0 < w1:
+        raise ModelError(f"need 0 <= LOW < HIGH, got {text!r}", "--speed")
+    return w0, w1
+
+
+def add_campbell_parser(subparsers):
+    """Add the ``campbell`` subcommand to the CLI's subparsers."""
+    p = subparsers.add_parser("campbell", help="Campbell diagram: natural frequencies vs "
+                                               "engine speed and the engine order lines")
+    p.add_argument("model")
+    p.add_argument("--speed", required=True, metavar="LOW..HIGH",
+                   help="engine speed range (of the initial.steady body), e.g. 800rpm..6000rpm")
+    p.add_argument("--points", type=int, default=100, help="speeds on the grid (default 100)")
+    p.add_argument("--orders", default="2,4,6,8",
+                   help="order lines per revolution, e.g. 2,4,6,8 (the default)")
+    p.add_argument("-o", "--output", metavar="OUT.h5",
+                   help="also write the diagram to this HDF5 file (group /campbell)")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help="frequency vs engine speed with the order lines as a PNG "
+                        "(needs matplotlib)")
+    p.add_argument("--set", action="append", metavar="PATH=VALUE",
+                   help="override a parameter, e.g. mesh2.k=1e8 (repeatable)")
+    p.set_defaults(func=cmd_campbell)
+    return p
+
+
 def block_reference(reg):
     """docs/blocks.md: every built-in block type as ``rattle blocks NAME`` documents it."""
     from .core import registry
@@ -406,6 +486,7 @@ def build_parser():
 
     from .studies.sweep import add_parser as add_sweep_parser
 
+    add_campbell_parser(sub)
     add_report_parser(sub)
     add_sweep_parser(sub)
     return ap

@@ -1,0 +1,241 @@
+"""Campbell diagram: the natural frequencies of the linearised model against engine speed,
+with the engine's order lines and their crossings (``rattle campbell``; docs/physics.md
+section 15).
+
+Engine speed is the speed of the model's steady motion (``initial.steady``: the speed that
+``rattle modes --at`` sets, normally the flywheel's), and orders are per revolution of that
+body, as the ``engine`` block counts them (blocks/engine.py: order o excites at o omega_e,
+2, 4, 6, 8 for a four-stroke four-cylinder). Order o's line is f = o n / 60 (Hz, n in rpm).
+
+At each speed of the grid the model is linearised about that steady motion exactly as
+``rattle modes --at`` does (post/modes.py: the same Jacobian, the same eigen-analysis); the
+system is compiled once. The modes are tracked across speeds by sorting: mode m at every
+speed is the m-th oscillatory mode by increasing f_n. Where two modes' frequencies cross, the
+sorted curves swap partners (they touch and part instead of crossing); where the count of
+oscillatory modes changes with speed (a mode turns overdamped, a contact opens), the
+missing entries are NaN.
+
+Crossings. g(n) = f_m(n) - o n / 60 is evaluated on the grid; in each interval where g
+changes sign (or is zero at a grid point) the crossing speed is found by linear
+interpolation of g. A speed-independent f_m makes g linear in n and the crossing exact to
+rounding; otherwise the error is O(h^2 g'') with h the grid step.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from ..core.codegen import compile_system
+from ..core.errors import ModelError
+from ..core.run import prepare
+from ..core.system import initial_state
+from .modes import ZERO_TOL, contact_states, jacobian, modes_of, operating_point
+
+RPM = 30.0 / math.pi  # rad/s -> rpm
+DEFAULT_ORDERS = (2.0, 4.0, 6.0, 8.0)
+
+
+@dataclass
+class Crossing:
+    """Where order ``order``'s line meets mode ``mode``'s natural frequency."""
+
+    order: float
+    mode: int  # 0-based index of the sorted mode
+    omega: float  # engine speed, rad/s
+    frequency: float  # Hz, o omega / 2 pi
+
+    @property
+    def rpm(self):
+        return self.omega * RPM
+
+
+@dataclass
+class Campbell:
+    """Natural frequencies (speed, mode) over an engine-speed grid, and the crossings."""
+
+    model: object
+    body: str  # the steady motion's body, whose speed is the engine speed
+    omega: np.ndarray  # rad/s
+    f_n: np.ndarray  # (speed, mode) Hz, NaN where the speed has fewer modes
+    f_d: np.ndarray  # (speed, mode) Hz
+    zeta: np.ndarray  # (speed, mode) 1
+    orders: np.ndarray
+    crossings: list = field(default_factory=list)
+    contacts: dict = field(default_factory=dict)  # at the first speed
+
+    @property
+    def rpm(self):
+        return self.omega * RPM
+
+
+def order_frequency(order, omega):
+    """Frequency (Hz) of engine order ``order`` at engine speed ``omega`` (rad/s)."""
+    return order * np.asarray(omega, dtype=float) / (2 * math.pi)
+
+
+def natural_frequencies(model, omega, zero_tol=ZERO_TOL):
+    """(f_n, f_d, zeta, contacts at the first speed): the modes of ``model`` linearised at
+    each steady speed in ``omega`` (rad/s), sorted by f_n, NaN-padded to a common count."""
+    if not model.initial.get("steady"):
+        raise ModelError("a Campbell diagram needs a model with initial.steady (the speed "
+                         "grid sets the speed of its steady motion)", model.file, None,
+                         "initial.steady")
+    operating_point(model, float(omega[0]))  # an explicit omega of the body would override
+    lay, mod = prepare(model)
+    compile_system(mod)  # once: the operating point is only the initial state
+    t = float(model.scenario.get("t_start", 0.0)) if hasattr(model, "scenario") else 0.0
+    rows, contacts = [], {}
+    for s, w in enumerate(omega):
+        operating_point(model, float(w))
+        y0 = initial_state(lay)
+        A, h = jacobian(lay, mod, y0, t)
+        c = contact_states(lay, mod, y0, t)
+        if s == 0:
+            contacts = c
+        res = modes_of(model, lay, y0, A, h, c, zero_tol)
+        rows.append((res.f_n, res.f_d, res.zeta))
+    width = max((len(r[0]) for r in rows), default=0)
+    out = [np.full((len(rows), width), np.nan) for _ in range(3)]
+    for s, r in enumerate(rows):
+        for arr, vals in zip(out, r):
+            arr[s, :len(vals)] = vals
+    return (*out, contacts)
+
+
+def crossings(omega, f_n, orders):
+    """Every crossing of an order line with a mode's curve, by linear interpolation of
+    g = f_n - o omega / 2 pi between grid speeds; sorted by speed."""
+    omega = np.asarray(omega, dtype=float)
+    out = []
+    for o in orders:
+        line = order_frequency(o, omega)
+        for m in range(f_n.shape[1]):
+            out += _crossings_of(omega, f_n[:, m] - line, o, m)
+    return sorted(out, key=lambda c: (c.omega, c.order, c.mode))
+
+
+def _crossings_of(omega, g, order, mode):
+    found = []
+    for i in range(len(omega) - 1):
+        g0, g1 = g[i], g[i + 1]
+        if not (np.isfinite(g0) and np.isfinite(g1)):
+            continue
+        if g0 == 0.0:  # on a grid speed: counted once, in the interval that starts there
+            w = omega[i]
+        elif g0 * g1 < 0.0:
+            w = omega[i] + (omega[i + 1] - omega[i]) * g0 / (g0 - g1)
+        else:
+            continue
+        found.append(Crossing(float(order), mode, float(w), float(order_frequency(order, w))))
+    if len(g) and g[-1] == 0.0:
+        found.append(Crossing(float(order), mode, float(omega[-1]),
+                              float(order_frequency(order, omega[-1]))))
+    return found
+
+
+def campbell(model, omega, orders=DEFAULT_ORDERS, zero_tol=ZERO_TOL):
+    """The :class:`Campbell` diagram of ``model`` over the engine speeds ``omega`` (rad/s,
+    increasing) with the order lines ``orders`` (per revolution of the steady body)."""
+    omega = np.asarray(omega, dtype=float)
+    if omega.ndim != 1 or omega.size < 2 or not np.all(np.diff(omega) > 0):
+        raise ValueError("the speed grid must increase, with at least two speeds")
+    orders = np.asarray(orders, dtype=float)
+    f_n, f_d, zeta, contacts = natural_frequencies(model, omega, zero_tol)
+    return Campbell(model=model, body=model.initial["steady"][0], omega=omega, f_n=f_n,
+                    f_d=f_d, zeta=zeta, orders=orders,
+                    crossings=crossings(omega, f_n, orders), contacts=contacts)
+
+
+def table(res):
+    """The text table of ``rattle campbell``: the modes' frequency ranges, the crossings."""
+    orders = ", ".join(f"{o:g}" for o in res.orders)
+    lines = [f"model {res.model.name}: Campbell diagram, engine speed = speed of "
+             f"{res.body!r} (initial.steady), {res.rpm[0]:.1f} to {res.rpm[-1]:.1f} rpm, "
+             f"{len(res.omega)} speeds; orders {orders} (per revolution of {res.body})"]
+    if res.contacts:
+        lines.append("clearance elements at the first speed: " + ", ".join(
+            f"{n} {s}" for n, s in res.contacts.items()))
+    lines.append("modes (tracked by sorting f_n at each speed):")
+    lines.append(f"{'mode':>4}  {'f_n min Hz':>12}  {'f_n max Hz':>12}  {'zeta min':>10}  "
+                 f"{'zeta max':>10}")
+    for m in range(res.f_n.shape[1]):
+        f, z = res.f_n[:, m], res.zeta[:, m]
+        lines.append(f"{m + 1:>4}  {np.nanmin(f):12.6g}  {np.nanmax(f):12.6g}  "
+                     f"{np.nanmin(z):10.4g}  {np.nanmax(z):10.4g}")
+    if not res.f_n.shape[1]:
+        lines.append("  no oscillatory mode at any speed")
+    lines.append(f"crossings (order line f = o n / 60 meets f_n; linear interpolation): "
+                 f"{len(res.crossings)}")
+    lines.append(f"{'order':>6}  {'mode':>4}  {'speed rpm':>10}  {'speed rad/s':>12}  "
+                 f"{'f Hz':>12}")
+    for c in res.crossings:
+        lines.append(f"{c.order:6g}  {c.mode + 1:>4}  {c.rpm:10.1f}  {c.omega:12.6g}  "
+                     f"{c.frequency:12.6g}")
+    return "\n".join(lines)
+
+
+def write_h5(res, path, group="campbell"):
+    """Write the diagram to ``path`` (HDF5), group ``group``, with units attributes."""
+    import h5py
+
+    def ds(g, name, data, unit, doc):
+        d = g.create_dataset(name, data=data)
+        d.attrs["units"] = unit
+        d.attrs["long_name"] = doc
+        return d
+
+    cr = res.crossings
+    with h5py.File(path, "a") as f:
+        if group in f:
+            del f[group]
+        g = f.create_group(group)
+        g.attrs["model"] = str(res.model.name)
+        g.attrs["engine_body"] = res.body
+        g.attrs["mode_tracking"] = "sorted by f_n at each speed"
+        ds(g, "speed", res.omega, "rad/s", "engine speed (the steady motion's body)")
+        ds(g, "speed_rpm", res.rpm, "rpm", "engine speed")
+        ds(g, "orders", res.orders, "1", "engine orders per revolution")
+        ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency (speed, mode); NaN: no mode")
+        ds(g, "f_d", res.f_d, "Hz", "damped natural frequency (speed, mode)")
+        ds(g, "zeta", res.zeta, "1", "damping ratio (speed, mode)")
+        c = g.create_group("crossings")
+        ds(c, "order", np.array([x.order for x in cr], float), "1", "order of the line")
+        ds(c, "mode", np.array([x.mode + 1 for x in cr], np.int64), "1",
+           "mode number (1-based, by increasing f_n)")
+        ds(c, "speed", np.array([x.omega for x in cr], float), "rad/s",
+           "engine speed of the crossing (linear interpolation)")
+        ds(c, "speed_rpm", np.array([x.rpm for x in cr], float), "rpm",
+           "engine speed of the crossing")
+        ds(c, "frequency", np.array([x.frequency for x in cr], float), "Hz",
+           "frequency of the crossing, o n / 60")
+
+
+def plot(res, path):
+    """Natural frequencies and order lines vs engine speed, crossings marked (PNG)."""
+    from .report import require_matplotlib
+
+    Figure, Canvas = require_matplotlib()
+    fig = Figure(figsize=(8.0, 5.0), layout="constrained")
+    Canvas(fig)
+    ax = fig.add_subplot()
+    rpm = res.rpm
+    for m in range(res.f_n.shape[1]):
+        ax.plot(rpm, res.f_n[:, m], "-", lw=1.5, color=f"C{m % 10}", label=f"mode {m + 1}")
+    top = np.nanmax(res.f_n) * 1.15 if res.f_n.size and np.any(np.isfinite(res.f_n)) \
+        else order_frequency(res.orders.max(), res.omega[-1])
+    for o in res.orders:
+        line = order_frequency(o, res.omega)
+        ax.plot(rpm, line, "--", lw=0.8, color="0.4")
+        # label the line near the top of the axes, or at its right end if it stays low
+        k = int(np.clip(np.searchsorted(line, 0.9 * top) - 1, 0, len(rpm) - 1))
+        ax.annotate(f"order {o:g}", (rpm[k], line[k]), fontsize=8, color="0.3",
+                    xytext=(-3, 3), textcoords="offset points", ha="right")
+    if res.crossings:
+        ax.plot([c.rpm for c in res.crossings], [c.frequency for c in res.crossings], "o",
+                mfc="none", mec="k", ms=6, label="crossings")
+    ax.set(xlim=(rpm[0], rpm[-1]), ylim=(0.0, top), xlabel="engine speed n (rpm)",
+           ylabel="frequency f (Hz)",
+           title=f"{res.model.name}: Campbell diagram (engine speed of {res.body})")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.savefig(path, dpi=120)

@@ -1,0 +1,118 @@
+"""rattle campbell: natural frequencies vs engine speed against a closed form, and the
+crossings of the order lines (exact for a speed-independent mode: linear interpolation of a
+line)."""
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from conftest import model_from
+from rattle.post.campbell import Crossing, campbell, crossings, order_frequency
+
+J1, J2, K, C = 0.3, 0.02, 1.5e4, 2.0  # kg m^2, N m/rad, N m s/rad
+CHAIN = f"""
+rattle: 1
+name: chain2
+blocks:
+  b1: {{type: inertia, J: {J1!r}}}
+  b2: {{type: inertia, J: {J2!r}}}
+  s1: {{type: spring_damper, k: {K!r}, c: {C!r}, connect: {{a: b1, b: b2}}}}
+initial:
+  steady: {{body: b1, omega: 1000 rpm}}
+scenario: {{t_end: 0.1}}
+"""
+F_N = math.sqrt(K * (1 / J1 + 1 / J2)) / (2 * math.pi)  # Hz, the twist mode
+J_EFF = J1 * J2 / (J1 + J2)
+ZETA = C / (2 * math.sqrt(K * J_EFF))
+RPM = 30 / math.pi
+
+
+def test_two_inertia_chain_frequency_is_the_closed_form_at_every_speed():
+    omega = np.linspace(800, 6000, 14) / RPM  # no grid speed on a crossing
+    res = campbell(model_from(CHAIN), omega, orders=[2, 4, 6, 8])
+    assert res.body == "b1"
+    assert res.f_n.shape == (14, 1)
+    np.testing.assert_allclose(res.f_n[:, 0], F_N, rtol=1e-9)
+    np.testing.assert_allclose(res.zeta[:, 0], ZETA, rtol=1e-9)
+    np.testing.assert_allclose(res.f_d[:, 0], F_N * math.sqrt(1 - ZETA ** 2), rtol=1e-9)
+    # each order line f = o n / 60 meets the constant f_n at n = 60 f_n / o, inside the range
+    assert [c.order for c in res.crossings] == [8, 6, 4, 2]  # sorted by speed
+    for c in res.crossings:
+        assert c.mode == 0
+        assert c.rpm == pytest.approx(60 * F_N / c.order, rel=1e-9)
+        assert c.frequency == pytest.approx(F_N, rel=1e-9)
+
+
+def test_crossings_of_synthetic_curves():
+    """A rising mode f = a + b n meets the order line o n / 60 at n = a / (o / 60 - b);
+    a crossing on a grid speed is counted once; NaN (a missing mode) breaks no interval
+    into a false crossing."""
+    rpm = np.linspace(0.0, 6000.0, 13)  # 500 rpm steps
+    omega = rpm / RPM
+    a, b = 40.0, 0.01  # Hz, Hz/rpm
+    f = np.stack([a + b * rpm, np.full_like(rpm, 50.0)], axis=1)
+    f[:2, 1] = np.nan  # mode 2 missing at the two lowest speeds
+    got = crossings(omega, f, [2.0])
+    assert [(c.order, c.mode) for c in got] == [(2.0, 1), (2.0, 0)]
+    assert got[0].rpm == pytest.approx(1500.0, rel=1e-12)  # on a grid speed, once
+    assert got[1].rpm == pytest.approx(a / (2 / 60 - b), rel=1e-12)
+    assert got[1].frequency == pytest.approx(float(order_frequency(2.0, got[1].omega)))
+    assert isinstance(got[0], Crossing)
+    # no crossing: every line stays below the mode
+    assert crossings(omega, np.full((13, 1), 1e4), [2.0, 4.0]) == []
+
+
+def test_cli_campbell_table_hdf5_and_plot(tmp_path, capsys):
+    h5py = pytest.importorskip("h5py")
+    pytest.importorskip("matplotlib")
+    from rattle.cli import main
+
+    path = tmp_path / "chain2.yaml"
+    path.write_text(textwrap.dedent(CHAIN))
+    out, png = tmp_path / "c.h5", tmp_path / "c.png"
+    assert main(["campbell", str(path), "--speed", "800rpm..6000rpm", "--points", "5",
+                 "--orders", "2,4", "-o", str(out), "--plot", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "crossings" in text and "speed rpm" in text
+    assert f"{60 * F_N / 2:10.1f}" in text and f"{60 * F_N / 4:10.1f}" in text
+    with h5py.File(out, "r") as f:
+        g = f["campbell"]
+        for name, unit in (("speed", "rad/s"), ("speed_rpm", "rpm"), ("f_n", "Hz"),
+                           ("zeta", "1"), ("orders", "1"), ("crossings/speed_rpm", "rpm"),
+                           ("crossings/frequency", "Hz")):
+            assert g[name].attrs["units"] == unit, name
+        assert g["f_n"].shape == (5, 1)
+        np.testing.assert_allclose(g["f_n"][:, 0], F_N, rtol=1e-9)
+        np.testing.assert_allclose(g["crossings/speed_rpm"][()],
+                                   [60 * F_N / 4, 60 * F_N / 2], rtol=1e-9)
+        np.testing.assert_array_equal(g["crossings/order"][()], [4.0, 2.0])
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--speed", "6000rpm..800rpm"], "--speed"),
+    (["--speed", "800rpm"], "--speed"),
+    (["--speed", "800rpm..6000rpm", "--orders", "two"], "--orders"),
+    (["--speed", "800rpm..6000rpm", "--orders", "2,-4"], "--orders"),
+    (["--speed", "800rpm..6000rpm", "--points", "1"], "--points"),
+])
+def test_cli_campbell_bad_input(tmp_path, capsys, argv, field):
+    from rattle.cli import main
+
+    path = tmp_path / "chain2.yaml"
+    path.write_text(textwrap.dedent(CHAIN))
+    assert main(["campbell", str(path), *argv]) == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err
+
+
+def test_campbell_needs_a_steady_motion(tmp_path, capsys):
+    from rattle.cli import main
+
+    path = tmp_path / "free.yaml"
+    path.write_text(textwrap.dedent(CHAIN).replace(
+        "initial:\n  steady: {body: b1, omega: 1000 rpm}\n", ""))
+    assert main(["campbell", str(path), "--speed", "800rpm..6000rpm"]) == 2
+    assert "initial.steady" in capsys.readouterr().err
