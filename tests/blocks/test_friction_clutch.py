@@ -1,0 +1,324 @@
+"""Friction clutch (blocks/clutch.py): oracles of docs/physics.md section 15.
+
+- two inertias with a constant clamp force lock at t* = (w_1 - w_2) / (T_k (1/J_1 + 1/J_2)),
+  within the Stribeck bound ((mu_s - mu_k) / mu_k) (sqrt(pi) / 2) v_s / (w_1 - w_2) of t*;
+  the ledger closes; once locked the twist stays within z_max;
+- a load below the static capacity is held with no plastic drift (the relative angle is the
+  bristle deflection T z_max / T_s); raised above it, the clutch breaks away within 1 % of
+  the static capacity and then slides at the kinetic torque;
+- Modelica's CoupledClutches (models/coupled_clutches.yaml): the first 0.4 s (one clutch
+  sliding) against its closed form; the whole run against an event-based solution of the
+  ideal Coulomb law (stuck / sliding / free, exact breakaway), the error falling under
+  refinement; the ledger gap within the bound of a changing clamp force;
+- the shipped launch model slips, locks and launches.
+Topologies compiled: two inertias with a load table; CoupledClutches; the launch model.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from rattle.core.errors import ModelError
+from rattle.core.model import load_model
+from rattle.core.run import simulate
+from rattle.tests.conftest import model_from, run_text
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+
+J1, J2 = 0.2, 0.05
+MU_K, MU_S, F_N, R, N_S, Z_MAX, V_S = 0.3, 0.36, 1000.0, 0.1, 2, 1e-4, 0.1
+T_S, T_K = MU_S * F_N * R * N_S, MU_K * F_N * R * N_S
+
+
+def pair_text(table, w1, t_end, mu_s=MU_S):
+    """Two inertias joined by the clutch, a load-torque table (4 rows) on b."""
+    return f"""
+rattle: 1
+name: clutch_pair
+blocks:
+  a: {{type: inertia, J: {J1}}}
+  b: {{type: inertia, J: {J2}}}
+  load: {{type: torque_source, mode: time_table, table: {table}, connect: {{flange: b}}}}
+  c:
+    type: friction_clutch
+    connect: {{a: a, b: b}}
+    mu_k: {MU_K}
+    mu_s: {mu_s}
+    v_s: {V_S}
+    R_eff: {R}
+    n_surfaces: {N_S}
+    normal_force: {F_N}
+    z_max: {Z_MAX}
+initial: {{a: {{omega: {w1}}}}}
+scenario: {{t_end: {t_end}, sample_rate: 100 kHz}}
+solver: {{rtol: 1e-9, ledger_error: in_norm}}
+"""
+
+
+def ledger_drift(s):
+    bal = (s["system.kinetic_energy"] + s["system.stored_energy"] + s["system.dissipated"]
+           - s["system.work_in"])
+    return np.abs(bal - bal[0]).max()
+
+
+def lock_time(r):
+    t, w = r.time, r.signals["c.slip"]
+    i = int(np.argmax(w <= 0.0))
+    assert i > 0
+    return t[i - 1] + (t[i] - t[i - 1]) * w[i - 1] / (w[i - 1] - w[i])
+
+
+def test_lock_time_closed_form_and_ledger():
+    w1 = 100.0
+    zero = [[0, 0], [0.1, 0], [0.2, 0], [0.3, 0]]
+    t_star = w1 / (T_K * (1 / J1 + 1 / J2))
+    # mu_s = mu_k: the bristle sits on its sliding deflection until the slip ends
+    plain = run_text(pair_text(zero, w1, 0.1, mu_s=MU_K))
+    assert lock_time(plain) == pytest.approx(t_star, rel=1e-6)
+    r = run_text(pair_text(zero, w1, 0.1))
+    s, t = r.signals, r.time
+    assert s["c.torque"][0] == pytest.approx(T_K, rel=1e-9)  # starts sliding at T_k
+    # with stiction the approach shortens only where the slip is within a few v_s: the
+    # Stribeck rise (mu_s - mu_k)/mu_k (sqrt(pi)/2) v_s / w1 and the stuck-mode damping,
+    # c (1 - alpha) w with 1 - alpha <= 1 below 3 v_s, c = 2 zeta sqrt(k J_eq)
+    w_dot = T_K * (1 / J1 + 1 / J2)
+    c = 2 * 0.7 * math.sqrt(T_S / Z_MAX * J1 * J2 / (J1 + J2))
+    bound = ((MU_S - MU_K) / MU_K * math.sqrt(math.pi) / 2 * V_S / w1
+             + c * (3 * V_S) ** 2 / (2 * w_dot * T_K) / t_star)
+    t_lock = lock_time(r)
+    assert t_lock < t_star and t_star - t_lock < bound * t_star
+    w = s["c.slip"]
+    after = t > t_lock + 0.005
+    assert np.all(s["c.locked"][after] == 1.0)
+    assert np.abs(w[after]).max() < 1e-6 * w1
+    assert np.abs(s["c.deflection"]).max() <= Z_MAX  # the twist of a stuck clutch
+    # constant clamp force: the ledger closes; the heat is the kinetic energy lost
+    assert ledger_drift(s) < 1e-9 * s["system.kinetic_energy"][0]
+    lost = 0.5 * J1 * w1**2 - 0.5 * (J1 * w1) ** 2 / (J1 + J2)
+    released = s["system.stored_energy"][0] - s["system.stored_energy"][-1]  # the bristle
+    assert s["system.dissipated"][-1] == pytest.approx(lost + released, rel=1e-9)
+    assert np.all(s["c.power"] >= 0.0)
+
+
+def test_holds_below_capacity_without_drift_then_breaks_away():
+    """Load on b ramps to 0.8 of the breakaway load, holds, then ramps past it. Stuck, the
+    clutch carries T = T_L J1 / (J1 + J2); breakaway load T_L* = T_s (J1 + J2) / J1."""
+    T_L = T_S * (J1 + J2) / J1
+    rate = 2000.0  # N m/s
+    t1 = 0.8 * T_L / rate
+    t2 = t1 + 0.05
+    t3 = t2 + 0.5 * T_L / rate
+    table = [[0, 0], [t1, 0.8 * T_L], [t2, 0.8 * T_L], [t3, 1.3 * T_L]]
+    r = run_text(pair_text(table, 0.0, t3 + 0.02))
+    s, t = r.signals, r.time
+    T = -s["c.torque"]  # b drives a
+    z = s["c.deflection"]
+    phi = r.states["a.theta"] - r.states["b.theta"]
+    hold = (t > t1 + 0.02) & (t < t2)
+    assert np.all(s["c.locked"][hold] == 1.0)
+    assert T[hold] == pytest.approx(0.8 * T_S, rel=1e-6)
+    # no drift: the relative angle is the bristle deflection, which is T z_max / T_s
+    held = t < t2
+    assert np.ptp((phi - z)[held]) < 1e-12
+    assert np.abs(phi[hold] + 0.8 * Z_MAX).max() < 1e-6 * Z_MAX
+    assert np.abs(phi[held]).max() <= 0.8 * Z_MAX * 1.01  # the stuck mode's overshoot
+    # breakaway at the static capacity: creep between breakaway z_ss and z_ss only
+    peak = T.max()
+    assert 0.99 * T_S < peak <= T_S * (1 + 1e-6)
+    start = int(np.argmax(np.abs(s["c.slip"]) > 0.1 * V_S))  # gross slip begins
+    load = np.interp(t[start], *np.array(table).T)
+    assert load == pytest.approx(T_L, rel=0.01)
+    assert T[start] == pytest.approx(T_S, rel=0.01)
+    # then it slides at the kinetic torque, b running ahead of a
+    assert T[-1] == pytest.approx(T_K, rel=1e-6) and s["c.slip"][-1] < -10 * V_S
+    assert ledger_drift(s) < 1e-9 * np.abs(s["system.work_in"]).max()
+
+
+# --- Modelica CoupledClutches: the ideal Coulomb law, event by event -----------------------
+MU, PEAK, FMAX = 0.5, 1.1, 20.0
+FREE, STUCK, SLIP = 0, 1, 2
+
+
+def fn(i, t):
+    if i == 0:
+        return FMAX * math.cos(0.4 * math.pi * t)  # sin(2 pi 0.2 t + pi/2)
+    return FMAX if t >= (0.4 if i == 1 else 0.9) else 0.0
+
+
+def accel(t, modes, sgn):
+    """Accelerations of J1..J4 and the torques the stuck clutches carry: bodies joined by
+    stuck clutches move as one; a stuck clutch carries what balances the part to its left."""
+    ext = np.zeros(4)
+    ext[0] = 10.0 * math.sin(2 * math.pi * 5.0 * t)
+    for i in range(3):
+        if modes[i] == SLIP:
+            T = MU * fn(i, t) * sgn[i]
+            ext[i] -= T
+            ext[i + 1] += T
+    a, T_st, start = np.zeros(4), np.zeros(3), 0
+    for end in range(4):
+        if end == 3 or modes[end] != STUCK:
+            acc = ext[start:end + 1].sum() / (end + 1 - start)  # J = 1 kg m^2 each
+            a[start:end + 1] = acc
+            for i in range(start, end):
+                T_st[i] = ext[start:i + 1].sum() - (i + 1 - start) * acc
+            start = end + 1
+    return a, T_st
+
+
+def settle(t, w, modes, sgn):
+    """Free where fn <= 0, sliding where a clutch closes on a slip, and stuck clutches whose
+    torque exceeds the peak capacity break away (the most overloaded first)."""
+    for i in range(3):
+        if fn(i, t) <= 1e-9:
+            modes[i] = FREE
+        elif modes[i] == FREE:
+            modes[i], sgn[i] = SLIP, (1.0 if w[i] >= w[i + 1] else -1.0)
+    while True:
+        T_st = accel(t, modes, sgn)[1]
+        over = [(abs(T_st[i]) / (PEAK * MU * fn(i, t)), i) for i in range(3)
+                if modes[i] == STUCK and abs(T_st[i]) > PEAK * MU * fn(i, t) * (1 + 1e-12)]
+        if not over:
+            return
+        i = max(over)[1]
+        modes[i], sgn[i] = SLIP, math.copysign(1.0, T_st[i])
+
+
+def coupled_clutches_reference(t_end=1.5):
+    """Segments (solution, modes) of the event-based solution and the event times."""
+    t, w = 0.0, np.array([10.0, 0.0, 0.0, 0.0])
+    modes, sgn, segments, events = [FREE] * 3, [1.0] * 3, [], []
+    settle(t, w, modes, sgn)
+    while t < t_end - 1e-12:
+        t_next = min(b for b in (0.4, 0.9, t_end) if b > t + 1e-12)
+        m, sg, evs, kinds = list(modes), list(sgn), [], []
+        for i in range(3):
+            if m[i] == SLIP:  # the slip reaches zero
+                f = (lambda tt, y, i=i: sg[i] * (y[i] - y[i + 1]))
+            elif m[i] == STUCK:  # the carried torque reaches the capacity
+                f = (lambda tt, y, i=i: PEAK * MU * fn(i, tt) - abs(accel(tt, m, sg)[1][i]))
+            else:
+                continue
+            f.terminal, f.direction = True, -1
+            evs.append(f)
+            kinds.append(i)
+        if m[0] != FREE:
+            g = (lambda tt, y: fn(0, tt))
+            g.terminal, g.direction = True, -1
+            evs.append(g)
+            kinds.append("fn")
+        sol = solve_ivp(lambda tt, y: accel(tt, m, sg)[0], (t, t_next), w, events=evs,
+                        rtol=1e-12, atol=1e-12, dense_output=True, max_step=2e-3)
+        segments.append((sol, m))
+        t, w = sol.t[-1], sol.y[:, -1].copy()
+        events.append(t)
+        for k in [k for k, te in zip(kinds, sol.t_events) if len(te)]:
+            if k == "fn":
+                modes[0] = FREE
+            elif modes[k] == SLIP:  # locks; settle() checks that it holds
+                modes[k] = STUCK
+                w[k] = w[k + 1] = 0.5 * (w[k] + w[k + 1])
+            else:
+                modes[k], sgn[k] = SLIP, math.copysign(1.0, accel(t, modes, sgn)[1][k])
+        settle(t, w, modes, sgn)
+    return segments, events[:-1]
+
+
+def on_segments(segments, times):
+    speeds, stuck = np.empty((len(times), 4)), np.empty((len(times), 3))
+    for j, tt in enumerate(times):
+        sol, m = next(sg for sg in segments if sg[0].t[0] <= tt <= sg[0].t[-1])
+        speeds[j] = sol.sol(tt)
+        stuck[j] = [mm == STUCK for mm in m]
+    return speeds, stuck
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return coupled_clutches_reference()
+
+
+def run_coupled(overrides=()):
+    r = simulate(load_model(MODELS / "coupled_clutches.yaml", overrides=list(overrides)))
+    return r, np.column_stack([r.states[f"J{i}.omega"] for i in range(1, 5)])
+
+
+def test_coupled_clutches_against_the_event_based_solution(reference):
+    segments, events = reference
+    r, W = run_coupled()
+    t = r.time
+    ref, stuck = on_segments(segments, t)
+    # 0-0.4 s, clutch 1 alone sliding: closed form; the fn table's interpolation
+    # (10 ms rows) errs by at most 4e-4 N, 8e-5 rad/s by 0.4 s
+    first = t < 0.4
+    tf = t[first]
+    w1 = 10 + (1 - np.cos(10 * np.pi * tf)) / np.pi - 25 / np.pi * np.sin(0.4 * np.pi * tf)
+    w2 = 25 / np.pi * np.sin(0.4 * np.pi * tf)
+    assert np.abs(W[first, 0] - w1).max() < 1e-4
+    assert np.abs(W[first, 1] - w2).max() < 1e-4
+    assert np.abs(W[first, 2:]).max() == 0.0  # clutches 2 and 3 open
+    # the event sequence the reference found: three locks and two breakaways, then clutch
+    # 1 opens at fn = 0 (t = 1.25 s)
+    assert len(events) == 9 and events[-1] == pytest.approx(1.25, abs=1e-9)
+    near = np.zeros(len(t), bool)
+    for e in events:
+        near |= (t >= e - 0.002) & (t < e + 0.03)  # events and the stuck mode's ringing
+    err = np.abs(W - ref).max(axis=1)[~near]
+    assert err.max() < 6e-3  # rad/s, speeds of 2-10 rad/s
+    for i in range(3):  # each clutch sticks exactly where the ideal one does
+        assert np.array_equal(r.signals[f"clutch{i + 1}.locked"][~near], stuck[~near, i])
+    # a clamp force that changes moves the bristle energy without work, at most
+    # mu_s R_eff n z_max / 2 per newton: 20 N of total change for each clutch
+    gap_bound = 3 * 20.0 * 0.55 * 1e-4 / 2
+    assert ledger_drift(r.signals) < gap_bound
+    # refinement: a stiffer bristle, a later creep onset and a sharper Stribeck drop
+    fine = [f"clutch{i}.{k}={v}" for i in (1, 2, 3)
+            for k, v in (("breakaway", 0.99), ("v_s", 1e-3))] + ["z_max=2.5e-5"]
+    _, W_fine = run_coupled(fine)
+    err_fine = np.abs(W_fine - ref).max(axis=1)[~near]
+    assert err_fine.max() < 0.5 * err.max()
+
+
+def test_launch_from_standstill_slips_locks_and_launches():
+    m = load_model(MODELS / "launch_from_standstill.yaml")
+    r = simulate(m, t_end=1.2)
+    s, t = r.signals, r.time
+    rpm = s["flywheel.omega"] * 30 / math.pi
+    lk = s["friction_clutch.locked"]
+    slipping = (t > 0.25) & (lk == 0.0)
+    assert slipping.any() and np.all(s["friction_clutch.slip"][slipping] > 0.0)
+    t_lock = t[np.argmax((t > 0.25) & (lk == 1.0))]
+    assert 0.8 < t_lock < 1.15
+    assert np.all(lk[t > t_lock] == 1.0)  # stays locked
+    # engine held near idle while the clutch slips; the car moves off
+    assert rpm[t < t_lock].min() > 600 and rpm[t < t_lock].max() < 950
+    assert s["car.v"][-1] > 1.0
+    # the torque the clutch carries while it slips is its kinetic capacity
+    k = slipping & (t < t_lock - 0.05)
+    assert s["friction_clutch.torque"][k] == pytest.approx(
+        s["friction_clutch.capacity"][k] * 0.30 / 0.33, rel=1e-3)
+
+
+@pytest.mark.parametrize("fields, field, word", [
+    ("mu_k: 0.3\n    mu_s: 0.2\n    R_eff: 0.1\n    normal_force: 10", "mu_s", "below"),
+    ("mu_k: 0.3\n    normal_force: 10", "R_eff", "required"),
+    ("mu_k: 0.3\n    R_eff: 0.1\n    normal_force: 10\n    breakaway: 1.0", "breakaway", "< 1"),
+])
+def test_bad_parameters_are_reported(fields, field, word):
+    text = f"""\
+rattle: 1
+name: bad
+blocks:
+  a: {{type: inertia, J: 1}}
+  b: {{type: inertia, J: 1}}
+  c:
+    type: friction_clutch
+    connect: {{a: a, b: b}}
+    {fields}
+"""
+    with pytest.raises(ModelError) as exc:
+        model_from(text, filename="bad.yaml")
+    msg = str(exc.value)
+    assert "bad.yaml" in msg and f"c.{field}" in msg and word in msg
