@@ -12,6 +12,13 @@ report writes into OUTDIR (default ``RESULT_report/``):
   against the mean engine speed in the window, per pair;
 - ``impact_velocity.png``   histograms of |Xdot| at the impacts, per pair, drive and coast
   flank apart;
+- ``order_map.png``         orders 0.5 to 8 of the engine's angular acceleration
+  (d omega / dt of the file's engine speed, central differences), resampled on its
+  crank angle (:func:`rattle.post.orders.order_map`, windows of 2 revolutions), against the
+  mean engine speed of each window; its numbers go into the result file's ``/orders`` group
+  (append mode, that group alone replaced; a file that cannot be written gets a note). It
+  needs the engine body's angle in the file (a recorded ``BODY.theta`` or its DOF's state)
+  and an angle that increases; otherwise a note replaces it;
 - ``summary.md``            run information, a table of whole-run metrics per pair, links to
   the figures (also printed).
 
@@ -46,6 +53,7 @@ import re
 import numpy as np
 
 from .metrics import _window_stats, impact_threshold
+from .orders import order_map
 from ..core.errors import ModelError, RattleError
 
 ENGINE_NAMES = ("flywheel", "engine", "crank")
@@ -56,6 +64,10 @@ MIN_REVOLUTIONS = 8  # below this many engine revolutions, the default windows a
 DEFAULT_WINDOWS = 20
 DPI = 120
 SEPARATION_TOLERANCE = 0.05  # gap fraction: located vs sampled, beyond this a note
+MAP_ORDERS = np.arange(1, 17) / 2.0  # 0.5 .. 8: a four-stroke's half orders included
+MAP_REVOLUTIONS = 2  # per window: order resolution 1/2
+MAP_SAMPLES_PER_REV = 64  # on the angle; above twice the highest order
+MAP_LINES = 4  # orders drawn as lines against speed: the strongest ones
 
 FIGURES = {
     "engine_speed": "engine speed vs time",
@@ -63,6 +75,7 @@ FIGURES = {
     "rattle_force": "rattle force of each backlash pair vs time",
     "metrics_vs_speed": "rattle metrics per window vs engine speed",
     "impact_velocity": "impact-velocity histograms",
+    "order_map": "order-vs-speed map of the engine's angular acceleration",
 }
 
 
@@ -611,6 +624,137 @@ def plot_impact_velocity(res, outdir, model_name, loaded):
 
 
 # --------------------------------------------------------------------------------------
+# order map of the engine speed
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class OrderMap:
+    """Orders of a signal per window of whole engine revolutions (see the module doc)."""
+
+    signal: str  # e.g. "flywheel.alpha"
+    unit: str  # of the signal, so of the amplitudes
+    body: str  # the engine body whose angle is the crank angle
+    orders: np.ndarray
+    speed: np.ndarray  # (window,) mean engine speed, rad/s
+    amplitude: np.ndarray  # (window, order), unit
+    revolutions: int
+    samples_per_rev: int
+    notes: list = field(default_factory=list)
+
+
+def engine_order_map(res, body, topo, orders=MAP_ORDERS, revolutions=MAP_REVOLUTIONS,
+                     samples_per_rev=MAP_SAMPLES_PER_REV):
+    """(OrderMap or None, notes): the orders of the engine's angular acceleration on its
+    angle, from the file; None, with the reason in the notes, when there is no figure.
+
+    The acceleration, not the speed: a run-up's mean acceleration falls on order 0, where a
+    speed ramp would leak into every order of a window, and it is the quantity the rattle
+    onset compares with the drag (post/response.py). alpha = np.gradient(omega, t): on
+    uniform samples a cosine at f comes out times sin(x) / x, x = 2 pi f dt (1 % at 800 Hz
+    sampled at 20 kHz)."""
+    theta = _lookup(res, body, "theta", "x", topo)
+    if theta is None:
+        return None, [f"order map skipped: the angle of the engine body {body!r} is not in "
+                      f"the file (record {body}.theta)"]
+    if not np.all(np.diff(theta) > 0):
+        return None, [f"order map skipped: the angle of {body!r} does not increase strictly "
+                      f"(the engine stands or turns back)"]
+    revs = (theta[-1] - theta[0]) / (2 * math.pi)
+    if revs < revolutions:
+        return None, [f"order map skipped: the run covers {revs:.2f} revolutions of {body!r}, "
+                      f"fewer than one window of {revolutions}"]
+    omega = body_speed(res, body, topo)
+    alpha = np.gradient(omega, res.time)
+    speed, amps = order_map(res.time, alpha, theta, orders, revolutions, samples_per_rev)
+    notes = []
+    # samples of the file per revolution at the top speed: below 2 per order, it aliases
+    per_rev = 2 * math.pi / (np.max(omega) * np.min(np.diff(res.time)))
+    if per_rev < 2 * np.max(orders):
+        notes.append(f"order map: the file has {per_rev:.1f} samples per revolution at the "
+                     f"top speed, too few for order {np.max(orders):g} (aliasing)")
+    return OrderMap(f"{body}.alpha", "rad/s^2", body, np.asarray(orders, float), speed, amps,
+                    revolutions, samples_per_rev, notes), notes
+
+
+def write_order_map(path, om):
+    """Write the order map into the result file's ``/orders`` group (append mode; nothing
+    else is touched). Returns a note if the file cannot be written, else None."""
+    import h5py
+
+    def ds(g, name, data, unit, doc):
+        d = g.create_dataset(name, data=data)
+        d.attrs["units"] = unit
+        d.attrs["long_name"] = doc
+
+    try:
+        with h5py.File(path, "a") as f:
+            if "orders" in f:
+                del f["orders"]
+            g = f.create_group("orders")
+            g.attrs["signal"] = om.signal
+            g.attrs["engine_body"] = om.body
+            g.attrs["revolutions_per_window"] = om.revolutions
+            g.attrs["samples_per_revolution"] = om.samples_per_rev
+            ds(g, "orders", om.orders, "1", f"orders per revolution of {om.body}")
+            ds(g, "speed", om.speed, "rad/s", "mean engine speed of each window")
+            ds(g, "speed_rpm", om.speed * RPM, "rpm", "mean engine speed of each window")
+            ds(g, "amplitude", om.amplitude, om.unit,
+               f"amplitude of each order of {om.signal} (window, order)")
+    except OSError as exc:  # read-only, open elsewhere, not writable
+        return f"order map numbers not written into {path}: {exc}"
+    return None
+
+
+def plot_order_map(om, outdir, model_name):
+    """The orders' amplitudes vs mean engine speed per window: a map (colour: amplitude,
+    log scale) and the strongest orders as lines."""
+    from matplotlib.colors import LogNorm
+
+    fig = _new_figure(8.0, 7.5)
+    ax_map, ax_lines = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    rpm = om.speed * RPM
+    A = om.amplitude
+    top = float(np.max(A)) if A.size else 0.0
+    if top > 0:
+        norm = LogNorm(vmin=top * 1e-4, vmax=top)
+        x, y = np.meshgrid(rpm, om.orders, indexing="ij")
+        size = float(np.clip(4000.0 / max(len(rpm), 1), 4.0, 80.0))
+        sc = ax_map.scatter(x.ravel(), y.ravel(), c=np.clip(A.ravel(), top * 1e-4, None),
+                            norm=norm, s=size, marker="s", cmap="viridis")
+        fig.colorbar(sc, ax=ax_map, label=f"amplitude of {om.signal} ({om.unit})")
+    ax_map.set(ylabel=f"order (per revolution of {om.body})",
+               title=f"{model_name}: orders of {om.signal}, windows of {om.revolutions} "
+                     f"revolutions")
+    ax_map.set_yticks(om.orders[1::2])
+    ax_map.grid(alpha=0.3)
+    strongest = np.argsort(np.max(A, axis=0))[::-1][:MAP_LINES] if A.size else []
+    for j in sorted(strongest, key=lambda j: om.orders[j]):
+        ax_lines.plot(rpm, A[:, j], "-o", ms=2, lw=0.8, label=f"order {om.orders[j]:g}")
+    ax_lines.set(xlabel="mean engine speed in the window (rpm)",
+                 ylabel=f"amplitude ({om.unit})")
+    ax_lines.grid(alpha=0.3)
+    if len(strongest):
+        ax_lines.legend(fontsize=8)
+    return _save(fig, outdir, "order_map")
+
+
+def _order_map_for_report(res, path, topo, engine, outdir, name):
+    """The order-map figure and its numbers in the file; (figure path or None, notes)."""
+    om, notes = engine_order_map(res, engine, topo)
+    if om is None:
+        return None, notes
+    figure = plot_order_map(om, outdir, name)
+    j = np.unravel_index(np.argmax(om.amplitude), om.amplitude.shape)
+    lines = [f"order map: {om.signal} on the angle of {om.body}, orders "
+             f"{om.orders[0]:g} to {om.orders[-1]:g}, {len(om.speed)} windows of "
+             f"{om.revolutions} revolutions; strongest: order {om.orders[j[1]]:g}, "
+             f"{om.amplitude[j]:.4g} {om.unit} at {om.speed[j[0]] * RPM:.0f} rpm"]
+    failed = write_order_map(path, om)
+    lines.append(failed or f"order map numbers written into {path}:/orders")
+    return figure, lines + notes
+
+
+# --------------------------------------------------------------------------------------
 # the summary page
 # --------------------------------------------------------------------------------------
 
@@ -701,6 +845,7 @@ def summary_markdown(res, ctx):
         lines.append(f"- vehicle speed ({ctx['vehicle']}): {v[0]:.1f} to {v[-1]:.1f} km/h")
     lines.append(f"- windows of the metrics vs engine speed: {ctx['how']}, "
                  f"{ctx['n_windows']} windows")
+    lines += [f"- {line}" for line in ctx.get("orders", [])]
     lines += ["", "## Backlash pairs, whole run", ""]
     lines.append(f"A pair is *loaded* when it is in contact for more than "
                  f"{100 * LOADED_FRACTION:.0f} % of the time; all pairs are shown.")
@@ -789,6 +934,9 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
         ctx.update(how=how, n_windows=len(speed))
     else:
         ctx.update(how="none (no backlash pairs)", n_windows=0)
+    fig_orders, ctx["orders"] = _order_map_for_report(res, path, topo, eng, outdir, name)
+    if fig_orders is not None:
+        figures["order_map"] = fig_orders
     text = summary_markdown(res, ctx)
     (outdir / "summary.md").write_text(text)
     return text, figures

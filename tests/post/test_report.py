@@ -260,3 +260,93 @@ def test_speed_bins_average_the_windows_of_each_bin():
     np.testing.assert_allclose(b[:, 2], [2.5, 17.5])  # quartiles (linear interpolation)
     np.testing.assert_allclose(b[:, 3], [5.5, 32.5])
     np.testing.assert_array_equal(b[:, 4], [4, 4])
+
+
+# --------------------------------------------------------------------------------------
+# order map of the engine's angular acceleration (issue 10 part 3)
+# --------------------------------------------------------------------------------------
+
+ORDER, RIPPLE = 4.0, 2.0  # the synthetic engine's order and speed ripple (rad/s)
+
+
+def _synthetic_engine(path):
+    """Replace the flywheel's angle and speed in a result file by a known motion: mean
+    1500 rpm with a speed ripple RIPPLE at order ORDER, theta = w t + b sin(o w t)."""
+    with h5py.File(path, "a") as f:
+        t = f["time"][()]
+        w = 1500 * np.pi / 30
+        b = RIPPLE / (ORDER * w)
+        theta = w * t + b * np.sin(ORDER * w * t)
+        omega = w + RIPPLE * np.cos(ORDER * w * t)
+        f["states/flywheel/theta"][...] = theta
+        for key in ("states/flywheel/omega", "signals/flywheel/omega"):
+            if key in f:
+                f[key][...] = omega
+    # the acceleration's amplitude: d omega / dt = -RIPPLE o w sin(o w t)
+    return w, RIPPLE * ORDER * w
+
+
+def test_order_map_of_a_known_motion_shows_its_order(demo_long, tmp_path):
+    """A constant-frequency speed ripple at order 4: the map (in the figure and in /orders)
+    peaks at order 4 with the amplitude RIPPLE o w (rad/s^2) within 1e-3, every other
+    order below 2 % of it (the phase modulation o b puts ~ o b / 2 = 0.6 % at order 8);
+    the run's own data in the file stay as they were."""
+    _, path = demo_long
+    copy = tmp_path / "synthetic.h5"
+    shutil.copy(path, copy)
+    w, amplitude = _synthetic_engine(copy)
+    with h5py.File(copy, "r") as f:
+        before = {k: f[k][()] for k in ("time", "signals/rattle2/force",
+                                         "states/flywheel/theta")}
+        groups = set(f)
+    text, figures = report.make_report(copy, tmp_path / "out")
+    _assert_png(figures["order_map"])
+    assert "order map: flywheel.alpha" in text and "strongest: order 4," in text
+    assert f"written into {copy}:/orders" in text
+    with h5py.File(copy, "r") as f:
+        assert set(f) == groups | {"orders"}
+        for k, v in before.items():
+            np.testing.assert_array_equal(f[k][()], v)
+        g = f["orders"]
+        units = {k: g[k].attrs["units"] for k in g}
+        assert units == {"orders": "1", "speed": "rad/s", "speed_rpm": "rpm",
+                         "amplitude": "rad/s^2"}
+        orders, A = g["orders"][()], g["amplitude"][()]
+        np.testing.assert_allclose(orders, np.arange(1, 17) / 2)
+        assert A.shape == (len(g["speed"]), 16) and len(g["speed"]) == 2  # 5 revolutions
+        np.testing.assert_allclose(g["speed"][()], w, rtol=1e-6)
+        k = int(np.nonzero(orders == ORDER)[0][0])
+        np.testing.assert_allclose(A[:, k], amplitude, rtol=1e-3)
+        assert np.delete(A, k, axis=1).max() < 0.02 * amplitude
+    # again: the group is replaced, not duplicated
+    report.make_report(copy, tmp_path / "out")
+    with h5py.File(copy, "r") as f:
+        assert set(f) == groups | {"orders"}
+
+
+def test_order_map_skipped_without_the_engine_angle(demo_long, tmp_path):
+    _, path = demo_long
+    copy = tmp_path / "no_angle.h5"
+    shutil.copy(path, copy)
+    with h5py.File(copy, "a") as f:
+        del f["states/flywheel/theta"]
+    text, figures = report.make_report(copy, tmp_path / "out")
+    assert "order_map" not in figures and not (tmp_path / "out" / "order_map.png").exists()
+    assert "order map skipped: the angle of the engine body 'flywheel' is not in the file" \
+        in text
+    with h5py.File(copy, "r") as f:
+        assert "orders" not in f
+
+
+def test_order_map_numbers_not_written_into_a_file_that_is_open(demo_long, tmp_path):
+    """A result file that cannot be opened for writing keeps its contents; the figure is
+    drawn and the summary says the numbers were not written."""
+    _, path = demo_long
+    copy = tmp_path / "busy.h5"
+    shutil.copy(path, copy)
+    with h5py.File(copy, "r"):  # HDF5 refuses a second, writing open
+        text, figures = report.make_report(copy, tmp_path / "out")
+    _assert_png(figures["order_map"])
+    assert "order map numbers not written into" in text
+    with h5py.File(copy, "r") as f:
+        assert "orders" not in f
