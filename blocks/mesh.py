@@ -61,9 +61,10 @@ def contact_duration(k, bodies):
     return math.pi * math.sqrt(1.0 / inv / k) if inv > 0.0 else None
 
 
-# Packed slots of the optional tooth-passing variation, after the 8 base entries. The flag
-# is 0.0 unless a stiffness harmonic or a transmission error is given, so the default mesh
-# (the hottest kernel of a driveline) pays one compare for the option.
+# Packed slots of the optional tooth-passing variation, after the 8 base entries (P_VARY: 1.0
+# when a stiffness harmonic or a transmission error is given). Such a mesh is computed by
+# its own kernel (GearMesh.kernels_for), so the default one, the hottest kernel of a
+# driveline, pays nothing for the option.
 P_VARY, P_TEETH, P_EPS, P_PHI, P_TE, P_TE_PHASE = 8, 9, 10, 13, 16, 17
 N_HARMONICS = 3
 
@@ -132,15 +133,25 @@ def modulated_mesh(a, b, X, Xd, theta, omega, p, y, tau, e):
 
 @jit
 def gear_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    """The mesh of constant stiffness k_m (the default)."""
     a = ports[0]
     b = ports[1]
     X = p[0] * theta[a] - p[1] * theta[b]
     Xd = p[0] * omega[a] - p[1] * omega[b]
     y[1] = X
-    if p[P_VARY] != 0.0:
-        modulated_mesh(a, b, X, Xd, theta, omega, p, y, tau, e)
-        return
     mesh_response(a, b, X, Xd, p[2], omega, p, y, tau, e)
+
+
+@jit
+def varying_mesh_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    """The mesh with the tooth-passing variation (see modulated_mesh). A kernel of its own,
+    not a branch of the default one: the branch made the reference rhs 20 % slower."""
+    a = ports[0]
+    b = ports[1]
+    X = p[0] * theta[a] - p[1] * theta[b]
+    Xd = p[0] * omega[a] - p[1] * omega[b]
+    y[1] = X
+    modulated_mesh(a, b, X, Xd, theta, omega, p, y, tau, e)
 
 
 @jit
@@ -149,11 +160,18 @@ def gear_mesh_clearance(theta, omega, ports, p):
     b = ports[1]
     X = p[0] * theta[a] - p[1] * theta[b]
     Xd = p[0] * omega[a] - p[1] * omega[b]
-    if p[P_VARY] != 0.0:
-        # the flanks touch where the spring coordinate X - e reaches the gap
-        _, _, te, dte = mesh_modulation(theta[a], p)
-        return X - te, Xd - dte * omega[a], 0.5 * p[4]
     return X, Xd, 0.5 * p[4]
+
+
+@jit
+def varying_mesh_clearance(theta, omega, ports, p):
+    """The flanks touch where the spring coordinate X - e reaches the gap."""
+    a = ports[0]
+    b = ports[1]
+    X = p[0] * theta[a] - p[1] * theta[b]
+    Xd = p[0] * omega[a] - p[1] * omega[b]
+    _, _, te, dte = mesh_modulation(theta[a], p)
+    return X - te, Xd - dte * omega[a], 0.5 * p[4]
 
 
 def varies(values):
@@ -221,6 +239,12 @@ class GearMesh(Block):
     )
     kernel = gear_mesh_kernel
     clearance_kernel = gear_mesh_clearance
+
+    @classmethod
+    def kernels_for(cls, values):
+        if varies(values):
+            return varying_mesh_kernel, varying_mesh_clearance
+        return gear_mesh_kernel, gear_mesh_clearance
 
     @classmethod
     def speed_ratio(cls, values):

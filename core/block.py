@@ -163,6 +163,14 @@ class Block:
     states: tuple = ()
     kernel = None
     clearance_kernel = None
+
+    @classmethod
+    def kernels_for(cls, values):
+        """The (kernel, clearance_kernel) that compute a block of this type with these
+        parameter values (SI, by name): the class's own by default. A type whose option
+        costs time even when it is off gives a leaner pair without it (gear_mesh without
+        its tooth-passing variation): blocks with another pair form groups of their own."""
+        return cls.kernel, cls.clearance_kernel
     #: outputs depend directly on inputs (for algebraic-loop detection)
     feedthrough = True
     #: if True, the layout appends to the packed parameters the inertia (kg m^2 or kg) of

@@ -45,27 +45,42 @@ def canonical_order(model, order):
     """
     level = signal_levels(model, order)
     pos = {n: i for i, n in enumerate(order)}
-    return sorted(order, key=lambda n: (level[n], model.blocks[n].cls.name, pos[n])), level
+    def variant(n):
+        kernel = kernels_of(model.blocks[n])[0]
+        return getattr(kernel, "__name__", "")
+
+    return sorted(order, key=lambda n: (level[n], model.blocks[n].cls.name, variant(n),
+                                        pos[n])), level
+
+
+def kernels_of(spec):
+    """(kernel, clearance kernel) of a block: its type's pair for its parameter values."""
+    return spec.cls.kernels_for(spec.values)
 
 
 def kernel_groups(kernels, level):
-    """Runs of one block type at one level: [(kernel function, [kernel index, ...])]."""
+    """Runs of one kernel at one level: [(kernel function, [kernel index, ...])]."""
     groups = []
     key = None
     for i, kb in enumerate(kernels):
-        k = (level[kb.name], kb.spec.cls.name)
+        func = kernels_of(kb.spec)[0]
+        k = (level[kb.name], kb.spec.cls.name, id(func))
         if k != key:
-            groups.append((kb.spec.cls.kernel, []))
+            groups.append((func, []))
             key = k
         groups[-1][1].append(i)
     return groups
 
 
 def clearance_groups(kernels, groups):
-    """The kernel groups whose type has a clearance (backlash) function, in group order:
+    """The kernel groups whose blocks have a clearance (backlash) function, in group order:
     [(clearance function, [kernel index, ...])]. Clearance element c is the c-th member."""
-    return [(kernels[m[0]].spec.cls.clearance_kernel, m) for _, m in groups
-            if kernels[m[0]].spec.cls.clearance_kernel is not None]
+    out = []
+    for _, members in groups:
+        clearance = kernels_of(kernels[members[0]].spec)[1]
+        if clearance is not None:
+            out.append((clearance, members))
+    return out
 
 
 def build_table(lay):
