@@ -1,13 +1,13 @@
 """Arc-spring damper of a dual-mass flywheel (DMF): a multi-stage spring between the primary
 and the secondary flywheel mass and a friction torque that grows with the centrifugal load
-of the arc springs on their channel (docs/physics.md section 15).
+of the arc springs on their channel (docs/physics.md section 16).
 
 The arc springs ride in a grease-filled channel of the primary mass. Spinning with it at
 omega_p, each spring of mass m_s whose centre of mass runs at radius r_s presses outward on
 the channel with N = m_s r_s omega_p^2; when the springs slide along the channel this gives
 a friction torque mu N r_c per spring. Lumped form (the whole spring slides with the full
 relative angle): T_f,max = T_0 + n mu m_s r_s r_c omega_p^2 (Schaper, Sawodny, Mahl & Blessing
-2009, ACC, take the distributed form of the same load; see docs/physics.md section 15 for
+2009, ACC, take the distributed form of the same load; see docs/physics.md section 16 for
 what the lumped form leaves out). T_0 is the speed-independent basic friction.
 
 The spring characteristic and the stage bookkeeping are those of the clutch damper

@@ -1,4 +1,4 @@
-"""Arc-spring damper of the dual-mass flywheel (blocks/dmf.py, docs/physics.md section 15).
+"""Arc-spring damper of the dual-mass flywheel (blocks/dmf.py, docs/physics.md section 16).
 
 - the multi-stage spring torque is continuous at every knee and equals the closed form in
   every stage and on both end stops (asymmetric drive and coast tables);
