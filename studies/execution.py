@@ -39,7 +39,7 @@ import time
 import traceback
 
 from ..core.errors import ModelError, ModelErrors, RattleError
-from ..post.metrics import ANGULAR_METRIC_UNITS, METRIC_UNITS  # noqa: F401 (studies' API)
+from ..post.metric_units import ANGULAR_METRIC_UNITS, METRIC_UNITS  # noqa: F401 (studies' API)
 
 #: a study stops after this many worker deaths in a row without a finished run in between
 MAX_BREAKS = 4

@@ -39,3 +39,16 @@ def test_python_m_rattle():
     r = subprocess.run([sys.executable, "-m", "rattle", "--version"], capture_output=True,
                        text=True)
     assert r.returncode == 0 and "rattle" in r.stdout
+
+
+def test_the_parser_imports_no_numerics():
+    """``rattle --help`` builds every subcommand's parser: none may pull in numpy, numba,
+    h5py or networkx (the help took 0.35 s instead of 0.08 s when one did)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from rattle.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numpy', 'numba', 'h5py', 'networkx') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
