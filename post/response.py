@@ -12,7 +12,8 @@ Only the crank-angle phasing is accepted: the time form is right at omega_ref al
 
 Linear model. At each speed the operating point is the kinematic steady motion
 (``initial.steady``, as ``rattle modes --at``), with every backlash ``gear_mesh`` placed in
-contact so that the linear model is that of a closed driveline:
+contact so that the linear model is that of a closed driveline (post/contacts.py, shared
+with ``rattle modes`` and ``rattle campbell``):
 
 - an idle gear (a body other than the engine's whose only kinematic coupling is its
   backlash mesh) on the flank its drag presses it against, at the static deflection
@@ -63,23 +64,12 @@ from ..core.codegen import compile_system
 from ..core.errors import ModelError
 from ..core.model import load_model
 from ..core.run import prepare
-from ..core.system import initial_state, initial_work
-from .modes import _call, contact_states, jacobian, operating_point
+from ..core.system import initial_state
+from .contacts import (Point, check_idle_dofs, close_loaded_meshes, idle_drags, idle_gears,
+                       kinematic_blocks, lock_idle_gears)
+from .modes import contact_states, jacobian, operating_point
 
-LOADED_DEPTH = 1e-3  # how far inside its contact a loaded mesh is placed, in units of b/2
-CLOSED_NO_BACKLASH = 1e-9  # m: the same for a mesh without backlash (off its kink)
 AMPLITUDE_SAMPLES = 64  # crank-angle samples per unit of the highest order
-
-
-@dataclass
-class IdleGear:
-    name: str  # the idle gear's body
-    driver: str
-    mesh: str
-    R_drive: float  # m
-    R_idle: float  # m
-    J: float  # kg m^2, the idle gear's own inertia
-    flank: int  # +1: the idle gear is port b of its mesh (a braking drag: drive flank), -1 a
 
 
 @dataclass
@@ -181,41 +171,6 @@ def harmonic_amplitudes(spec, omega_e, throttle):
     return coef[:k] + 1j * coef[k:]
 
 
-def idle_gears(model, engine_body):
-    """The idle gears: a body other than the engine's whose only kinematic coupling (a
-    2-port block with a speed ratio) is one backlash gear_mesh (port b first)."""
-    kin = _kinematic_blocks(model)
-    count = {}
-    for name in kin:
-        for b in model.blocks[name].connect.values():
-            count[b] = count.get(b, 0) + 1
-    out = []
-    for name in kin:
-        spec = model.blocks[name]
-        if spec.cls.name != "gear_mesh" or not spec.values["backlash"] > 0:
-            continue
-        a, b = spec.connect["a"], spec.connect["b"]
-        Ra, Rb = spec.values["base_radius_a"], spec.values["base_radius_b"]
-        for idle, drv, Ri, Rd, flank in ((b, a, Rb, Ra, 1), (a, b, Ra, Rb, -1)):
-            if count.get(idle) == 1 and idle != engine_body:
-                out.append(IdleGear(idle, drv, name, Rd, Ri, 0.0, flank))
-                break
-    return out
-
-
-def _kinematic_blocks(model):
-    bodies = model.bodies()
-    out = []
-    for name, spec in model.blocks.items():
-        if len(spec.cls.ports) != 2 or name in bodies:
-            continue
-        if spec.cls.speed_ratio(spec.values) is None:
-            continue
-        if all(b in bodies for b in spec.connect.values()):
-            out.append(name)
-    return out
-
-
 def _harmonics_off(model, spec):
     """The model reloaded with the engine's harmonics at zero amplitude."""
     n = len(spec.values["_orders"])
@@ -223,94 +178,6 @@ def _harmonics_off(model, spec):
     extra = [f"{spec.name}.amplitude_table=null", f"{spec.name}.amplitudes={zeros}"]
     return load_model(path=model.file, text=model.text, filename=model.file,
                       overrides=list(model.overrides) + extra, max_samples=None)
-
-
-class _Point:
-    """Body angles, speeds and shifts of one operating point (state vector y)."""
-
-    def __init__(self, lay, y):
-        self.lay = lay
-        self.y = y
-
-    def theta(self, body):
-        bi = self.lay.body_index[body]
-        d = self.lay.body_dof[bi]
-        return self.lay.body_ratio[bi] * self.y[d] if d >= 0 else 0.0
-
-    def omega(self, body):
-        bi = self.lay.body_index[body]
-        d = self.lay.body_dof[bi]
-        return self.lay.body_ratio[bi] * self.y[self.lay.ndof + d] if d >= 0 else 0.0
-
-    def turn(self, bodies, base, dtheta):
-        """Turn ``bodies`` kinematically: ``base`` by dtheta, each other body by dtheta
-        times its speed over base's (no twist changes inside the group)."""
-        if list(bodies) == [base]:
-            bi = self.lay.body_index[base]
-            self.y[self.lay.body_dof[bi]] += dtheta / self.lay.body_ratio[bi]
-            return
-        w0 = self.omega(base)
-        if w0 == 0.0:
-            raise ModelError(f"body {base!r} is at rest at the operating point: a mesh on it "
-                             f"cannot be closed by turning it", self.lay.model.file)
-        done = set()
-        for b in bodies:
-            bi = self.lay.body_index[b]
-            d = self.lay.body_dof[bi]
-            if d < 0 or d in done:
-                continue
-            done.add(d)
-            self.y[d] += dtheta * self.omega(b) / w0 / self.lay.body_ratio[bi]
-
-
-def _mesh_X(pt, spec):
-    v = spec.values
-    return (v["base_radius_a"] * pt.theta(spec.connect["a"])
-            - v["base_radius_b"] * pt.theta(spec.connect["b"]))
-
-
-def _close_loaded_meshes(model, pt, engine_body, idle_meshes):
-    """Put every gear_mesh that is not an idle gear's on the flank on which the engine's
-    side drives; returns the meshes in a kinematic loop, left as they are."""
-    import networkx as nx
-
-    kin = _kinematic_blocks(model)
-    G = nx.MultiGraph()
-    G.add_nodes_from(model.bodies())
-    for name in kin:
-        spec = model.blocks[name]
-        G.add_edge(spec.connect[spec.cls.ports[0].name], spec.connect[spec.cls.ports[1].name],
-                   key=name)
-    left = []
-    for name in kin:
-        spec = model.blocks[name]
-        if spec.cls.name != "gear_mesh" or name in idle_meshes:
-            continue
-        a, b = spec.connect["a"], spec.connect["b"]
-        H = G.copy()
-        H.remove_edge(a, b, key=name)
-        side = nx.node_connected_component(H, engine_body)
-        half = 0.5 * spec.values["backlash"]
-        depth = LOADED_DEPTH * half if half > 0 else CLOSED_NO_BACKLASH
-        X = _mesh_X(pt, spec)
-        v = spec.values
-        if a in side and b not in side:  # a drives: X = half + depth, turn b's side
-            target = half + depth
-            pt.turn(nx.node_connected_component(H, b), b, -(target - X) / v["base_radius_b"])
-        elif b in side and a not in side:  # b drives: X = -(half + depth), turn a's side
-            target = -(half + depth)
-            pt.turn(nx.node_connected_component(H, a), a, (target - X) / v["base_radius_a"])
-        else:
-            left.append(name)
-    return left
-
-
-def _set_idle_X(pt, g, spec, X_target):
-    """Turn the idle gear alone so that its mesh's X is X_target."""
-    X = _mesh_X(pt, spec)
-    R = g.R_idle
-    # X = R_a theta_a - R_b theta_b: the idle gear is b (flank +1) or a (flank -1)
-    pt.turn([g.name], g.name, -g.flank * (X_target - X) / R)
 
 
 def forced_response(model, orders, omega):
@@ -342,20 +209,13 @@ def forced_response(model, orders, omega):
         raise ModelError(f"the engine's body {engine_body!r} is fixed", model.file, spec.line,
                          f"blocks.{spec.name}.connect")
     kb_e = next(k for k in lay.kernels if k.name == spec.name)
-    for g in idle:
-        bi = lay.body_index[g.name]
-        d = lay.body_dof[bi]
-        members = [b for b in lay.dofs[d].bodies] if d >= 0 else []
-        if d < 0 or len(members) != 1:
-            raise ModelError(f"idle gear {g.name!r} must be a degree of freedom of its own",
-                             model.file, model.blocks[g.name].line, f"blocks.{g.name}")
-        g.J = lay.dofs[d].inertia / lay.body_ratio[bi] ** 2
+    check_idle_dofs(lin, lay, idle)
     names = [b for b in lay.bodies if lay.body_dof[lay.body_index[b]] >= 0
              and lay.body_kind[b] == ROT]
-    springs = [n for n in _kinematic_blocks(lin) if lin.blocks[n].cls.name != "gear_mesh"
+    springs = [n for n in kinematic_blocks(lin) if lin.blocks[n].cls.name != "gear_mesh"
                and lin.blocks[n].cls.speed_ratio(lin.blocks[n].values) == 1.0
                and all(lay.body_kind[b] == ROT for b in lin.blocks[n].connect.values())]
-    meshes = [n for n in _kinematic_blocks(lin) if lin.blocks[n].cls.name == "gear_mesh"]
+    meshes = [n for n in kinematic_blocks(lin) if lin.blocks[n].cls.name == "gear_mesh"]
     no, ns = len(idx), len(omega)
     out = dict(U=np.zeros((no, ns)), alpha=np.zeros((no, ns, len(names))),
                twist=np.zeros((no, ns, len(springs))), X=np.zeros((no, ns, len(meshes))),
@@ -364,15 +224,9 @@ def forced_response(model, orders, omega):
     contacts = {}
     for s, w_target in enumerate(omega):
         pt = _operating_point(lin, lay, engine_body, w_target)
-        for g in idle:
-            _set_idle_X(pt, g, lin.blocks[g.mesh], 0.0)  # mid-gap: the mesh transmits nothing
-        W = _call(lay, mod, t, pt.y, lay.p.copy(), np.zeros(lay.n_states), initial_work(lay))
+        W, drags = idle_drags(lin, lay, mod, t, pt, idle)
         throttle = W[lay.w_U + kb_e.u_off] if kb_e.u_len else 1.0
-        for j, g in enumerate(idle):
-            bi = lay.body_index[g.name]
-            w_i = pt.omega(g.name)
-            # braking (> 0) or driving (< 0) torque of everything but the mesh
-            T_D = -math.copysign(1.0, w_i) * W[lay.w_tau + bi]
+        for j, (g, T_D) in enumerate(zip(idle, drags)):
             if not abs(T_D) > 0.0 or not math.isfinite(T_D):
                 raise ModelError(
                     f"idle gear {g.name!r} has no drag at {w_target * 30 / math.pi:.1f} rpm "
@@ -380,13 +234,8 @@ def forced_response(model, orders, omega):
                     f"criterion compares its inertia torque with its drag", model.file,
                     model.blocks[g.name].line, f"blocks.{g.name}")
             out["drag"][s, j] = T_D
-            v = lin.blocks[g.mesh].values
-            # a braked gear lags: its driver pushes it (flank g.flank); a gear driven by its
-            # drag leads and rests on the other flank
-            side = g.flank * (1 if T_D > 0 else -1)
-            depth = 0.5 * v["backlash"] + abs(T_D) / (g.R_idle * v["k"])
-            _set_idle_X(pt, g, lin.blocks[g.mesh], side * depth)
-        _close_loaded_meshes(lin, pt, engine_body, {g.mesh for g in idle})
+        lock_idle_gears(lin, pt, idle, drags)
+        close_loaded_meshes(lin, pt, engine_body, {g.mesh for g in idle})
         A, _ = jacobian(lay, mod, pt.y, t)
         if s == 0:
             contacts = contact_states(lay, mod, pt.y, t)
@@ -432,7 +281,7 @@ def _operating_point(model, lay, engine_body, w_target):
     at = w_target
     for _ in range(2):  # the steady body may be another than the engine's
         operating_point(model, at)
-        pt = _Point(lay, initial_state(lay))
+        pt = Point(lay, initial_state(lay))
         w_e = pt.omega(engine_body)
         if w_e == 0.0:
             raise ModelError(f"the engine's body {engine_body!r} does not turn in the steady "
