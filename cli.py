@@ -4,11 +4,11 @@
     rattle validate MODEL [--set ...]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
-    rattle modes MODEL [--set ...] [--at SPEED] [-o OUT.h5]
+    rattle modes MODEL [--set ...] [--at SPEED] [--idle locked|free] [-o OUT.h5]
     rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [-o OUT.h5]
                     [--plot OUT.png] [--set ...]
     rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
-                    [--plot OUT.png] [--set ...]
+                    [--plot OUT.png] [--idle locked|free] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
                  [--no-dask] [--max-runs N]
@@ -221,7 +221,7 @@ def cmd_modes(args):
     at = None
     if args.at is not None:
         at = _quantity(args.at, "rad/s", "--at")
-    res = analyse(_load(args), at=at)
+    res = analyse(_load(args), at=at, idle=args.idle)
     print(table(res))
     if args.output is not None:
         try:
@@ -295,7 +295,7 @@ def cmd_campbell(args):
     w0, w1 = _campbell_speeds(args.speed)
     if args.points < 2:
         raise ModelError(f"need at least 2 points, got {args.points}", "--points")
-    res = campbell(_load(args), np.linspace(w0, w1, args.points), orders)
+    res = campbell(_load(args), np.linspace(w0, w1, args.points), orders, idle=args.idle)
     print(table(res))
     if args.output is not None:
         try:
@@ -332,6 +332,16 @@ def _campbell_speeds(text):
     return w0, w1
 
 
+def add_idle_option(p):
+    """--idle of rattle modes and rattle campbell (post/contacts.py)."""
+    p.add_argument("--idle", choices=("locked", "free"), default="locked",
+                   help="idle gears: 'locked' (the default) on the flank their drag presses "
+                        "them against, so that every mesh is closed, the linear driveline "
+                        "an NVH engineer expects; 'free' leaves each idle gear mid-gap, "
+                        "without mesh stiffness: one rigid-body (0 Hz) mode per idle gear. "
+                        "Loaded meshes are always closed on the drive flank")
+
+
 def add_campbell_parser(subparsers):
     """Add the ``campbell`` subcommand to the CLI's subparsers."""
     p = subparsers.add_parser("campbell", help="Campbell diagram: natural frequencies vs "
@@ -349,6 +359,7 @@ def add_campbell_parser(subparsers):
                         "(needs matplotlib)")
     p.add_argument("--set", action="append", metavar="PATH=VALUE",
                    help="override a parameter, e.g. mesh2.k=1e8 (repeatable)")
+    add_idle_option(p)
     p.set_defaults(func=cmd_campbell)
     return p
 
@@ -466,6 +477,7 @@ def build_parser():
                    help="speed of the steady motion (initial.steady), e.g. 2000rpm")
     p.add_argument("-o", "--output", metavar="OUT.h5",
                    help="also write the modes to this HDF5 file (group /modes)")
+    add_idle_option(p)
     add_set(p)
     p.set_defaults(func=cmd_modes)
 

@@ -29,6 +29,7 @@ from ..core.codegen import compile_system
 from ..core.errors import ModelError
 from ..core.run import prepare
 from ..core.system import initial_state
+from .contacts import place_contacts
 from .modes import ZERO_TOL, contact_states, jacobian, modes_of, operating_point
 
 RPM = 30.0 / math.pi  # rad/s -> rpm
@@ -62,6 +63,7 @@ class Campbell:
     orders: np.ndarray
     crossings: list = field(default_factory=list)
     contacts: dict = field(default_factory=dict)  # at the first speed
+    idle: str = "locked"  # idle gears locked on a flank or free (post/contacts.py)
 
     @property
     def rpm(self):
@@ -73,9 +75,10 @@ def order_frequency(order, omega):
     return order * np.asarray(omega, dtype=float) / (2 * math.pi)
 
 
-def natural_frequencies(model, omega, zero_tol=ZERO_TOL):
+def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
     """(f_n, f_d, zeta, contacts at the first speed): the modes of ``model`` linearised at
-    each steady speed in ``omega`` (rad/s), sorted by f_n, NaN-padded to a common count."""
+    each steady speed in ``omega`` (rad/s), its contacts placed as ``rattle modes --idle``
+    places them, sorted by f_n, NaN-padded to a common count."""
     if not model.initial.get("steady"):
         raise ModelError("a Campbell diagram needs a model with initial.steady (the speed "
                          "grid sets the speed of its steady motion)", model.file, None,
@@ -87,12 +90,12 @@ def natural_frequencies(model, omega, zero_tol=ZERO_TOL):
     rows, contacts = [], {}
     for s, w in enumerate(omega):
         operating_point(model, float(w))
-        y0 = initial_state(lay)
+        y0, placement = place_contacts(model, lay, mod, t, initial_state(lay), idle)
         A, h = jacobian(lay, mod, y0, t)
         c = contact_states(lay, mod, y0, t)
         if s == 0:
             contacts = c
-        res = modes_of(model, lay, y0, A, h, c, zero_tol)
+        res = modes_of(model, lay, mod, y0, A, h, c, zero_tol, t, placement)
         rows.append((res.f_n, res.f_d, res.zeta))
     width = max((len(r[0]) for r in rows), default=0)
     out = [np.full((len(rows), width), np.nan) for _ in range(3)]
@@ -133,17 +136,18 @@ def _crossings_of(omega, g, order, mode):
     return found
 
 
-def campbell(model, omega, orders=DEFAULT_ORDERS, zero_tol=ZERO_TOL):
+def campbell(model, omega, orders=DEFAULT_ORDERS, zero_tol=ZERO_TOL, idle="locked"):
     """The :class:`Campbell` diagram of ``model`` over the engine speeds ``omega`` (rad/s,
-    increasing) with the order lines ``orders`` (per revolution of the steady body)."""
+    increasing) with the order lines ``orders`` (per revolution of the steady body); idle
+    gears 'locked' on their drag's flank or 'free' in their gap (post/contacts.py)."""
     omega = np.asarray(omega, dtype=float)
     if omega.ndim != 1 or omega.size < 2 or not np.all(np.diff(omega) > 0):
         raise ValueError("the speed grid must increase, with at least two speeds")
     orders = np.asarray(orders, dtype=float)
-    f_n, f_d, zeta, contacts = natural_frequencies(model, omega, zero_tol)
+    f_n, f_d, zeta, contacts = natural_frequencies(model, omega, zero_tol, idle)
     return Campbell(model=model, body=model.initial["steady"][0], omega=omega, f_n=f_n,
                     f_d=f_d, zeta=zeta, orders=orders,
-                    crossings=crossings(omega, f_n, orders), contacts=contacts)
+                    crossings=crossings(omega, f_n, orders), contacts=contacts, idle=idle)
 
 
 def table(res):
@@ -153,8 +157,8 @@ def table(res):
              f"{res.body!r} (initial.steady), {res.rpm[0]:.1f} to {res.rpm[-1]:.1f} rpm, "
              f"{len(res.omega)} speeds; orders {orders} (per revolution of {res.body})"]
     if res.contacts:
-        lines.append("clearance elements at the first speed: " + ", ".join(
-            f"{n} {s}" for n, s in res.contacts.items()))
+        states = ", ".join(f"{n} {s}" for n, s in res.contacts.items())
+        lines.append(f"idle gears {res.idle}; clearance elements at the first speed: {states}")
     lines.append("modes (tracked by sorting f_n at each speed):")
     lines.append(f"{'mode':>4}  {'f_n min Hz':>12}  {'f_n max Hz':>12}  {'zeta min':>10}  "
                  f"{'zeta max':>10}")
@@ -192,6 +196,7 @@ def write_h5(res, path, group="campbell"):
         g.attrs["model"] = str(res.model.name)
         g.attrs["engine_body"] = res.body
         g.attrs["mode_tracking"] = "sorted by f_n at each speed"
+        g.attrs["idle"] = res.idle
         ds(g, "speed", res.omega, "rad/s", "engine speed (the steady motion's body)")
         ds(g, "speed_rpm", res.rpm, "rpm", "engine speed")
         ds(g, "orders", res.orders, "1", "engine orders per revolution")

@@ -47,17 +47,18 @@ import math
 
 import numpy as np
 
-from ..core.block import ROT
 from ..core.codegen import compile_system
 from ..core.errors import ModelError
 from ..core.run import prepare
 from ..core.system import initial_state, initial_work
+from .contacts import place_contacts
 
 SQRT_EPS = math.sqrt(np.finfo(float).eps)
 POSITION_SCALE = 1e-3  # rad or m
 SPEED_SCALE = 1.0  # rad/s or m/s
 ZERO_TOL = 1e-6
-STRAIN_BLOCKS = ("spring_damper", "gear_mesh")
+STRAIN_EPS = 1e-5  # strain perturbation: largest state change, in units of its scale
+KINK_MARGIN = 0.1  # the most of a clearance element's distance from its kink it may move
 
 
 @dataclass
@@ -79,12 +80,15 @@ class Modes:
     zeta: np.ndarray
     shapes: np.ndarray  # (mode, dof) complex, max |.| = 1
     kinetic: np.ndarray  # (mode, dof) fractions
-    strain: np.ndarray  # (mode, covered block) fractions (nan where no strain energy)
+    strain: np.ndarray  # (mode, block) fractions (nan where no strain energy)
     strain_blocks: list
     rigid: np.ndarray  # eigenvalues counted as zero
     real: np.ndarray  # other real eigenvalues (1/s)
     contacts: dict = field(default_factory=dict)  # clearance element -> description
     speed: tuple = None  # (body, omega rad/s) of the steady motion, if any
+    vectors: np.ndarray = None  # (mode, dynamic state) eigenvectors, scaled as the shapes
+    strain_energy: np.ndarray = None  # (mode, block) J, for the vectors as scaled
+    placement: object = None  # contacts.Placement
 
     def dominant_dof(self, m):
         return self.dof_names[int(np.argmax(self.kinetic[m]))]
@@ -155,24 +159,34 @@ def _call(lay, mod, t, y, p, dy, W0):
     return W
 
 
+def clearance_X(lay, mod, t, y, W):
+    """(X, H): each clearance element's spring coordinate and half gap at state y (W: the
+    work vector of an rhs call at y)."""
+    ncl = len(lay.clearances)
+    X, V, H = np.zeros(ncl), np.zeros(ncl), np.zeros(ncl)
+    mod.clearances(t, np.array(y, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
+    return X, H
+
+
+def _on_flank_tol(x, half):
+    return 1e-9 * max(half, abs(x), 1e-12)
+
+
 def contact_states(lay, mod, y0, t=0.0):
     """{clearance element: 'closed (drive flank)' | 'closed (coast flank)' | 'open (gap)' |
     'on a flank' | 'closed (no backlash)'} at the operating point."""
-    ncl = len(lay.clearances)
-    if not ncl:
+    if not lay.clearances:
         return {}
     W = _call(lay, mod, t, np.array(y0, dtype=float), lay.p.copy(), np.zeros(lay.n_states),
               initial_work(lay))
-    X, V, H = np.zeros(ncl), np.zeros(ncl), np.zeros(ncl)
-    mod.clearances(t, np.array(y0, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
+    X, H = clearance_X(lay, mod, t, y0, W)
     out = {}
     for c, i in enumerate(lay.clearances):
         name = lay.kernels[i].name
         x, half = X[c], H[c]
-        tol = 1e-9 * max(half, abs(x), 1e-12)
         if half == 0.0:
             out[name] = "closed (no backlash)"
-        elif abs(abs(x) - half) <= tol:
+        elif abs(abs(x) - half) <= _on_flank_tol(x, half):
             out[name] = "on a flank (linearised at half its stiffness)"
         elif abs(x) > half:
             out[name] = "closed (drive flank)" if x > 0 else "closed (coast flank)"
@@ -181,20 +195,22 @@ def contact_states(lay, mod, y0, t=0.0):
     return out
 
 
-def analyse(model, at=None, zero_tol=ZERO_TOL, t=None):
-    """The :class:`Modes` of ``model`` at its initial state (``at``: steady speed, rad/s)."""
+def analyse(model, at=None, zero_tol=ZERO_TOL, t=None, idle="locked"):
+    """The :class:`Modes` of ``model`` at its initial state (``at``: steady speed, rad/s),
+    its contacts placed (post/contacts.py; ``idle``: 'locked' or 'free')."""
     operating_point(model, at)
     lay, mod = prepare(model)
     compile_system(mod)
     if t is None:
         t = float(model.scenario.get("t_start", 0.0)) if hasattr(model, "scenario") else 0.0
-    y0 = initial_state(lay)
+    y0, placement = place_contacts(model, lay, mod, t, initial_state(lay), idle)
     A, h = jacobian(lay, mod, y0, t)
     contacts = contact_states(lay, mod, y0, t)
-    return modes_of(model, lay, y0, A, h, contacts, zero_tol)
+    return modes_of(model, lay, mod, y0, A, h, contacts, zero_tol, t, placement)
 
 
-def modes_of(model, lay, y0, A, h, contacts=None, zero_tol=ZERO_TOL):
+def modes_of(model, lay, mod, y0, A, h, contacts=None, zero_tol=ZERO_TOL, t=0.0,
+             placement=None):
     ndof = lay.ndof
     lam, vec = np.linalg.eig(A) if A.size else (np.zeros(0, complex), np.zeros((0, 0)))
     big = float(np.max(np.abs(lam))) if lam.size else 0.0
@@ -204,54 +220,108 @@ def modes_of(model, lay, y0, A, h, contacts=None, zero_tol=ZERO_TOL):
     order = np.nonzero(osc)[0]
     order = order[np.argsort(np.abs(lam[order]))]
     L = lam[order]
-    shapes = vec[:ndof, order].T.copy()  # (mode, dof)
+    vectors = vec[:, order].T.copy()  # (mode, dynamic state)
     for m in range(len(order)):
-        j = int(np.argmax(np.abs(shapes[m])))
-        shapes[m] /= shapes[m, j]
+        j = int(np.argmax(np.abs(vectors[m, :ndof])))
+        vectors[m] /= vectors[m, j]  # the shape's largest position component is 1
+    shapes = vectors[:, :ndof].copy()
     J = np.array([d.inertia for d in lay.dofs])
     ke = J * np.abs(shapes) ** 2
     kinetic = ke / ke.sum(axis=1, keepdims=True) if len(order) else ke
-    covered, strain = _strain(lay, y0, shapes, contacts or {})
+    names, energy = modal_strain(lay, mod, t, y0, vectors)
     steady = model.initial.get("steady")
     return Modes(
         model=model, layout=lay, y0=y0, A=A, state_names=lay.state_names[:lay.ledger],
         steps=h, eigenvalues=lam, dof_names=[d.name for d in lay.dofs], lam=L,
         f_n=np.abs(L) / (2 * np.pi), f_d=np.abs(L.imag) / (2 * np.pi),
-        zeta=-L.real / np.abs(L), shapes=shapes, kinetic=kinetic, strain=strain,
-        strain_blocks=covered, rigid=lam[zero], real=np.sort(lam[real].real),
-        contacts=contacts or {}, speed=tuple(steady) if steady else None)
+        zeta=-L.real / np.abs(L), shapes=shapes, kinetic=kinetic,
+        strain=strain_fractions(energy), strain_blocks=names, rigid=lam[zero],
+        real=np.sort(lam[real].real), contacts=contacts or {},
+        speed=tuple(steady) if steady else None, vectors=vectors, strain_energy=energy,
+        placement=placement)
 
 
-def _strain(lay, y0, shapes, contacts):
-    """(covered block names, (mode, block) strain-energy fractions)."""
-    names, rows = [], []
-    nm = shapes.shape[0]
-
-    def body_theta(bi):
-        d = lay.body_dof[bi]
-        return lay.body_ratio[bi] * shapes[:, d] if d >= 0 else np.zeros(nm, complex)
-
+def energy_scales(lay):
+    """Scale of each dynamic state in the strain perturbation: the positions' floor
+    (1e-3 rad or m), the blocks' nominal scales; 0 for the speeds, which are not moved."""
+    s = np.zeros(lay.ledger)
+    s[:lay.ndof] = POSITION_SCALE
     for kb in lay.kernels:
-        typ = kb.spec.cls.name
-        if typ not in STRAIN_BLOCKS:
+        for j, st in enumerate(kb.states):
+            s[kb.x_off + j] = st.scale if st.scale > 0 else 1.0
+    return s
+
+
+def stored_energies(lay, mod, t, y, W0):
+    """(e[0] of every block at state y (J), the work vector of that rhs call)."""
+    W = _call(lay, mod, t, y, lay.p.copy(), np.zeros(lay.n_states), W0)
+    offs = np.array([lay.w_E + kb.e_off for kb in lay.kernels], dtype=np.int64)
+    return W[offs], W
+
+
+def quadratic_energy(lay, mod, t, y0, v, eps=STRAIN_EPS):
+    """1/2 v^T H_k v for every block k: the quadratic part of its stored energy E_k along the
+    real pattern v of the dynamic states (speeds ignored), by the second difference
+    (E_k(y0 + a v) + E_k(y0 - a v) - 2 E_k(y0)) / (2 a^2). a makes the largest component
+    eps of its state scale, then no more than KINK_MARGIN of the distance of any clearance
+    element from its kink (a closed mesh stays closed, an open one open)."""
+    scale = energy_scales(lay)
+    moved = scale > 0
+    u = np.where(moved, v[:lay.ledger], 0.0)
+    size = float(np.max(np.abs(u[moved]) / scale[moved])) if np.any(moved) else 0.0
+    nk = len(lay.kernels)
+    if size == 0.0:
+        return np.zeros(nk)
+    W0 = initial_work(lay)
+    y = np.array(y0, dtype=float)
+    E0, W = stored_energies(lay, mod, t, y, W0)
+    a = eps / size
+    a *= _kink_factor(lay, mod, t, y, W, u, a, W0)
+    d = np.zeros(lay.n_states)
+    d[:lay.ledger] = a * u
+    Ep, _ = stored_energies(lay, mod, t, y + d, W0)
+    Em, _ = stored_energies(lay, mod, t, y - d, W0)
+    return (Ep + Em - 2.0 * E0) / (2.0 * a * a)
+
+
+def _kink_factor(lay, mod, t, y, W, u, a, W0):
+    """The factor (<= 1) that keeps every clearance element's X change within KINK_MARGIN of
+    its distance from its kink (none for a mesh without backlash or exactly on a flank:
+    there the straddle is the linearisation's own, half the stiffness)."""
+    if not lay.clearances:
+        return 1.0
+    X0, H = clearance_X(lay, mod, t, y, W)
+    d = np.zeros(lay.n_states)
+    d[:lay.ledger] = a * u
+    _, Wp = stored_energies(lay, mod, t, y + d, W0)
+    Xp, _ = clearance_X(lay, mod, t, y + d, Wp)
+    factor = 1.0
+    for x, half, dx in zip(X0, H, np.abs(Xp - X0)):
+        dist = abs(abs(x) - half)
+        if half == 0.0 or dist <= _on_flank_tol(x, half) or dx == 0.0:
             continue
-        v = kb.spec.values
-        ta, tb = body_theta(kb.ports[0]), body_theta(kb.ports[1])
-        if typ == "spring_damper":
-            e = 0.5 * v["k"] * np.abs(ta - tb) ** 2
-        else:
-            closed = not contacts.get(kb.name, "closed").startswith("open")
-            k = v["k"] if closed else 0.0
-            e = 0.5 * k * np.abs(v["base_radius_a"] * ta - v["base_radius_b"] * tb) ** 2
-        names.append(kb.name)
-        rows.append(e)
-    if not names:
-        return [], np.zeros((nm, 0))
-    E = np.array(rows).T  # (mode, block)
+        factor = min(factor, KINK_MARGIN * dist / dx)
+    return factor
+
+
+def modal_strain(lay, mod, t, y0, vectors, eps=STRAIN_EPS):
+    """(names, (mode, block) J): each mode's strain energy per block that stores any, the
+    quadratic part along the real and the imaginary part of its eigenvector (for a complex
+    pattern phi, phi^H H phi = Re^T H Re + Im^T H Im)."""
+    nm = vectors.shape[0]
+    E = np.zeros((nm, len(lay.kernels)))
+    for m in range(nm):
+        E[m] = (quadratic_energy(lay, mod, t, y0, vectors[m].real, eps)
+                + quadratic_energy(lay, mod, t, y0, vectors[m].imag, eps))
+    keep = [k for k in range(len(lay.kernels)) if np.any(E[:, k] != 0.0)]
+    return [lay.kernels[k].name for k in keep], E[:, keep]
+
+
+def strain_fractions(E):
+    """Each block's share of a mode's strain energy (NaN for a mode that strains none)."""
     tot = E.sum(axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
-        frac = np.where(tot > 0, E / np.where(tot > 0, tot, 1.0), np.nan)
-    return names, frac
+        return np.where(tot != 0, E / np.where(tot != 0, tot, 1.0), np.nan)
 
 
 def table(res):
@@ -264,6 +334,8 @@ def table(res):
                      f"({w * 30 / math.pi:.1f} rpm)")
     else:
         lines.append("operating point: the model's initial state")
+    if res.placement is not None and res.contacts:
+        lines.append("contacts: " + res.placement.describe())
     if res.contacts:
         lines.append("clearance elements at the operating point:")
         for n, s in res.contacts.items():
@@ -284,8 +356,8 @@ def table(res):
         for r in res.real:
             tau = -1.0 / r if r != 0 else math.inf
             lines.append(f"  {r:12.6g} 1/s  tau = {tau:.6g} s")
-    lines.append(f"strain energy counted in: {', '.join(res.strain_blocks) or 'no block'} "
-                 f"(types {', '.join(STRAIN_BLOCKS)}; others not covered)")
+    lines.append(f"strain energy (every block's stored energy, quadratic part) in: "
+                 f"{', '.join(res.strain_blocks) or 'no block'}")
     return "\n".join(lines)
 
 
@@ -305,6 +377,9 @@ def write_h5(res, path, group="modes"):
             del f[group]
         g = f.create_group(group)
         g.attrs["model"] = str(res.model.name)
+        if res.placement is not None:
+            g.attrs["idle"] = res.placement.idle
+            g.attrs["contact_placement"] = res.placement.describe()
         if res.speed:
             g.attrs["steady_body"] = res.speed[0]
             g.attrs["steady_omega"] = res.speed[1]
@@ -318,7 +393,10 @@ def write_h5(res, path, group="modes"):
         ds(g, "shapes_imag", res.shapes.imag, "1", "imaginary part of the mode shapes")
         ds(g, "kinetic_fraction", res.kinetic, "1", "kinetic energy fraction (mode, dof)")
         ds(g, "strain_fraction", res.strain, "1",
-           "strain energy fraction (mode, block) over the covered blocks")
+           "strain energy fraction (mode, block): each block's share of the mode's strain")
+        ds(g, "strain_energy", res.strain_energy, "J",
+           "modal strain energy (mode, block): quadratic part of the block's stored energy "
+           "for the eigenvector scaled as the shape")
         ds(g, "rigid_eigenvalues", np.abs(res.rigid), "1/s",
            "|lambda| of the eigenvalues counted as zero (rigid-body modes)")
         ds(g, "real_eigenvalues", res.real, "1/s", "other real eigenvalues")
