@@ -1,6 +1,6 @@
 """Campbell diagram: the natural frequencies of the linearised model against engine speed,
 with the engine's order lines and their crossings (``rattle campbell``; docs/physics.md
-section 15).
+section 14.1).
 
 Engine speed is the speed of the model's steady motion (``initial.steady``: the speed that
 ``rattle modes --at`` sets, normally the flywheel's), and orders are per revolution of that

@@ -20,7 +20,13 @@ well above the static twists and speeds' rounding (1e-3 rad: a 100 N m preload o
 1.5e-11 rad, must not reach the next kink of a dead zone). The divisor is the step as
 represented, (y0_i + h_i) - (y0_i - h_i).
 
-Nonlinear elements are linearised where they are: a backlash mesh in its gap has no
+Contacts (post/contacts.py). Before the Jacobian the operating point is put in a definite
+contact state: every loaded gear_mesh closed on its drive flank (the driveline beyond it
+turned kinematically), every idle gear either locked on the flank its drag presses it
+against (``idle="locked"``, the default: every mesh closed) or free in the middle of its
+gap (``idle="free"``: no mesh stiffness, one zero eigenvalue per idle gear). A model with
+neither an engine block nor initial.steady keeps the contacts of its initial state.
+Nonlinear elements are then linearised where they are: a backlash mesh in its gap has no
 stiffness (only its gap damping), in contact its full stiffness k; exactly on a flank the
 central difference straddles the kink and gives k / 2 (reported as "on a flank"). Friction
 (sign of a relative speed) at zero relative speed is likewise straddled. The contact state
@@ -35,12 +41,25 @@ time constant -1 / lambda). Mode shape: the position part of the eigenvector (pe
 divided by its component of largest modulus (that component is 1).
 
 Energy fractions of a mode. Kinetic energy per DOF 1/2 J_i |lambda q_i|^2: fractions
-J_i |q_i|^2 / sum_j J_j |q_j|^2. Strain energy per coupling block, for the block types
-covered (``STRAIN_BLOCKS``): spring_damper 1/2 k |theta_a - theta_b|^2, gear_mesh
-1/2 k |R_a theta_a - R_b theta_b|^2 when its contact is closed at the operating point (0 in
-the gap); fractions over those blocks. Other elastic blocks (clutch damper, tires,
-synchronisers, plugins) are not counted: the strain fractions are over the covered blocks
-only, and ``strain_blocks`` names them.
+J_i |q_i|^2 / sum_j J_j |q_j|^2. Strain energy per block, for every block: the quadratic part
+of the energy it stores (the first entry of its energy ledger, e[0]) along the mode's
+eigenvector phi (scaled as the shape; positions and internal states, the speeds left),
+taken for its real and imaginary parts u (phi^H H phi = Re^T H Re + Im^T H Im) by
+
+    S_k(u) = (E_k(y0 + a u) + E_k(y0 - a u) - 2 E_k(y0)) / (2 a^2) = 1/2 u^T H_k u
+
+with a such that the largest component of a u is STRAIN_EPS = 1e-2 of its state's scale
+(1e-5 rad for the positions' 1e-3 rad floor): small against the stage knees of dampers and
+arc springs (degrees), large enough that blocks which evaluate their energy from a far
+reference lose little to rounding (the clutch damper's coast side, from its outer knee:
+3e-10 of the modal energy). A clearance element takes an a of its own that moves its X by
+KINK_MARGIN = 0.1 of its distance from the kink (a closed mesh stays closed; the rounding
+of X, about ulp(b/2), costs 2 ulp(X) depth / dX^2, 1e-10 at 1e-8 m of depth). For a
+spring 1/2 k |theta_a - theta_b|^2 and a closed mesh 1/2 k |R_a theta_a - R_b theta_b|^2
+result (to 1e-9 in the tests); 0 in a gap. Fractions are S_k over the sum of all blocks;
+a block that stores nothing in any mode (sources, drags: e[0] = 0) is left out of
+``strain_blocks``. A linear energy (gravity on a grade, m g sin(grade) x) has no quadratic
+part but shows rounding, about ulp(E_k(y0)) / a^2.
 """
 from dataclasses import dataclass, field
 import math
@@ -57,8 +76,8 @@ SQRT_EPS = math.sqrt(np.finfo(float).eps)
 POSITION_SCALE = 1e-3  # rad or m
 SPEED_SCALE = 1.0  # rad/s or m/s
 ZERO_TOL = 1e-6
-STRAIN_EPS = 1e-5  # strain perturbation: largest state change, in units of its scale
-KINK_MARGIN = 0.1  # the most of a clearance element's distance from its kink it may move
+STRAIN_EPS = 1e-2  # strain perturbation: largest state change, in units of its scale
+KINK_MARGIN = 0.1  # a clearance element's X moves by this part of its distance to its kink
 
 
 @dataclass
@@ -263,8 +282,8 @@ def quadratic_energy(lay, mod, t, y0, v, eps=STRAIN_EPS):
     """1/2 v^T H_k v for every block k: the quadratic part of its stored energy E_k along the
     real pattern v of the dynamic states (speeds ignored), by the second difference
     (E_k(y0 + a v) + E_k(y0 - a v) - 2 E_k(y0)) / (2 a^2). a makes the largest component
-    eps of its state scale, then no more than KINK_MARGIN of the distance of any clearance
-    element from its kink (a closed mesh stays closed, an open one open)."""
+    of a v eps of its state scale; a clearance element has an a of its own (see
+    :func:`_clearance_amplitudes`)."""
     scale = energy_scales(lay)
     moved = scale > 0
     u = np.where(moved, v[:lay.ledger], 0.0)
@@ -275,33 +294,39 @@ def quadratic_energy(lay, mod, t, y0, v, eps=STRAIN_EPS):
     W0 = initial_work(lay)
     y = np.array(y0, dtype=float)
     E0, W = stored_energies(lay, mod, t, y, W0)
-    a = eps / size
-    a *= _kink_factor(lay, mod, t, y, W, u, a, W0)
+    amps = np.full(nk, eps / size)
+    _clearance_amplitudes(lay, mod, t, y, W, u, eps / size, W0, amps)
+    out = np.zeros(nk)
     d = np.zeros(lay.n_states)
-    d[:lay.ledger] = a * u
-    Ep, _ = stored_energies(lay, mod, t, y + d, W0)
-    Em, _ = stored_energies(lay, mod, t, y - d, W0)
-    return (Ep + Em - 2.0 * E0) / (2.0 * a * a)
+    for a in np.unique(amps):
+        d[:lay.ledger] = a * u
+        Ep, _ = stored_energies(lay, mod, t, y + d, W0)
+        Em, _ = stored_energies(lay, mod, t, y - d, W0)
+        mine = amps == a
+        out[mine] = ((Ep + Em - 2.0 * E0) / (2.0 * a * a))[mine]
+    return out
 
 
-def _kink_factor(lay, mod, t, y, W, u, a, W0):
-    """The factor (<= 1) that keeps every clearance element's X change within KINK_MARGIN of
-    its distance from its kink (none for a mesh without backlash or exactly on a flank:
-    there the straddle is the linearisation's own, half the stiffness)."""
+def _clearance_amplitudes(lay, mod, t, y, W, u, a, W0, amps):
+    """Set the amplitude of every clearance element with its kink off the operating point to
+    move its X by KINK_MARGIN of its distance from the kink: it stays on its side (a closed
+    mesh closed, an open one open), and as far as that allows, because its energy
+    1/2 k (X - b/2)^2 loses about 2 ulp(X) (X - b/2) / dX^2 to the rounding of X. Left at
+    ``a``: a mesh without backlash (no kink in its energy) and one exactly on a flank (the
+    straddle gives half the stiffness, as the linearisation does)."""
     if not lay.clearances:
-        return 1.0
+        return
     X0, H = clearance_X(lay, mod, t, y, W)
     d = np.zeros(lay.n_states)
     d[:lay.ledger] = a * u
     _, Wp = stored_energies(lay, mod, t, y + d, W0)
     Xp, _ = clearance_X(lay, mod, t, y + d, Wp)
-    factor = 1.0
-    for x, half, dx in zip(X0, H, np.abs(Xp - X0)):
+    for c, k in enumerate(lay.clearances):
+        x, half, dx = X0[c], H[c], abs(Xp[c] - X0[c])
         dist = abs(abs(x) - half)
         if half == 0.0 or dist <= _on_flank_tol(x, half) or dx == 0.0:
             continue
-        factor = min(factor, KINK_MARGIN * dist / dx)
-    return factor
+        amps[k] = a * KINK_MARGIN * dist / dx
 
 
 def modal_strain(lay, mod, t, y0, vectors, eps=STRAIN_EPS):
