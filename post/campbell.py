@@ -30,7 +30,8 @@ from ..core.errors import ModelError
 from ..core.run import prepare
 from ..core.system import initial_state
 from .contacts import place_contacts
-from .modes import ZERO_TOL, contact_states, jacobian, modes_of, operating_point
+from .modes import (ZERO_TOL, contact_states, jacobian, linear_model, modes_of,
+                    operating_point)
 
 RPM = 30.0 / math.pi  # rad/s -> rpm
 DEFAULT_ORDERS = (2.0, 4.0, 6.0, 8.0)
@@ -83,6 +84,7 @@ def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
         raise ModelError("a Campbell diagram needs a model with initial.steady (the speed "
                          "grid sets the speed of its steady motion)", model.file, None,
                          "initial.steady")
+    model = linear_model(model)  # the meshes' tooth-passing variation off, as rattle modes
     operating_point(model, float(omega[0]))  # an explicit omega of the body would override
     lay, mod = prepare(model)
     compile_system(mod)  # once: the operating point is only the initial state
@@ -180,19 +182,10 @@ def table(res):
 
 def write_h5(res, path, group="campbell"):
     """Write the diagram to ``path`` (HDF5), group ``group``, with units attributes."""
-    import h5py
-
-    def ds(g, name, data, unit, doc):
-        d = g.create_dataset(name, data=data)
-        d.attrs["units"] = unit
-        d.attrs["long_name"] = doc
-        return d
+    from .h5out import dataset as ds, group as h5group
 
     cr = res.crossings
-    with h5py.File(path, "a") as f:
-        if group in f:
-            del f[group]
-        g = f.create_group(group)
+    with h5group(path, group) as g:
         g.attrs["model"] = str(res.model.name)
         g.attrs["engine_body"] = res.body
         g.attrs["mode_tracking"] = "sorted by f_n at each speed"

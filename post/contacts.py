@@ -18,6 +18,11 @@ it. Starting from the kinematic steady motion (every body at its kinematic speed
   twist changes) until the mesh is 1e-3 b/2 inside its contact (the slope of a closed mesh
   does not depend on how far). A mesh inside a kinematic loop is left as it is.
 
+"Kinematically" means by the blocks' own speed ratios (``speed_ratio``: omega_b / omega_a
+of a spring, a mesh, a coupling), walked over the graph from the mesh's body, not by the
+speeds of the operating point: a driveline at rest (a launch from standstill) is placed as
+well as one at speed.
+
 The driving body is the flange of the model's one ``engine`` (or ``crank_engine``) block,
 else the ``initial.steady`` body; the drive flank assumes that it drives (no overrun).
 """
@@ -43,7 +48,7 @@ class IdleGear:
     R_drive: float  # m
     R_idle: float  # m
     J: float  # kg m^2, the idle gear's own inertia
-    flank: int  # +1: the idle gear is port b of its mesh (a braking drag: drive flank), -1 a
+    flank: int  # +1: the idle gear is port b of its mesh, -1: it is port a
 
 
 @dataclass
@@ -55,6 +60,7 @@ class Placement:
     idle_gears: list = field(default_factory=list)  # IdleGear
     drags: list = field(default_factory=list)  # N m per idle gear (> 0 brakes it)
     in_loop: list = field(default_factory=list)  # meshes left as they were
+    work: np.ndarray = None  # the work vector of the rhs call with the idle gears mid-gap
 
     def describe(self):
         if self.driving_body is None:
@@ -143,25 +149,39 @@ class Point:
         d = self.lay.body_dof[bi]
         return self.lay.body_ratio[bi] * self.y[self.lay.ndof + d] if d >= 0 else 0.0
 
-    def turn(self, bodies, base, dtheta):
-        """Turn ``bodies`` kinematically: ``base`` by dtheta, each other body by dtheta
-        times its speed over base's (no twist changes inside the group)."""
-        if list(bodies) == [base]:
-            bi = self.lay.body_index[base]
-            self.y[self.lay.body_dof[bi]] += dtheta / self.lay.body_ratio[bi]
-            return
-        w0 = self.omega(base)
-        if w0 == 0.0:
-            raise ModelError(f"body {base!r} is at rest at the operating point: a mesh on it "
-                             f"cannot be closed by turning it", self.lay.model.file)
+    def turn(self, ratios, dtheta):
+        """Turn the bodies of ``ratios`` ({body: its speed ratio to the base body}, see
+        :func:`kinematic_ratios`) kinematically: each by dtheta times its ratio, so that
+        no twist inside the group changes."""
         done = set()
-        for b in bodies:
+        for b, r in ratios.items():
             bi = self.lay.body_index[b]
             d = self.lay.body_dof[bi]
             if d < 0 or d in done:
                 continue
             done.add(d)
-            self.y[d] += dtheta * self.omega(b) / w0 / self.lay.body_ratio[bi]
+            self.y[d] += dtheta * r / self.lay.body_ratio[bi]
+
+
+def kinematic_ratios(model, G, base):
+    """{body: omega_body / omega_base} of every body reached from ``base`` over the edges
+    of ``G`` (a graph of bodies whose edges are keyed by kinematic block name), from each
+    block's ``speed_ratio`` (omega of its second port over its first's)."""
+    ratios = {base: 1.0}
+    stack = [base]
+    while stack:
+        a = stack.pop()
+        for _, nb, key in G.edges(a, keys=True):
+            if nb in ratios:
+                continue
+            spec = model.blocks[key]
+            r = spec.cls.speed_ratio(spec.values)
+            if not r:
+                continue
+            first = spec.connect[spec.cls.ports[0].name]
+            ratios[nb] = ratios[a] * r if first == a else ratios[a] / r
+            stack.append(nb)
+    return ratios
 
 
 def mesh_X(pt, spec):
@@ -197,10 +217,10 @@ def close_loaded_meshes(model, pt, engine_body, idle_meshes):
         v = spec.values
         if a in side and b not in side:  # a drives: X = half + depth, turn b's side
             target = half + depth
-            pt.turn(nx.node_connected_component(H, b), b, -(target - X) / v["base_radius_b"])
+            pt.turn(kinematic_ratios(model, H, b), -(target - X) / v["base_radius_b"])
         elif b in side and a not in side:  # b drives: X = -(half + depth), turn a's side
             target = -(half + depth)
-            pt.turn(nx.node_connected_component(H, a), a, (target - X) / v["base_radius_a"])
+            pt.turn(kinematic_ratios(model, H, a), (target - X) / v["base_radius_a"])
         else:
             left.append(name)
     return left
@@ -210,12 +230,13 @@ def set_idle_X(pt, g, spec, X_target):
     """Turn the idle gear alone so that its mesh's X is X_target."""
     X = mesh_X(pt, spec)
     # X = R_a theta_a - R_b theta_b: the idle gear is b (flank +1) or a (flank -1)
-    pt.turn([g.name], g.name, -g.flank * (X_target - X) / g.R_idle)
+    pt.turn({g.name: 1.0}, -g.flank * (X_target - X) / g.R_idle)
 
 
 def idle_drags(model, lay, mod, t, pt, idle):
     """(W, T_D): every idle gear put mid-gap, then one rhs call; T_D per idle gear is the
-    braking (> 0) or driving (< 0) torque of everything on it but its mesh (N m)."""
+    braking (> 0) or driving (< 0) torque of everything on it but its mesh (N m); an idle
+    gear at rest counts forward rotation as its direction."""
     from .modes import _call
 
     for g in idle:
@@ -244,20 +265,22 @@ def lock_idle_gears(model, pt, idle, drags):
         set_idle_X(pt, g, model.blocks[g.mesh], side * depth)
 
 
-def place_contacts(model, lay, mod, t, y, idle="locked"):
+def place_contacts(model, lay, mod, t, y, idle="locked", body=None):
     """(y placed, :class:`Placement`): the operating point ``y`` (a copy) with the loaded
-    meshes closed and the idle gears locked or free (see the module docstring)."""
+    meshes closed and the idle gears locked or free (see the module docstring), driven from
+    ``body`` (default :func:`driving_body`). The Placement has the idle gears (their J set),
+    their drags and the work vector of the mid-gap rhs call."""
     if idle not in IDLE_CHOICES:
-        raise ModelError(f"expected --idle locked or free, got {idle!r}", "--idle")
-    body = driving_body(model)
+        raise ModelError(f"expected locked or free, got {idle!r}", None, None, "--idle")
+    body = driving_body(model) if body is None else body
     if body is None:
         return np.array(y, dtype=float), Placement(idle=idle)
     pt = Point(lay, np.array(y, dtype=float))
     gears = idle_gears(model, body)
     check_idle_dofs(model, lay, gears)
-    _, drags = idle_drags(model, lay, mod, t, pt, gears)
+    W, drags = idle_drags(model, lay, mod, t, pt, gears)
     if idle == "locked":
         lock_idle_gears(model, pt, gears, drags)
     left = close_loaded_meshes(model, pt, body, {g.mesh for g in gears})
     return pt.y, Placement(driving_body=body, idle=idle, idle_gears=gears, drags=drags,
-                           in_loop=left)
+                           in_loop=left, work=W)

@@ -134,6 +134,32 @@ def operating_point(model, at=None):
     model.initial["steady"] = (body, float(at))
 
 
+def linear_model(model, engines=()):
+    """The model as it is linearised: every ``gear_mesh``'s tooth-passing variation off
+    (``stiffness_harmonics`` and ``te_amplitude`` zeroed: the mean k_m, no TE, so that the
+    Jacobian does not see k(theta_a) at the operating angle) and the harmonics of the
+    ``engines`` (block specs) at zero amplitude; reloaded from the model's text with these
+    overrides after its own, or the model itself when nothing changes."""
+    from ..blocks.mesh import varies
+    from ..core.model import load_model
+
+    extra = []
+    for name, spec in model.blocks.items():
+        if spec.cls.name == "gear_mesh" and varies(spec.values):
+            eps = spec.values.get("stiffness_harmonics") or ()
+            if eps:
+                extra.append(f"{name}.stiffness_harmonics=[{', '.join('0' for _ in eps)}]")
+            extra.append(f"{name}.te_amplitude=0")
+    for spec in engines:
+        n = len(spec.values["_orders"])
+        extra += [f"{spec.name}.amplitude_table=null",
+                  f"{spec.name}.amplitudes=[{', '.join('0' for _ in range(n))}]"]
+    if not extra:
+        return model
+    return load_model(path=model.file, text=model.text, filename=model.file,
+                      overrides=list(model.overrides) + extra, max_samples=None)
+
+
 def steps(lay, y0):
     """The central-difference step of each dynamic state (see the module docstring)."""
     n = lay.ledger
@@ -174,7 +200,8 @@ def _call(lay, mod, t, y, p, dy, W0):
     mod.rhs(t, y, p, dy, W, lay.ix)
     if W[-1] != 0.0:
         kb = lay.kernels[int(W[-1]) - 1]
-        raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file)
+        raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file,
+                         kb.spec.line, f"blocks.{kb.name}")
     return W
 
 
@@ -216,7 +243,9 @@ def contact_states(lay, mod, y0, t=0.0):
 
 def analyse(model, at=None, zero_tol=ZERO_TOL, t=None, idle="locked"):
     """The :class:`Modes` of ``model`` at its initial state (``at``: steady speed, rad/s),
-    its contacts placed (post/contacts.py; ``idle``: 'locked' or 'free')."""
+    its contacts placed (post/contacts.py; ``idle``: 'locked' or 'free'), its meshes'
+    tooth-passing variation off (:func:`linear_model`)."""
+    model = linear_model(model)
     operating_point(model, at)
     lay, mod = prepare(model)
     compile_system(mod)
@@ -388,19 +417,9 @@ def table(res):
 
 def write_h5(res, path, group="modes"):
     """Write the modes to ``path`` (HDF5), group ``group``, with units attributes."""
-    import h5py
+    from .h5out import dataset as ds, group as h5group, strings
 
-    def ds(g, name, data, unit, doc):
-        d = g.create_dataset(name, data=data)
-        d.attrs["units"] = unit.replace("*", " ")  # CF, as the result files
-        d.attrs["long_name"] = doc
-        return d
-
-    str_t = h5py.string_dtype()
-    with h5py.File(path, "a") as f:
-        if group in f:
-            del f[group]
-        g = f.create_group(group)
+    with h5group(path, group) as g:
         g.attrs["model"] = str(res.model.name)
         if res.placement is not None:
             g.attrs["idle"] = res.placement.idle
@@ -426,9 +445,9 @@ def write_h5(res, path, group="modes"):
            "|lambda| of the eigenvalues counted as zero (rigid-body modes)")
         ds(g, "real_eigenvalues", res.real, "1/s", "other real eigenvalues")
         ds(g, "jacobian", res.A, "1/s", "A = d(ydot)/dy over the dynamic states")
-        g.create_dataset("dofs", data=np.array(res.dof_names, dtype=object), dtype=str_t)
-        g.create_dataset("blocks", data=np.array(res.strain_blocks, dtype=object), dtype=str_t)
-        g.create_dataset("states", data=np.array(res.state_names, dtype=object), dtype=str_t)
+        strings(g, "dofs", res.dof_names)
+        strings(g, "blocks", res.strain_blocks)
+        strings(g, "states", res.state_names)
         c = g.create_group("contacts")
         for n, s in res.contacts.items():
             c.attrs[n] = s

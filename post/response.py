@@ -62,12 +62,11 @@ import numpy as np
 from ..core.block import ROT
 from ..core.codegen import compile_system
 from ..core.errors import ModelError
-from ..core.model import load_model
 from ..core.run import prepare
 from ..core.system import initial_state
-from .contacts import (Point, check_idle_dofs, close_loaded_meshes, idle_drags, idle_gears,
-                       kinematic_blocks, lock_idle_gears)
-from .modes import contact_states, jacobian, operating_point
+from .contacts import (Point, driving_body, idle_gears, kinematic_blocks, mesh_X,
+                       place_contacts)
+from .modes import contact_states, jacobian, linear_model, operating_point
 
 AMPLITUDE_SAMPLES = 64  # crank-angle samples per unit of the highest order
 
@@ -121,30 +120,62 @@ class Response:
         return out
 
 
-def engine_block(model):
-    engines = [n for n, s in model.blocks.items() if s.cls.name == "engine"]
-    if len(engines) != 1:
-        raise ModelError(f"the forced response needs exactly one engine block, the model has "
-                         f"{len(engines)}", model.file, None, "blocks")
-    spec = model.blocks[engines[0]]
-    if spec.values["phasing"] != "crank_angle":
-        raise ModelError("the forced response needs phasing crank_angle (the time form is "
-                         "right only at omega_ref)", model.file, spec.line,
-                         f"blocks.{spec.name}.phasing")
-    return spec
+def engine_blocks(model, name=None):
+    """The ``engine`` blocks whose harmonics excite the response: ``name`` alone (``--engine``),
+    else every engine block when they all drive one body (a part-load engine's gas torque,
+    idle governor and inertia torque together), else those on the ``initial.steady`` body."""
+    engines = [s for s in model.blocks.values() if s.cls.name == "engine"]
+    if name is not None:
+        spec = model.blocks.get(name)
+        if spec is None or spec.cls.name != "engine":
+            listed = ", ".join(s.name for s in engines) or "none"
+            raise ModelError(f"no engine block {name!r} (the model's engine blocks: {listed})",
+                             model.file, None, "--engine")
+        chosen = [spec]
+    elif not engines:
+        crank = [s.name for s in model.blocks.values() if s.cls.name == "crank_engine"]
+        why = (f"; {', '.join(crank)} is a crank_engine, whose torque comes from the cylinder "
+               f"pressure and the slider-crank, not from given orders" if crank else "")
+        raise ModelError("the forced response needs an engine block (type engine): its "
+                         "excitation is the block's sum of crank-angle orders, read from its "
+                         "law" + why, model.file, None, "blocks")
+    else:
+        flanges = {s.connect["flange"] for s in engines}
+        steady = model.initial.get("steady")
+        chosen = engines if len(flanges) == 1 else \
+            [s for s in engines if steady and s.connect["flange"] == steady[0]]
+        if not chosen:
+            listed = ", ".join(f"{s.name} on {s.connect['flange']}" for s in engines)
+            raise ModelError(f"the engine blocks drive several bodies ({listed}) and none "
+                             f"drives the initial.steady body: choose one with --engine NAME",
+                             model.file, None, "--engine")
+    for spec in chosen:
+        if spec.values["phasing"] != "crank_angle":
+            raise ModelError("the forced response needs phasing crank_angle (the time form "
+                             "is right only at omega_ref)", model.file, spec.line,
+                             f"blocks.{spec.name}.phasing")
+    return chosen
 
 
-def order_indices(spec, orders, file):
-    """Index of each requested order among the engine's orders; bad input if it lacks one."""
-    have = list(spec.values["_orders"])
+def order_indices(specs, orders, file):
+    """Per requested order, the index of that order among each engine's orders (None where
+    an engine lacks it); bad input if no engine has it."""
     out = []
     for o in orders:
-        hit = [k for k, h in enumerate(have) if math.isclose(h, o, rel_tol=1e-9, abs_tol=1e-12)]
-        if not hit:
-            listed = ", ".join(f"{h:g}" for h in have) or "none"
-            raise ModelError(f"the engine has no order {o:g} (its orders: {listed})", file,
-                             spec.line, f"blocks.{spec.name}.orders")
-        out.append(hit[0])
+        row = []
+        for spec in specs:
+            hit = [k for k, h in enumerate(spec.values["_orders"])
+                   if math.isclose(h, o, rel_tol=1e-9, abs_tol=1e-12)]
+            row.append(hit[0] if hit else None)
+        if all(k is None for k in row):
+            listed = ", ".join(f"{h:g}" for h in sorted({h for s in specs
+                                                          for h in s.values["_orders"]}))
+            who = ("the engine has" if len(specs) == 1
+                   else f"none of the engine blocks ({', '.join(s.name for s in specs)}) has")
+            raise ModelError(f"{who} no order {o:g} (its orders: {listed or 'none'})", file,
+                             specs[0].line, f"blocks.{specs[0].name}.orders"
+                             if len(specs) == 1 else "--orders")
+        out.append(row)
     return out
 
 
@@ -156,6 +187,8 @@ def harmonic_amplitudes(spec, omega_e, throttle):
 
     p = spec.cls.pack(spec.values)
     orders = np.array(spec.values["_orders"])
+    if not orders.size:
+        return np.zeros(0, complex)
     span = 4.0 * 2.0 * np.pi  # whole periods of every order that is a multiple of 1/4
     n = int(AMPLITUDE_SAMPLES * max(1.0, orders.max()) * 4) + 1
     theta = np.linspace(0.0, span, n, endpoint=False)
@@ -171,25 +204,18 @@ def harmonic_amplitudes(spec, omega_e, throttle):
     return coef[:k] + 1j * coef[k:]
 
 
-def _harmonics_off(model, spec):
-    """The model reloaded with the engine's harmonics at zero amplitude."""
-    n = len(spec.values["_orders"])
-    zeros = "[" + ", ".join("0" for _ in range(n)) + "]"
-    extra = [f"{spec.name}.amplitude_table=null", f"{spec.name}.amplitudes={zeros}"]
-    return load_model(path=model.file, text=model.text, filename=model.file,
-                      overrides=list(model.overrides) + extra, max_samples=None)
-
-
-def forced_response(model, orders, omega):
+def forced_response(model, orders, omega, engine=None):
     """The :class:`Response` of ``model`` to the engine ``orders`` at the engine speeds
-    ``omega`` (rad/s, an increasing array)."""
-    spec = engine_block(model)
-    idx = order_indices(spec, orders, model.file)
+    ``omega`` (rad/s, an increasing array); ``engine``: one engine block by name (default:
+    see :func:`engine_blocks`)."""
+    specs = engine_blocks(model, engine)
+    idx = order_indices(specs, orders, model.file)
     if not model.initial.get("steady"):
         raise ModelError("the forced response needs a model with initial.steady (the speed "
                          "grid sets the speed of its steady motion)", model.file, None,
                          "initial.steady")
-    idle = idle_gears(model, spec.connect["flange"])
+    engine_body = specs[0].connect["flange"]
+    idle = idle_gears(model, driving_body(model))
     for g in idle:
         acting = [n for n, b in model.blocks.items() if n != g.mesh
                   and g.name in b.connect.values()]
@@ -198,18 +224,17 @@ def forced_response(model, orders, omega):
                              f"its mesh {g.mesh!r}): the onset criterion compares its inertia "
                              f"torque with its drag", model.file, model.blocks[g.name].line,
                              f"blocks.{g.name}")
-    lin = _harmonics_off(model, spec)
+    lin = linear_model(model, [s for s in model.blocks.values() if s.cls.name == "engine"
+                               and s.values["_orders"]])
     lay, mod = prepare(lin)
     compile_system(mod)
     t = float(lin.scenario.get("t_start", 0.0))
-    engine_body = spec.connect["flange"]
     e_bi = lay.body_index[engine_body]
     e_dof = lay.body_dof[e_bi]
     if e_dof < 0:
-        raise ModelError(f"the engine's body {engine_body!r} is fixed", model.file, spec.line,
-                         f"blocks.{spec.name}.connect")
-    kb_e = next(k for k in lay.kernels if k.name == spec.name)
-    check_idle_dofs(lin, lay, idle)
+        raise ModelError(f"the engine's body {engine_body!r} is fixed", model.file,
+                         specs[0].line, f"blocks.{specs[0].name}.connect")
+    kernels = {k.name: k for k in lay.kernels}
     names = [b for b in lay.bodies if lay.body_dof[lay.body_index[b]] >= 0
              and lay.body_kind[b] == ROT]
     springs = [n for n in kinematic_blocks(lin) if lin.blocks[n].cls.name != "gear_mesh"
@@ -224,9 +249,9 @@ def forced_response(model, orders, omega):
     contacts = {}
     for s, w_target in enumerate(omega):
         pt = _operating_point(lin, lay, engine_body, w_target)
-        W, drags = idle_drags(lin, lay, mod, t, pt, idle)
-        throttle = W[lay.w_U + kb_e.u_off] if kb_e.u_len else 1.0
-        for j, (g, T_D) in enumerate(zip(idle, drags)):
+        y, placed = place_contacts(lin, lay, mod, t, pt.y, "locked")
+        idle = placed.idle_gears  # with their J
+        for j, (g, T_D) in enumerate(zip(idle, placed.drags)):
             if not abs(T_D) > 0.0 or not math.isfinite(T_D):
                 raise ModelError(
                     f"idle gear {g.name!r} has no drag at {w_target * 30 / math.pi:.1f} rpm "
@@ -234,18 +259,21 @@ def forced_response(model, orders, omega):
                     f"criterion compares its inertia torque with its drag", model.file,
                     model.blocks[g.name].line, f"blocks.{g.name}")
             out["drag"][s, j] = T_D
-        lock_idle_gears(lin, pt, idle, drags)
-        close_loaded_meshes(lin, pt, engine_body, {g.mesh for g in idle})
-        A, _ = jacobian(lay, mod, pt.y, t)
+        A, _ = jacobian(lay, mod, y, t)
         if s == 0:
-            contacts = contact_states(lay, mod, pt.y, t)
+            contacts = contact_states(lay, mod, y, t)
+        pt = Point(lay, y)
         w_e = pt.omega(engine_body)
-        U_all = harmonic_amplitudes(spec, w_e, throttle)
+        U_all = []
+        for spec in specs:
+            kb = kernels[spec.name]
+            throttle = placed.work[lay.w_U + kb.u_off] if kb.u_len else 1.0
+            U_all.append(harmonic_amplitudes(spec, w_e, throttle))
         B = np.zeros(n)
         B[lay.ndof + e_dof] = lay.p[lay.p_ratio + e_bi] * lay.p[lay.p_invm + e_dof]  # as rhs
-        for o, k in enumerate(idx):
-            Omega = spec.values["_orders"][k] * w_e
-            U = U_all[k]
+        for o, row in enumerate(idx):
+            Omega = orders[o] * w_e
+            U = sum(U_all[e][k] for e, k in enumerate(row) if k is not None)
             out["U"][o, s] = abs(U)
             Xs = np.linalg.solve(1j * Omega * np.eye(n) - A, B * U)
             th = {b: _body_amp(lay, Xs, b, 0) for b in lay.bodies}
@@ -255,15 +283,14 @@ def forced_response(model, orders, omega):
                 c = lin.blocks[sp].connect
                 pa, pb = (c[p.name] for p in lin.blocks[sp].cls.ports)
                 out["twist"][o, s, m] = abs(th[pa] - th[pb])
+            amp = Point(lay, Xs)  # the complex amplitudes as a state: mesh_X applies
             for m, ms in enumerate(meshes):
-                v = lin.blocks[ms].values
-                out["X"][o, s, m] = abs(v["base_radius_a"] * th[lin.blocks[ms].connect["a"]]
-                                        - v["base_radius_b"] * th[lin.blocks[ms].connect["b"]])
+                out["X"][o, s, m] = abs(mesh_X(amp, lin.blocks[ms]))
             for j, g in enumerate(idle):
                 a_d = Omega * abs(_body_amp(lay, Xs, g.driver, lay.ndof))
                 out["inertia"][o, s, j] = g.J * (g.R_drive / g.R_idle) * a_d
-    return Response(model=model, engine=spec.name,
-                    orders=np.array([spec.values["_orders"][k] for k in idx]),
+    return Response(model=model, engine=", ".join(s.name for s in specs),
+                    orders=np.asarray(orders, dtype=float),
                     omega=np.asarray(omega, dtype=float), torque_amplitude=out["U"],
                     bodies=names, alpha=out["alpha"], springs=springs, twist=out["twist"],
                     meshes=meshes, mesh_X=out["X"], idle=idle, drag=out["drag"],
@@ -276,27 +303,32 @@ def _body_amp(lay, Xs, body, offset):
     return lay.body_ratio[bi] * Xs[offset + d] if d >= 0 else 0.0
 
 
-def _operating_point(model, lay, engine_body, w_target):
-    """The steady motion with the engine body at w_target (rad/s)."""
+def _operating_point(model, lay, engine_body, w_target, tries=3):
+    """The steady motion with the engine body at w_target (rad/s): the steady body's speed
+    is scaled by the ratio found (exact after one step; the steady body may be another)."""
     at = w_target
-    for _ in range(2):  # the steady body may be another than the engine's
+    for _ in range(tries):
         operating_point(model, at)
         pt = Point(lay, initial_state(lay))
         w_e = pt.omega(engine_body)
         if w_e == 0.0:
             raise ModelError(f"the engine's body {engine_body!r} does not turn in the steady "
-                             f"motion", model.file, None, "initial.steady")
+                             f"motion of {model.initial['steady'][0]!r}", model.file, None,
+                             "initial.steady")
         if math.isclose(w_e, w_target, rel_tol=1e-12):
             return pt
         at *= w_target / w_e
-    return pt
+    raise ModelError(f"the steady motion does not put the engine's body {engine_body!r} at "
+                     f"{w_target:.6g} rad/s (it turns at {w_e:.6g} rad/s after {tries} "
+                     f"corrections of the speed of {model.initial['steady'][0]!r})",
+                     model.file, None, "initial.steady")
 
 
 def table(res):
     """The text table of ``rattle response``."""
     rpm = 30.0 / math.pi
     orders = ", ".join(f"{o:g}" for o in res.orders)
-    lines = [f"model {res.model.name}: forced response to engine {res.engine!r}, orders "
+    lines = [f"model {res.model.name}: forced response to engine {res.engine}, orders "
              f"{orders} (per crank revolution; Omega = order x omega_e)"]
     lines.append("idle gears (onset ratio J (R_drive / R_idle) |alpha_drive| / T_drag"
                  + (", summed over the orders: worst case" if len(res.orders) > 1 else "")
@@ -329,20 +361,10 @@ def table(res):
 
 def write_h5(res, path, group="response"):
     """Write the curves to ``path`` (HDF5), group ``group``, with units attributes."""
-    import h5py
+    from .h5out import dataset as ds, group as h5group, strings
 
-    def ds(g, name, data, unit, doc):
-        d = g.create_dataset(name, data=data)
-        d.attrs["units"] = unit
-        d.attrs["long_name"] = doc
-        return d
-
-    str_t = h5py.string_dtype()
     onset = res.onset()
-    with h5py.File(path, "a") as f:
-        if group in f:
-            del f[group]
-        g = f.create_group(group)
+    with h5group(path, group) as g:
         g.attrs["model"] = str(res.model.name)
         g.attrs["engine"] = res.engine
         g.attrs["combination"] = "sum of the orders' ratios (worst case)"
@@ -366,17 +388,17 @@ def write_h5(res, path, group="response"):
         for key, items in (("bodies", res.bodies), ("springs", res.springs),
                            ("meshes", res.meshes), ("idle_gears", [i.name for i in res.idle]),
                            ("drivers", [i.driver for i in res.idle])):
-            g.create_dataset(key, data=np.array(items, dtype=object), dtype=str_t)
+            strings(g, key, items)
 
 
 def plot(res, path):
     """The summed onset ratio of each idle gear vs engine speed (PNG)."""
-    import matplotlib
+    from .report import require_matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4))
+    Figure, Canvas = require_matplotlib()
+    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    Canvas(fig)
+    ax = fig.add_subplot()
     rpm = res.omega * 30.0 / math.pi
     for j, g in enumerate(res.idle):
         ax.plot(rpm, res.ratio_sum[:, j], label=g.name)
@@ -386,7 +408,6 @@ def plot(res, path):
     orders = ", ".join(f"{o:g}" for o in res.orders)
     ax.set_title(f"{res.model.name}: orders {orders}" + (" (summed)" if len(res.orders) > 1 else ""))
     ax.set_yscale("log")
-    ax.legend()
-    fig.tight_layout()
+    if res.idle:
+        ax.legend()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
