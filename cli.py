@@ -5,8 +5,8 @@
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
     rattle modes MODEL [--set ...] [--at SPEED] [--idle locked|free] [-o OUT.h5]
-    rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [-o OUT.h5]
-                    [--plot OUT.png] [--set ...]
+    rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [--engine NAME]
+                    [-o OUT.h5] [--plot OUT.png] [--set ...]
     rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
                     [--plot OUT.png] [--idle locked|free] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
@@ -214,122 +214,124 @@ def cmd_modes(args):
     """``rattle modes``: linear modes about the operating point; a table, -o an HDF5 group."""
     from .post.modes import analyse, table, write_h5
 
-    if args.output is not None:
-        from .core.outpath import check_output
-
-        check_output(args.output)
+    _check_outputs(args)
     at = None
     if args.at is not None:
         at = _quantity(args.at, "rad/s", "--at")
     res = analyse(_load(args), at=at, idle=args.idle)
     print(table(res))
-    if args.output is not None:
-        try:
-            write_h5(res, args.output)
-        except OSError as exc:  # not an HDF5 file, read-only, a full disk
-            raise ModelError(f"cannot write {args.output!r}: {exc}", "-o") from None
-        print(f"written: {args.output} (group /modes)")
+    _write_outputs(args, res, write_h5, "modes")
     return 0
 
 
 def cmd_response(args):
     """``rattle response``: forced response to engine orders and the rattle onset ratio of
     each idle gear over a speed range; a table, -o an HDF5 group, --plot a PNG."""
-    import numpy as np
-
-    from .core.outpath import check_output
     from .post.response import forced_response, plot, table, write_h5
 
-    for path, option in ((args.output, "-o"), (args.plot, "--plot")):
-        if path is not None:
-            check_output(path, option)
-    if args.plot is not None:
-        try:
-            import matplotlib  # noqa: F401 (an optional extra)
-        except ImportError:
-            raise ModelError("needs matplotlib: pip install 'rattle[plot]'", "--plot") from None
-    try:
-        orders = [float(o) for o in args.orders.split(",")]
-    except ValueError:
-        raise ModelError(f"expected orders such as 2,4, got {args.orders!r}", "--orders") from None
-    lo, sep, hi = args.speed.partition("..")
-    if not sep:
-        raise ModelError(f"expected a range LOW..HIGH such as 800rpm..6000rpm, got "
-                         f"{args.speed!r}", "--speed")
-    w0, w1 = _quantity(lo, "rad/s", "--speed"), _quantity(hi, "rad/s", "--speed")
-    if not 0 < w0 < w1:
-        raise ModelError(f"need 0 < LOW < HIGH, got {args.speed!r}", "--speed")
-    if args.points < 2:
-        raise ModelError(f"need at least 2 points, got {args.points}", "--points")
-    res = forced_response(_load(args), orders, np.linspace(w0, w1, args.points))
+    _check_outputs(args)
+    orders = _orders(args.orders)
+    # Omega = o omega_e > 0: at rest the free driveline's rigid-body modes make it singular
+    omega = _speed_grid(args.speed, args.points, low_zero=False)
+    res = forced_response(_load(args), orders, omega, engine=args.engine)
     print(table(res))
-    if args.output is not None:
-        try:
-            write_h5(res, args.output)
-        except OSError as exc:
-            raise ModelError(f"cannot write {args.output!r}: {exc}", "-o") from None
-        print(f"written: {args.output} (group /response)")
-    if args.plot is not None:
-        plot(res, args.plot)
-        print(f"plot written: {args.plot}")
+    _write_outputs(args, res, write_h5, "response", plot)
     return 0
 
 
 def cmd_campbell(args):
     """``rattle campbell``: natural frequencies vs engine speed and the crossings of the
     order lines; a table, -o an HDF5 group, --plot a PNG."""
-    import numpy as np
-
-    from .core.outpath import check_output
     from .post.campbell import campbell, plot, table, write_h5
 
-    for path, option in ((args.output, "-o"), (args.plot, "--plot")):
-        if path is not None:
-            check_output(path, option)
-    if args.plot is not None:
-        try:
-            import matplotlib  # noqa: F401 (an optional extra)
-        except ImportError:
-            raise ModelError("needs matplotlib: pip install 'rattle[plot]'", "--plot") from None
-    orders = _campbell_orders(args.orders)
-    w0, w1 = _campbell_speeds(args.speed)
-    if args.points < 2:
-        raise ModelError(f"need at least 2 points, got {args.points}", "--points")
-    res = campbell(_load(args), np.linspace(w0, w1, args.points), orders, idle=args.idle)
+    _check_outputs(args)
+    orders = _orders(args.orders)
+    omega = _speed_grid(args.speed, args.points, low_zero=True)  # modes at rest: defined
+    res = campbell(_load(args), omega, orders, idle=args.idle)
     print(table(res))
-    if args.output is not None:
-        try:
-            write_h5(res, args.output)
-        except OSError as exc:
-            raise ModelError(f"cannot write {args.output!r}: {exc}", "-o") from None
-        print(f"written: {args.output} (group /campbell)")
-    if args.plot is not None:
-        plot(res, args.plot)
-        print(f"plot written: {args.plot}")
+    _write_outputs(args, res, write_h5, "campbell", plot)
     return 0
 
 
-def _campbell_orders(text):
-    """--orders of rattle campbell: positive numbers such as 2,4,6,8."""
+def _check_outputs(args):
+    """-o and --plot of rattle modes / response / campbell: writable paths, and matplotlib
+    installed for --plot, before anything is computed."""
+    from .core.outpath import check_output
+
+    for path, option in ((args.output, "-o"), (getattr(args, "plot", None), "--plot")):
+        if path is not None:
+            check_output(path, option)
+    if getattr(args, "plot", None) is not None:
+        try:
+            import matplotlib  # noqa: F401 (an optional extra)
+        except ImportError:
+            raise ModelError("needs matplotlib: pip install 'rattle[plot]'", None, None,
+                             "--plot") from None
+
+
+def _write_outputs(args, res, write_h5, group, plot=None):
+    """Write ``res`` to -o (HDF5 group ``group``) and --plot (PNG), each if asked."""
+    if args.output is not None:
+        try:
+            write_h5(res, args.output)
+        except OSError as exc:  # not an HDF5 file, read-only, a full disk
+            raise ModelError(f"cannot write {args.output!r}: {exc}", None, None, "-o") from None
+        print(f"written: {args.output} (group /{group})")
+    if plot is not None and args.plot is not None:
+        plot(res, args.plot)
+        print(f"plot written: {args.plot}")
+
+
+def _orders(text):
+    """--orders of rattle response and rattle campbell: positive finite numbers (per
+    revolution), such as 2,4,6,8."""
+    import math
+
     try:
         orders = [float(o) for o in text.split(",")]
     except ValueError:
-        raise ModelError(f"expected orders such as 2,4,6,8, got {text!r}", "--orders") from None
-    if not all(o > 0 and o != float("inf") for o in orders):
-        raise ModelError(f"orders must be positive, got {text!r}", "--orders")
+        raise ModelError(f"expected orders such as 2,4,6,8, got {text!r}", None, None,
+                         "--orders") from None
+    if not all(o > 0 and math.isfinite(o) for o in orders):
+        raise ModelError(f"orders must be positive finite numbers, got {text!r}", None, None,
+                         "--orders")
     return orders
 
 
-def _campbell_speeds(text):
-    """--speed LOW..HIGH of rattle campbell, in rad/s."""
+def _speed_grid(text, points, low_zero):
+    """The speed grid (rad/s) of --speed LOW..HIGH (quantities; a bare number is rad/s) and
+    --points N (an integer >= 2) of rattle response and rattle campbell: need
+    0 < LOW < HIGH, or 0 <= LOW with ``low_zero``."""
+    import math
+
+    import numpy as np
+
     lo, sep, hi = text.partition("..")
     if not sep:
         raise ModelError(f"expected a range LOW..HIGH such as 800rpm..6000rpm, got "
-                         f"{text!r}", "--speed")
+                         f"{text!r}", None, None, "--speed")
     w0, w1 = _quantity(lo, "rad/s", "--speed"), _quantity(hi, "rad/s", "--speed")
-    if not 0 <= w0 < w1:
-        raise ModelError(f"need 0 <= LOW < HIGH, got {text!r}", "--speed")
-    return w0, w1
+    ok = (0 <= w0 if low_zero else 0 < w0) and w0 < w1 and math.isfinite(w1)
+    if not ok:
+        raise ModelError(f"need {'0 <=' if low_zero else '0 <'} LOW < HIGH (rad/s, or with a "
+                         f"unit such as rpm), got {text!r}", None, None, "--speed")
+    try:
+        n = int(points)
+    except ValueError:
+        n = None
+    if n is None or n < 2:
+        raise ModelError(f"expected an integer of at least 2 (speeds on the grid), got "
+                         f"{points!r}", None, None, "--points")
+    return np.linspace(w0, w1, n)
+
+
+SPEED_HELP = ("engine speed range (of the initial.steady body), e.g. 800rpm..6000rpm; a "
+              "bare number is rad/s")
+
+
+def _add_set(p):
+    p.add_argument("--set", action="append", metavar="PATH=VALUE",
+                   help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
 
 
 def add_idle_option(p):
@@ -348,8 +350,9 @@ def add_campbell_parser(subparsers):
                                                "engine speed and the engine order lines")
     p.add_argument("model")
     p.add_argument("--speed", required=True, metavar="LOW..HIGH",
-                   help="engine speed range (of the initial.steady body), e.g. 800rpm..6000rpm")
-    p.add_argument("--points", type=int, default=100, help="speeds on the grid (default 100)")
+                   help=SPEED_HELP + " (LOW may be 0: the modes at rest)")
+    p.add_argument("--points", default="100", metavar="N",
+                   help="speeds on the grid, an integer >= 2 (default 100)")
     p.add_argument("--orders", default="2,4,6,8",
                    help="order lines per revolution, e.g. 2,4,6,8 (the default)")
     p.add_argument("-o", "--output", metavar="OUT.h5",
@@ -357,8 +360,7 @@ def add_campbell_parser(subparsers):
     p.add_argument("--plot", metavar="OUT.png",
                    help="frequency vs engine speed with the order lines as a PNG "
                         "(needs matplotlib)")
-    p.add_argument("--set", action="append", metavar="PATH=VALUE",
-                   help="override a parameter, e.g. mesh2.k=1e8 (repeatable)")
+    _add_set(p)
     add_idle_option(p)
     p.set_defaults(func=cmd_campbell)
     return p
@@ -428,9 +430,7 @@ def build_parser():
                     help="more messages (debug level), e.g. the cache and compile steps")
     sub = ap.add_subparsers(dest="command", required=True)
 
-    def add_set(p):
-        p.add_argument("--set", action="append", metavar="PATH=VALUE",
-                       help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
+    add_set = _add_set
 
     def add_max_samples(p):
         p.add_argument("--max-samples", type=_positive_count, metavar="N",
@@ -474,7 +474,8 @@ def build_parser():
                                      "the operating point (linearised model)")
     p.add_argument("model")
     p.add_argument("--at", metavar="SPEED",
-                   help="speed of the steady motion (initial.steady), e.g. 2000rpm")
+                   help="speed of the steady motion (initial.steady), e.g. 2000rpm; a bare "
+                        "number is rad/s; 0 (at rest) is allowed")
     p.add_argument("-o", "--output", metavar="OUT.h5",
                    help="also write the modes to this HDF5 file (group /modes)")
     add_idle_option(p)
@@ -487,8 +488,13 @@ def build_parser():
     p.add_argument("--orders", required=True, help="engine orders per crank revolution, "
                    "e.g. 2,4 (several: their onset ratios are summed, the worst case)")
     p.add_argument("--speed", required=True, metavar="LOW..HIGH",
-                   help="engine speed range, e.g. 800rpm..6000rpm")
-    p.add_argument("--points", type=int, default=100, help="speeds on the grid (default 100)")
+                   help=SPEED_HELP + " (0 < LOW: the response at rest is not defined)")
+    p.add_argument("--points", default="100", metavar="N",
+                   help="speeds on the grid, an integer >= 2 (default 100)")
+    p.add_argument("--engine", metavar="NAME",
+                   help="the engine block whose harmonics excite (default: every engine "
+                        "block, when they all drive one body; else those on the "
+                        "initial.steady body)")
     p.add_argument("-o", "--output", metavar="OUT.h5",
                    help="also write the curves to this HDF5 file (group /response)")
     p.add_argument("--plot", metavar="OUT.png",
