@@ -33,15 +33,16 @@ def test_two_inertia_chain_frequency_is_the_closed_form_at_every_speed():
     res = campbell(model_from(CHAIN), omega, orders=[2, 4, 6, 8])
     assert res.body == "b1"
     assert res.f_n.shape == (14, 1)
-    np.testing.assert_allclose(res.f_n[:, 0], F_N, rtol=1e-9)
-    np.testing.assert_allclose(res.zeta[:, 0], ZETA, rtol=1e-9)
-    np.testing.assert_allclose(res.f_d[:, 0], F_N * math.sqrt(1 - ZETA ** 2), rtol=1e-9)
+    # 2e-16 (f_n, f_d) and 4e-16 (zeta) reached
+    np.testing.assert_allclose(res.f_n[:, 0], F_N, rtol=1e-14)
+    np.testing.assert_allclose(res.zeta[:, 0], ZETA, rtol=1e-14)
+    np.testing.assert_allclose(res.f_d[:, 0], F_N * math.sqrt(1 - ZETA ** 2), rtol=1e-14)
     # each order line f = o n / 60 meets the constant f_n at n = 60 f_n / o, inside the range
     assert [c.order for c in res.crossings] == [8, 6, 4, 2]  # sorted by speed
     for c in res.crossings:
         assert c.mode == 0
-        assert c.rpm == pytest.approx(60 * F_N / c.order, rel=1e-9)
-        assert c.frequency == pytest.approx(F_N, rel=1e-9)
+        assert c.rpm == pytest.approx(60 * F_N / c.order, rel=1e-14)  # 2e-16 reached
+        assert c.frequency == pytest.approx(F_N, rel=1e-14)
 
 
 def test_crossings_of_synthetic_curves():
@@ -83,9 +84,9 @@ def test_cli_campbell_table_hdf5_and_plot(tmp_path, capsys):
                            ("crossings/frequency", "Hz")):
             assert g[name].attrs["units"] == unit, name
         assert g["f_n"].shape == (5, 1)
-        np.testing.assert_allclose(g["f_n"][:, 0], F_N, rtol=1e-9)
+        np.testing.assert_allclose(g["f_n"][:, 0], F_N, rtol=1e-14)
         np.testing.assert_allclose(g["crossings/speed_rpm"][()],
-                                   [60 * F_N / 4, 60 * F_N / 2], rtol=1e-9)
+                                   [60 * F_N / 4, 60 * F_N / 2], rtol=1e-14)
         np.testing.assert_array_equal(g["crossings/order"][()], [4.0, 2.0])
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
@@ -96,7 +97,11 @@ def test_cli_campbell_table_hdf5_and_plot(tmp_path, capsys):
     (["--speed", "800rpm"], "--speed"),
     (["--speed", "800rpm..6000rpm", "--orders", "two"], "--orders"),
     (["--speed", "800rpm..6000rpm", "--orders", "2,-4"], "--orders"),
+    (["--speed", "800rpm..6000rpm", "--orders", "0"], "--orders"),
+    (["--speed", "800rpm..6000rpm", "--orders", "nan"], "--orders"),
     (["--speed", "800rpm..6000rpm", "--points", "1"], "--points"),
+    (["--speed", "800rpm..6000rpm", "--points", "2.5"], "--points"),
+    (["--speed=-1..100"], "--speed"),
 ])
 def test_cli_campbell_bad_input(tmp_path, capsys, argv, field):
     from rattle.cli import main
@@ -116,3 +121,24 @@ def test_campbell_needs_a_steady_motion(tmp_path, capsys):
         "initial:\n  steady: {body: b1, omega: 1000 rpm}\n", ""))
     assert main(["campbell", str(path), "--speed", "800rpm..6000rpm"]) == 2
     assert "initial.steady" in capsys.readouterr().err
+
+
+def test_campbell_is_rattle_modes_at_each_speed_of_a_speed_dependent_model():
+    """The docs' claim: f_n at each speed is that of ``rattle modes --at``. b2 runs on a
+    smoothed Coulomb drag T_c tanh(omega / omega_s), whose slope (a damping) falls with
+    speed, so that f_n = |lambda| of the non-proportionally damped chain moves with speed;
+    the grid starts at rest (0 rpm is allowed)."""
+    from rattle.post.modes import analyse
+
+    text = CHAIN.replace("initial:", "  drag: {type: housing_drag, connect: {flange: b2}, "
+                                     "T_c: 20.0, c: 0.0, omega_s: 5.0}\ninitial:")
+    omega = np.array([0.0, 4.0, 30.0])  # rad/s
+    res = campbell(model_from(text), omega, orders=[2])
+    assert res.f_n.shape == (3, 1)
+    for s, w in enumerate(omega):
+        ref = analyse(model_from(text), at=float(w))
+        np.testing.assert_allclose(res.f_n[s], ref.f_n, rtol=1e-14)
+        np.testing.assert_allclose(res.zeta[s], ref.zeta, rtol=1e-14)
+    # the oracle is not trivial: the frequency moves with speed, and differs from the chain's
+    assert abs(res.f_n[0, 0] / res.f_n[2, 0] - 1) > 1e-3
+    assert abs(res.f_n[0, 0] / F_N - 1) > 1e-3

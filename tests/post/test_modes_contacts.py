@@ -110,8 +110,8 @@ def test_general_strain_energy_reproduces_the_closed_forms(locked):
     total = locked.strain_energy.sum(axis=1)
     for b, e in ref.items():
         got = locked.strain_energy[:, locked.strain_blocks.index(b)]
-        np.testing.assert_allclose(got, e, rtol=1e-8)
-        np.testing.assert_allclose(got / total, e / sum(ref.values()), atol=1e-8)
+        np.testing.assert_allclose(got, e, rtol=1e-9)  # 7e-11 reached
+        np.testing.assert_allclose(got / total, e / sum(ref.values()), atol=1e-9)
     np.testing.assert_allclose(locked.strain.sum(axis=1), 1.0, rtol=1e-12)
     np.testing.assert_allclose(locked.kinetic.sum(axis=1), 1.0, rtol=1e-12)
     # undamped: the strain energy equals the peak kinetic energy 1/2 w^2 sum J |q|^2
@@ -176,6 +176,41 @@ def test_strain_energy_does_not_depend_on_the_perturbation(text):
         names, E = modal_strain(res.layout, mod, 0.0, res.y0, res.vectors, eps)
         assert names == res.strain_blocks
         assert np.max(np.abs(E - res.strain_energy) / scale) < 1e-6, eps
+
+
+def test_contacts_placed_at_standstill():
+    """At rest the loaded mesh m1 is still closed by turning b3 and b4 by the ratio of m1
+    (the blocks' speed ratios, not the speeds, which are 0): the modes are those at speed,
+    and a Campbell grid may start at 0 rpm."""
+    res = analyse(model_from(GEARBOX), at=0.0)
+    ref, _ = chain_frequencies(stiffness(idle_locked=True))
+    np.testing.assert_allclose(res.f_n, ref, rtol=1e-9)
+    assert res.contacts == {"m1": "closed (drive flank)", "m2": "closed (drive flank)"}
+    assert res.speed == ("b1", 0.0)
+    cb = campbell(model_from(GEARBOX), np.array([0.0, 100.0]), orders=[2])
+    np.testing.assert_allclose(cb.f_n, np.tile(ref, (2, 1)), rtol=1e-9)
+
+
+VARYING = GEARBOX.replace("base_radius_b: {R1B!r}, k: {KM1!r}, c: 0.0, backlash: 0.1 mm}}".format(
+    R1B=R1B, KM1=KM1), f"base_radius_b: {R1B!r}, k: {KM1!r}, c: 0.0, backlash: 0.1 mm,\n"
+    "       teeth_a: 23, stiffness_harmonics: [0.3, 0.1], stiffness_phases: [0.2, 0.0],\n"
+    "       te_amplitude: 5 um, te_phase: 0.4}")
+
+
+def test_modes_of_a_time_varying_mesh_are_those_of_its_mean_stiffness(locked, monkeypatch):
+    """Stiffness harmonics and a TE on m1: rattle modes linearises with them off (the mean
+    k_m, no TE), so the modes are the constant mesh's; with them on, the Jacobian would see
+    k(theta_a) at the operating angle and the TE would shift the contact (a mode is lost)."""
+    assert "stiffness_harmonics" in VARYING
+    res = analyse(model_from(VARYING))
+    np.testing.assert_allclose(res.f_n, locked.f_n, rtol=1e-9)
+    np.testing.assert_allclose(res.zeta, locked.zeta, rtol=1e-9, atol=1e-12)
+    assert res.contacts == locked.contacts
+    import rattle.post.modes as modes
+
+    monkeypatch.setattr(modes, "linear_model", lambda model, engines=(): model)
+    raw = analyse(model_from(VARYING))
+    assert raw.f_n.shape != locked.f_n.shape or np.max(np.abs(raw.f_n / locked.f_n - 1)) > 1e-3
 
 
 def test_campbell_places_the_contacts_at_every_speed():

@@ -127,7 +127,12 @@ def test_onset_speed_closed_form_response_and_time_domain_agree():
     linear response's crossing lies above it by the mesh compliance: to first order the idle
     gear's share of the inertia, J_i r^2 / J_eff, times (Omega / w_mesh)^2, 2.5e-5 here.
     In the time domain no impact occurs at 0.99 w* and below, impacts occur at 1.01 w* and
-    above: the onset lies in the bin [0.99, 1.01] w* that holds w*."""
+    above: the onset lies in the bin [0.99, 1.01] w* that holds w*. Counted are the entries
+    into contact (``entries``: the gear left its flank and came back), not the impacts above
+    solver.impact_energy: near the onset the re-contacts are gentle (7e-10 J at 1.01 w*,
+    below the 1e-7 J threshold), and the criterion predicts the separation."""
+    from rattle.core.impacts import entries
+
     grid = W_STAR * np.array([0.97, 0.99, 1.01, 1.03])
     res = forced_response(model_from(idle_model(W_STAR)), [2], np.linspace(grid[0], grid[-1], 9))
     w_mesh = math.sqrt(K_MESH / M_EQ)
@@ -137,8 +142,8 @@ def test_onset_speed_closed_form_response_and_time_domain_agree():
     impacts = []
     for w in grid:
         run = run_text(idle_model(float(w)))
-        ev = run.events["mesh"]
-        impacts.append(int(np.sum(ev["time"] > 0.02)))
+        ev = entries(run.events["mesh"])
+        impacts.append(int(np.sum(ev["time"] > 0.02)))  # after the start's transient
     assert impacts[0] == 0 and impacts[1] == 0
     assert impacts[2] > 0 and impacts[3] > 0
     # and the ratio on the grid says the same
@@ -162,6 +167,14 @@ def test_bad_input_is_exit_2_with_file_line_and_field(tmp_path, capsys):
         ([str(good), "--orders", "2", "--speed", "6000rpm..800rpm"], ["--speed", "LOW < HIGH"]),
         ([str(good), "--orders", "3", "--speed", "800rpm..6000rpm"],
          [f"{good}:", "blocks.engine.orders", "no order 3", "its orders: 2"]),
+        ([str(good), "--orders", "0", "--speed", "800rpm..6000rpm"], ["--orders", "positive"]),
+        ([str(good), "--orders", "2,nan", "--speed", "800rpm..6000rpm"], ["--orders"]),
+        ([str(good), "--orders", "-2", "--speed", "800rpm..6000rpm"], ["--orders"]),
+        ([str(good), "--orders", "2", "--speed", "0..6000rpm"], ["--speed", "0 < LOW"]),
+        ([str(good), "--orders", "2", "--speed", "1..2", "--points", "1"], ["--points"]),
+        ([str(good), "--orders", "2", "--speed", "1..2", "--points", "x"], ["--points"]),
+        ([str(good), "--orders", "2", "--speed", "1..2", "--engine", "mesh"],
+         ["--engine", "no engine block 'mesh'", "engine"]),
     ]
     for argv, words in cases:
         assert main(["response", *argv]) == 2
@@ -169,6 +182,30 @@ def test_bad_input_is_exit_2_with_file_line_and_field(tmp_path, capsys):
         assert "Traceback" not in err
         for w in words:
             assert w in err, (argv, err)
+
+
+def test_engine_blocks_on_one_body_are_summed_and_a_crank_engine_is_named():
+    """The scenario models drive the flywheel with three engine blocks (gas, idle governor,
+    inertia torque): their harmonics add. Two blocks of 0.03 and 0.02 N m give the response
+    of one of 0.05 N m; a crank_engine (no order law) is named in the error."""
+    from rattle.core.errors import ModelError
+
+    two = CHAIN.replace("amplitudes: [0.05],", "amplitudes: [0.03],").replace(
+        "  s1:", "  gas2: {type: engine, connect: {flange: b1}, torque: 0.0, amplitudes: [0.02],"
+                " orders: [2]}\n  s1:")
+    one = forced_response(model_from(CHAIN), [2], np.array([W0]))
+    res = forced_response(model_from(two), [2], np.array([W0]))
+    assert res.engine == "engine, gas2"
+    assert res.torque_amplitude[0, 0] == pytest.approx(0.05, rel=1e-12)
+    np.testing.assert_allclose(res.alpha, one.alpha, rtol=1e-9)
+    only = forced_response(model_from(two), [2], np.array([W0]), engine="gas2")
+    assert only.torque_amplitude[0, 0] == pytest.approx(0.02, rel=1e-12)
+    from rattle.core.model import load_model
+    from rattle.models import builtin
+
+    crank = load_model(builtin("reference_crank"))
+    with pytest.raises(ModelError, match="engine is a crank_engine"):
+        forced_response(crank, [2], np.array([W0]))
 
 
 def test_cli_table_hdf5_and_plot_without_matplotlib(tmp_path, capsys, monkeypatch):
