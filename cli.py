@@ -70,19 +70,6 @@ def _positive_count(text):
     return n
 
 
-def _store_metrics(out, res):
-    """The windowed rattle metrics into the finished file; the run's data stay as they are
-    if this fails (a warning says so)."""
-    from .post.metrics import store_windowed
-
-    try:
-        store_windowed(out, res.layout)
-    except (OSError, ValueError, KeyError) as exc:
-        import logging
-
-        logging.getLogger("rattle").warning(f"warning: the windowed metrics were not stored in {out}: {exc}")
-
-
 def cmd_run(args):
     from .core import outpath
 
@@ -105,9 +92,12 @@ def cmd_run(args):
             print(f"rattle {__version__}: running {model.file} -> {out}", file=sys.stderr)
         from .core.run import simulate
 
+        from .post.metrics import store_windowed
+
+        # the windowed metrics go into the .part before it is renamed (simulate's finalize)
         res = simulate(model, out=out, progress=progress, t_end=t_end, keep=False,
-                       compression=args.compression, max_samples=_max_samples(args))
-        _store_metrics(out, res)
+                       compression=args.compression, max_samples=_max_samples(args),
+                       finalize=store_windowed)
     if not args.quiet:
         print(summary(res))
     return 0
@@ -396,6 +386,10 @@ def add_report_parser(subparsers):
     p.add_argument("--engine", metavar="BODY",
                    help="body whose speed is the engine speed (default: the first body "
                         "named like flywheel/engine/crank, else the first rotational one)")
+    p.add_argument("--impact-energy", metavar="ENERGY",
+                   help="count as impacts the entries of at least this energy "
+                        "1/2 m_eq Xdot^2, e.g. '1e-6 J' (default: the run's "
+                        "solver.impact_energy)")
     p.set_defaults(func=cmd_report)
     return p
 
@@ -409,13 +403,19 @@ def cmd_report(args):
         window = _quantity(args.window, "s", "--window")
         if not window > 0:
             raise ModelError("must be positive", "--window", None, "window")
+    e_min = None
+    if args.impact_energy is not None:
+        e_min = _quantity(args.impact_energy, "J", "--impact-energy")
+        if not e_min >= 0:
+            raise ModelError("must be 0 or more", "--impact-energy", None, "impact_energy")
     from .studies.report import is_study_archive, make_study_report
 
     if Path(args.result).is_file() and is_study_archive(args.result):
         text, figures = make_study_report(args.result, args.output)
     else:
         text, figures = make_report(args.result, args.output, window=window,
-                                    per_revolution=args.per_revolution, engine=args.engine)
+                                    per_revolution=args.per_revolution, engine=args.engine,
+                                    e_min=e_min)
     out = next(iter(figures.values())).parent if figures else args.output
     # the summary page is a file to open, not text for the terminal
     print(f"report written: {Path(out) / 'summary.md'} ({len(figures)} figures: "

@@ -9,7 +9,7 @@ motion it stops reaches a threshold E_min (``solver.impact_energy``, default 1e-
 
 (m_eq in kg m^2 and Xdot in rad/s for a backlash block: the energy is the same quantity).
 The entries below it are the micro re-contacts of a gear that rests on, or creeps along, a
-flank; docs/physics.md section 11 gives the measurement that chose the default. A record
+flank; docs/physics.md section 11.1 gives the measurement that chose the default. A record
 whose entry velocity is NaN is a contact already closed when the run started; one whose exit
 time is NaN was still closed when it ended. Neither is an entry.
 """
@@ -31,7 +31,10 @@ def is_entry(velocity):
 
 
 def is_impact(velocity, m_eq, e_min):
-    """The records whose entry is an impact: 1/2 m_eq Xdot_in^2 >= e_min."""
+    """The records whose entry is an impact: 1/2 m_eq Xdot_in^2 >= e_min (every entry when
+    e_min <= 0, whatever m_eq: the files of rattle before contact records held impacts)."""
+    if e_min <= 0.0:
+        return is_entry(velocity)
     with np.errstate(invalid="ignore"):
         return is_entry(velocity) & (entry_energy(velocity, m_eq) >= e_min)
 

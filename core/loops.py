@@ -28,7 +28,7 @@ from .ixtable import HEADER
 
 SOLVER_DIR = Path(__file__).parent / "solvers"
 STEPPERS = {"dopri5": "dopri5.py", "rk4": "rk4.py"}
-LOOP_VERSION = "2"
+LOOP_VERSION = "3"
 
 _f8 = types.float64
 _a1 = types.Array(types.float64, 1, "C")
@@ -47,6 +47,7 @@ _ADVANCE = (RHS, CLEARANCES, _a1, _i1, _a1, _a1, _a2, _a1, _a1, _i1, _a1, _a1, _
             _a1, _a2, _a2, _i1, _a2, _i1, _a2, _a2, _a1, _a1)
 _START = (RHS, _f8, _a1, _a1, _a1, _i1, _a2)
 _INIT_CLEARANCES = (CLEARANCES, _f8, _a1, _a1, _a1, _i1, _a2, _a1, _a2)
+_PEAK_FORCE = (types.int64, _a2)
 
 
 class Compiled(WrapperAddressProtocol):
@@ -110,7 +111,8 @@ def load(method):
     spec.loader.exec_module(module)
     hits = misses = 0
     for func, sig in ((module.advance, _ADVANCE), (module.start, _START),
-                      (module.init_clearances, _INIT_CLEARANCES)):
+                      (module.init_clearances, _INIT_CLEARANCES),
+                      (module._peak_force, _PEAK_FORCE)):
         func.compile(sig)
         func.disable_compile()  # a dispatcher passed in is converted, never specialised on
         hits += sum(func.stats.cache_hits.values())

@@ -55,7 +55,7 @@ SOLVER_FIELDS = {
     "speed_scale": ("rad/s", 1.0, 0.0, True),
     "state_scale": ("1", 1.0, 0.0, True),
     # an entry into contact is an impact when 1/2 m_eq Xdot^2 reaches this (docs/physics.md
-    # section 11: the entries below it are the micro re-contacts of a gear on its flank)
+    # section 11.1: the entries below it are the micro re-contacts of a gear on its flank)
     "impact_energy": ("J", 1e-7, 0.0, False),
     "event_xtol": ("1", 1e-6, 0.0, True),
     "chunk": ("1", 4096, 16, False),

@@ -54,6 +54,8 @@ import time
 
 import numpy as np
 
+from .impacts import COLUMNS
+
 FORMAT = "rattle-result/3"
 
 
@@ -106,9 +108,6 @@ def _room(folder, path):
 
 #: events per HDF5 chunk of an event dataset (impacts come by the hundred per second)
 EVENT_BLOCK = 256
-#: the record column of each event dataset: the loop's columns (EV_*) are in the order of
-#: impacts.COLUMNS, which is also the order of the datasets
-EVENT_COLUMNS = tuple(range(6))
 
 
 class _Pending:
@@ -253,18 +252,20 @@ class ResultWriter:
             xdot = udunits(f"{kb.spec.cls.clearance_unit}/s")
             force = next(iter(kb.spec.cls.outputs), None)
             dsets = []
-            for name, dtype, unit, long_name in (
-                    ("time", "f8", "s", "time of entry into contact (the run's start for a "
-                     "contact closed then)"),
-                    ("velocity", "f8", xdot, "Xdot at the entry (signed; NaN: closed at the "
-                     "start)"),
-                    ("exit_time", "f8", "s", "time of exit from contact (NaN: still closed "
-                     "at the end)"),
-                    ("exit_velocity", "f8", xdot, "Xdot at the exit (signed)"),
-                    ("peak_force", "f8", udunits(force.unit) if force else "1",
-                     f"peak |{force.name if force else 'force'}| of the contact"),
-                    ("flank", "i1", "1", "+1 drive flank (X = +b/2), -1 coast flank "
-                     "(X = -b/2)")):
+            spec = {
+                "time": ("f8", "s", "time of entry into contact (the run's start for a "
+                         "contact closed then)"),
+                "velocity": ("f8", xdot, "Xdot at the entry (signed; NaN: closed at the "
+                             "start)"),
+                "exit_time": ("f8", "s", "time of exit from contact (NaN: still closed at "
+                              "the end)"),
+                "exit_velocity": ("f8", xdot, "Xdot at the exit (signed)"),
+                "peak_force": ("f8", udunits(force.unit) if force else "1",
+                               f"peak |{force.name if force else 'force'}| of the contact"),
+                "flank": ("i1", "1", "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"),
+            }
+            for name in COLUMNS:  # the order of the loop's record columns
+                dtype, unit, long_name = spec[name]
                 ds = g.create_dataset(name, shape=(0,), dtype=dtype, **ev_opts)
                 ds.attrs["units"] = udunits(unit)
                 ds.attrs["long_name"] = long_name
@@ -377,7 +378,7 @@ class ResultWriter:
         for c, pend in enumerate(self._ev):
             m = pair == c
             if m.any():
-                pend.add([rows[m, j] for j in EVENT_COLUMNS])
+                pend.add([rows[m, j] for j in range(len(COLUMNS))])
         n_ev = sum(p.ready(final) for p in self._ev)
         n = self._samples.ready(final)
         if n == 0 and n_ev == 0:
@@ -403,7 +404,7 @@ class ResultWriter:
             try:  # the tail that did not fill a whole chunk
                 self.write_chunk((np.zeros(0), np.zeros((0, len(self.states))),
                                   np.zeros((0, len(self.sig)))),
-                                 (np.zeros((0, len(EVENT_COLUMNS))),
+                                 (np.zeros((0, len(COLUMNS))),
                                   np.zeros(0, dtype=np.int64)), final=True)
             except DiskFull as exc:
                 tail_error = exc
@@ -493,7 +494,7 @@ class Results:
             xdot = {"units": ev.get("velocity_units", "m/s")}
             for key, attrs in (("flank", {"units": "1"}), ("velocity", xdot),
                                ("exit_time", {"units": "s"}), ("exit_velocity", xdot),
-                               ("peak_force", {})):
+                               ("peak_force", {"units": ev.get("peak_force_units", "")})):
                 if key in ev:
                     data[f"{pair}.{key}"] = (dim, ev[key], attrs)
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
@@ -553,8 +554,9 @@ def load_results(path):
         for name, g in f.get("events", {}).items():
             m = None if n is None else g.attrs.get("written")
             events[name] = {k: g[k][:m] for k in g}
-            if "velocity" in g:
-                events[name]["velocity_units"] = _units_of(g["velocity"])
+            for key in ("velocity", "peak_force"):
+                if key in g:
+                    events[name][f"{key}_units"] = _units_of(g[key])
             events[name].update({k: g.attrs[k] for k in g.attrs
                                   if k not in ("description", "long_name", "written")})
         solver = dict(f["solver"].attrs) if "solver" in f else {}

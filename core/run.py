@@ -201,7 +201,7 @@ class Integration:
         self.ev = np.zeros((nev, L.NEVC))  # contact records (loop.EV_*)
         self.ev_pair = np.zeros(nev, dtype=np.int64)
         self.cl = np.zeros((max(ncl, 1), L.NCLC))
-        self.cls = np.zeros((max(ncl, 1), 4))
+        self.cls = np.zeros((max(ncl, 1), 2))  # time in contact, drive and coast flank
         self.peak_max = np.full(lay.nY, -np.inf)
         self.peak_min = np.full(lay.nY, np.inf)
         wk = self.wk = np.zeros((L.NWK, n))
@@ -300,9 +300,26 @@ class Integration:
         t = self.ctx[L.CTX_T]
         for c in range(len(self.lay.clearances)):
             if self.cl[c, L.CL_REGION] > 0.0:
-                self.cls[c, 2] += t - self.cl[c, L.CL_T_REGION]
+                self.cls[c, 0] += t - self.cl[c, L.CL_T_REGION]
             elif self.cl[c, L.CL_REGION] < 0.0:
-                self.cls[c, 3] += t - self.cl[c, L.CL_T_REGION]
+                self.cls[c, 1] += t - self.cl[c, L.CL_T_REGION]
+
+    def open_contacts(self):
+        """The records (rows of loop.EV_* columns) of the contacts still closed where the
+        run stopped, however it stopped (exit time and Xdot NaN), and their elements."""
+        rows, pairs = [], []
+        for c in range(len(self.lay.clearances)):
+            region = self.cl[c, L.CL_REGION]
+            if region == 0.0:
+                continue
+            row = np.full(L.NEVC, np.nan)
+            row[L.EV_T_IN] = self.cl[c, L.CL_T_IN]
+            row[L.EV_V_IN] = self.cl[c, L.CL_V_IN]
+            row[L.EV_F_PEAK] = self.loop._peak_force(c, self.cl)
+            row[L.EV_FLANK] = region
+            rows.append(row)
+            pairs.append(c)
+        return np.array(rows).reshape(-1, L.NEVC), np.array(pairs, dtype=np.int64)
 
     def peaks(self):
         out = {}
@@ -417,6 +434,26 @@ def _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0):
     }
 
 
+def _finalize(finalize, part, lay):
+    """Run the caller's finishing step on the closed .part; on failure, warn and go on."""
+    try:
+        finalize(part, lay)
+    except (OSError, ValueError, KeyError) as exc:
+        log.warning(f"warning: the finishing step of {part} failed ({exc}); the run's "
+                    f"data are complete")
+
+
+def _store_open_contacts(run, events, writer):
+    """The records of the contacts closed at the end, kept and handed to the writer."""
+    rows, pairs = run.open_contacts()
+    for row, c in zip(rows, pairs):
+        events[c].append(row)
+    if writer is not None and len(pairs) and writer.error is None:
+        lay = run.lay
+        empty = (np.zeros(0), np.zeros((0, lay.n_states)), np.zeros((0, run.out_sig.shape[1])))
+        writer.submit(empty, (rows, pairs))
+
+
 def _counts(records):
     """The scalar entries of one element's contact records (its counts and constants)."""
     return {k: v for k, v in records.items() if np.ndim(v) == 0}
@@ -432,13 +469,11 @@ def _contact_records(lay, events, cls, e_min):
     for c, i in enumerate(lay.clearances):
         name = lay.kernels[i].name
         arr = np.array(events[c]).reshape(-1, L.NEVC)
-        rec = {col: arr[:, j] for j, col in zip(
-            (L.EV_T_IN, L.EV_V_IN, L.EV_T_OUT, L.EV_V_OUT, L.EV_F_PEAK, L.EV_FLANK),
-            impacts.COLUMNS)}
+        rec = {col: arr[:, j] for j, col in enumerate(impacts.COLUMNS)}  # = loop.EV_*
         rec["flank"] = rec["flank"].astype(np.int8)
         rec.update(impacts.counts(rec, masses[name], e_min))
-        rec.update({"time_contact_drive": float(cls[c, 2]),
-                    "time_contact_coast": float(cls[c, 3]), "m_eq": masses[name],
+        rec.update({"time_contact_drive": float(cls[c, 0]),
+                    "time_contact_coast": float(cls[c, 1]), "m_eq": masses[name],
                     "impact_energy_threshold": e_min})
         out[name] = rec
     return out
@@ -469,7 +504,7 @@ def _series(chunks, out, lay, recorded, keep_signals, keep_states):
 
 
 def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
-             compression=None, record=None, max_samples=MAX_SAMPLES):
+             compression=None, record=None, max_samples=MAX_SAMPLES, finalize=None):
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
 
     The file is first written as ``OUT.part`` and renamed when the run completes, so an
@@ -481,6 +516,10 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     ``compression``: ``gzip`` (level 1, the default), ``lzf`` or ``none``. ``record``
     replaces the model's list of recorded signals (names; unknown ones are ignored).
     ``max_samples``: refuse a run that would write more samples (None: no limit).
+    ``finalize(part, layout)`` is called on the finished, closed ``OUT.part`` before it is
+    renamed (``rattle run`` adds its windowed metrics there): what it writes is never in a
+    file named OUT unless it completed; if it raises, a warning says so and the run's file
+    is renamed as it was.
     """
     from .. import __version__
 
@@ -536,6 +575,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
         t_solve, failure = _integrate(run, model, t0, t1, progress, keep_signals,
                                       keep_states, chunks, events, writer, part)
         run.close_contacts()
+        _store_open_contacts(run, events, writer)
         ev = _contact_records(lay, events, run.cls, sv["impact_energy"])
         if writer:
             error = writer.drain()
@@ -560,6 +600,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                 failure = failure or _write_failure(part, exc, run)
                 complete = False
             if complete:
+                if finalize is not None:
+                    _finalize(finalize, part, lay)
                 os.replace(part, out)
     finally:
         if writer is not None:

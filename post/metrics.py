@@ -36,9 +36,15 @@ from .metric_units import ANGULAR_METRIC_UNITS, METRIC_UNITS  # noqa: F401
 DEFAULT_IMPACT_ENERGY = SOLVER_FIELDS["impact_energy"][1]
 
 
-def impact_threshold(ev):
-    """The impact-energy threshold (J) a pair's records were counted with."""
-    return float(ev.get("impact_energy_threshold", DEFAULT_IMPACT_ENERGY))
+def impact_threshold(ev, e_min=None):
+    """The impact-energy threshold (J) for a pair's records: ``e_min`` if given, else the one
+    the run counted with (``solver.impact_energy``); 0 for the files of rattle before
+    contact records (format 2), whose events were impacts already."""
+    if e_min is not None:
+        return float(e_min)
+    if "impact_energy_threshold" in ev:
+        return float(ev["impact_energy_threshold"])
+    return DEFAULT_IMPACT_ENERGY if "exit_time" in ev else 0.0
 
 
 def _window_stats(t, force, contact, ev, t0, t1, m_eq, e_min):
@@ -70,7 +76,10 @@ def _window_stats(t, force, contact, ev, t0, t1, m_eq, e_min):
     out["rattle_power"] = out["impact_energy"] / dur if dur > 0 else math.nan
     peaks = np.asarray(ev.get("peak_force", np.full(t_in.size, np.nan)), dtype=float)[inside]
     peaks = peaks[np.isfinite(peaks)]
-    out["contact_force_peak"] = float(peaks.max()) if peaks.size else 0.0
+    if "peak_force" not in ev:
+        out["contact_force_peak"] = math.nan  # a file without contact records
+    else:
+        out["contact_force_peak"] = float(peaks.max()) if peaks.size else 0.0
     if F.size:
         out["force_peak"] = float(np.max(np.abs(F)))
         out["force_rms"] = float(np.sqrt(np.mean(F ** 2)))
@@ -101,61 +110,77 @@ def _peaks(result):
     return getattr(result, "peaks", None) or {}
 
 
-def pair_metrics(result, t0=None, t1=None):
-    """Whole-run metrics per pair: {pair: {metric: value}} (see the module doc)."""
+def pair_metrics(result, t0=None, t1=None, e_min=None, masses=None, peaks=None):
+    """Whole-run (or [t0, t1]) metrics per pair: {pair: {metric: value}} (see the module
+    doc). ``e_min`` (J) overrides the run's impact threshold; ``masses`` ({pair: m_eq}) and
+    ``peaks`` ({signal: (max, min)}) those the result carries."""
     t = result.time
     t0 = t[0] if t0 is None else t0
     t1 = t[-1] if t1 is None else t1
-    masses = _masses(result)
+    masses = _masses(result) if masses is None else masses
+    peaks = _peaks(result) if peaks is None else peaks
     out = {}
     for name, ev in result.events.items():
         force = result.signals.get(f"{name}.force")
         contact = result.signals.get(f"{name}.contact")
         stats = _window_stats(t, force, contact, ev, t0, t1, masses[name],
-                              impact_threshold(ev))
-        whole = t0 <= t[0] and t1 >= t[-1]
-        if whole:
-            mx, mn = _peaks(result).get(f"{name}.force", (None, None))
+                              impact_threshold(ev, e_min))
+        if t0 <= t[0] and t1 >= t[-1]:  # the whole run: the solver's peaks and contact times
+            mx, mn = peaks.get(f"{name}.force", (None, None))
             if mx is not None:
                 stats["force_peak"] = max(abs(mx), abs(mn))
-            dur = t1 - t0
-            tc = ev["time_contact_drive"] + ev["time_contact_coast"]
-            stats["separation_fraction"] = 1.0 - tc / dur if dur > 0 else math.nan
+            if "time_contact_drive" in ev:
+                dur = t1 - t0
+                tc = ev["time_contact_drive"] + ev["time_contact_coast"]
+                stats["separation_fraction"] = 1.0 - tc / dur if dur > 0 else math.nan
         out[name] = stats
     return out
 
 
-def windowed_metrics(result, window=None, per_revolution_of=None, speed_of=None):
+DEFAULT_WINDOWS = 20  # windows of a run, when no window length is given
+
+
+def window_edges(t, window=None, theta=None):
+    """Window edges (s) over the sample times ``t``: one window per revolution of ``theta``
+    (rad) if given, else fixed windows of ``window`` seconds (default: the run in
+    DEFAULT_WINDOWS parts); at least one window."""
+    if theta is not None:
+        rev = np.floor((theta - theta[0]) / (2 * math.pi))
+        edges = np.concatenate([[t[0]], t[np.nonzero(np.diff(rev) > 0)[0] + 1]])
+    else:
+        window = window or (t[-1] - t[0]) / DEFAULT_WINDOWS
+        edges = np.arange(t[0], t[-1] + 1e-12, window)
+    if edges.size < 2:
+        edges = np.array([t[0], t[-1]])
+    return edges
+
+
+def windowed_metrics(result, window=None, per_revolution_of=None, speed_of=None, e_min=None,
+                     masses=None, angle=None):
     """Metrics per window: fixed windows of ``window`` seconds, or one window per revolution
     of the body named ``per_revolution_of`` (from its recorded angle or the DOF state).
 
     Returns {pair: {metric: array}} plus the key ``"_window"`` with t_start, t_end,
     t_mid and, when per revolution or ``speed_of`` names a body, that body's mean speed
     (rad/s) in each window, (theta(t_end) - theta(t_start)) / (t_end - t_start).
+    ``e_min`` and ``masses`` as in :func:`pair_metrics`; ``angle(body)`` returns the angle
+    of a body (rad) at the samples where the result cannot (a file of an older rattle).
     """
     speed_of = speed_of or per_revolution_of
+    angle = angle or (lambda body: _angle(result, body))
     t = result.time
-    if per_revolution_of is not None:
-        theta = _angle(result, per_revolution_of)
-        rev = np.floor((theta - theta[0]) / (2 * math.pi))
-        edges_idx = np.nonzero(np.diff(rev) > 0)[0] + 1
-        edges = np.concatenate([[t[0]], t[edges_idx]])
-    else:
-        window = window or (t[-1] - t[0]) / 20
-        edges = np.arange(t[0], t[-1] + 1e-12, window)
-    if edges.size < 2:
-        edges = np.array([t[0], t[-1]])
-    masses = _masses(result)
+    theta = angle(speed_of) if speed_of is not None else None
+    edges = window_edges(t, window, theta if per_revolution_of is not None else None)
+    masses = _masses(result) if masses is None else masses
     out = {"_window": {"t_start": edges[:-1], "t_end": edges[1:],
                        "t_mid": 0.5 * (edges[:-1] + edges[1:])}}
-    if speed_of is not None:
-        theta = _angle(result, speed_of)
-        th_e = np.interp(edges, t, theta)
-        out["_window"]["speed"] = np.diff(th_e) / np.diff(edges)
+    if theta is not None:
+        out["_window"]["speed"] = np.diff(np.interp(edges, t, theta)) / np.diff(edges)
     for name, ev in result.events.items():
         force = result.signals.get(f"{name}.force")
         contact = result.signals.get(f"{name}.contact")
-        rows = [_window_stats(t, force, contact, ev, a, b, masses[name], impact_threshold(ev))
+        rows = [_window_stats(t, force, contact, ev, a, b, masses[name],
+                              impact_threshold(ev, e_min))
                 for a, b in zip(edges[:-1], edges[1:])]
         out[name] = {k: np.array([r.get(k, math.nan) for r in rows]) for k in rows[0]}
     return out
@@ -167,9 +192,8 @@ def _angle(result, body):
             return result.signals[key]
     lay = getattr(result, "layout", None)
     if lay is None:
-        for key in (f"{body}.theta", f"{body}.phi"):
-            if key in result.states:
-                return result.states[key]
+        if f"{body}.theta" in result.states:
+            return result.states[f"{body}.theta"]
         raise ValueError(f"no angle of body {body!r} in the file (record {body}.theta)")
     bi = lay.body_index[body]
     d = lay.body_dof[bi]
@@ -220,8 +244,6 @@ def onset_ratio(result, pair, drag_torque=None):
 STORED = ("entries", "impacts", "impact_rate", "force_rms", "force_peak",
           "contact_force_peak", "rattle_power", "impact_energy")
 ENGINE_TYPES = ("engine", "crank_engine", "speed_source")
-
-
 ENGINE_NAMES = ("flywheel", "engine", "crank")
 
 
@@ -240,75 +262,90 @@ def engine_body(layout):
     return rotational[0] if rotational else None
 
 
-class _FileView:
-    """The parts of a result file the windowed metrics read, with the run's layout."""
+class _Window:
+    """One window's slice of a result file, in the shape ``_window_stats`` reads."""
 
-    def __init__(self, f, layout, body):
-        self.layout = layout
-        self.time = f["time"][()]
+    def __init__(self, f, pairs, i0, i1):
+        self.time = f["time"][i0:i1]
         self.signals = {}
-        self.states = {}
-        self.events = {}
-        for name, g in f["events"].items():
-            self.events[name] = {k: g[k][()] for k in g}
-            self.events[name].update({k: g.attrs[k] for k in g.attrs})
-            for out in ("force", "contact", "torque"):
-                if f"signals/{name}/{out}" in f:
-                    self.signals[f"{name}.{out}"] = f[f"signals/{name}/{out}"][()]
-            if f"{name}.force" not in self.signals and f"{name}.torque" in self.signals:
-                self.signals[f"{name}.force"] = self.signals[f"{name}.torque"]
-        if body is not None:
-            bi = layout.body_index[body]
-            state = layout.state_names[layout.body_dof[bi]]
-            group, _, leaf = state.rpartition(".")
-            self.signals[f"{body}.theta"] = (layout.body_ratio[bi]
-                                             * f[f"states/{group}/{leaf}"][()])
+        for name in pairs:
+            for out, key in (("force", "force"), ("torque", "force"), ("contact", "contact")):
+                path = f"signals/{name}/{out}"
+                if path in f and f"{name}.{key}" not in self.signals:
+                    self.signals[f"{name}.{key}"] = f[path][i0:i1]
 
 
-def store_windowed(path, layout, window=None, windows=20):
-    """Write the windowed metrics of a finished result file into it, group ``/metrics``:
-    ``/metrics/window/{t_start, t_end, t_mid, engine_speed}`` and
-    ``/metrics/PAIR/METRIC`` (:data:`STORED`), each with ``units`` and ``long_name``.
-    Windows of ``window`` s (default: the run in ``windows`` equal parts); the engine speed
-    is the mean speed of the body an engine block drives. Returns the metrics."""
+def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
+    """Write the windowed metrics of a finished result file (a ``.part`` before its rename)
+    into it, group ``/metrics``: ``/metrics/window/{t_start, t_end, t_mid, engine_speed}``
+    and ``/metrics/PAIR/METRIC`` (:data:`STORED`), each with ``units`` and ``long_name``,
+    for ``windows`` equal windows; the engine speed is the mean speed of
+    :func:`engine_body`. The file is read one window at a time: the memory needed does not
+    grow with the run. Returns {pair: {metric: array}} and ``"_window"``, or None (no pair)."""
     import h5py
 
+    with h5py.File(path, "r+") as f:
+        if "events" not in f or not len(f["events"]) or f["time"].shape[0] < 2:
+            return None
+        t = f["time"][()]
+        edges = window_edges(t, (t[-1] - t[0]) / windows)
+        pairs = {name: {k: g[k][()] for k in g} | dict(g.attrs.items())
+                 for name, g in f["events"].items()}
+        cuts = np.searchsorted(t, edges)
+        rows = {name: [] for name in pairs}
+        for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+            view = _Window(f, pairs, max(cuts[k] - 1, 0), min(cuts[k + 1] + 1, t.size))
+            for name, ev in pairs.items():
+                rows[name].append(_window_stats(
+                    view.time, view.signals.get(f"{name}.force"),
+                    view.signals.get(f"{name}.contact"), ev, a, b, float(ev["m_eq"]),
+                    impact_threshold(ev)))
+        out = {"_window": {"t_start": edges[:-1], "t_end": edges[1:],
+                           "t_mid": 0.5 * (edges[:-1] + edges[1:])}}
+        body = engine_body(layout)
+        if body is not None:
+            bi = layout.body_index[body]
+            group, _, leaf = layout.state_names[layout.body_dof[bi]].rpartition(".")
+            theta = f[f"states/{group}/{leaf}"]
+            # the angle at each edge, from the two samples around it
+            lo = np.clip(cuts - 1, 0, t.size - 2)
+            th = np.array([np.interp(e, t[i:i + 2], layout.body_ratio[bi] * theta[i:i + 2])
+                           for e, i in zip(edges, lo)])
+            out["_window"]["speed"] = np.diff(th) / np.diff(edges)
+        for name, stats in rows.items():
+            out[name] = {k: np.array([r.get(k, math.nan) for r in stats]) for k in stats[0]}
+        _write_windows(f, out, layout, body)
+        return out
+
+
+def _write_windows(f, w, layout, body):
     from ..core.results import udunits
 
-    with h5py.File(path, "r+") as f:
-        if "events" not in f or not len(f["events"]):
-            return None
-        body = engine_body(layout)
-        view = _FileView(f, layout, body)
-        t = view.time
-        if t.size < 2:
-            return None
-        w = windowed_metrics(view, window=window or (t[-1] - t[0]) / windows,
-                             speed_of=body)
-        if "metrics" in f:
-            del f["metrics"]
-        g = f.create_group("metrics")
-        g.attrs["long_name"] = "rattle metrics per time window (rattle.post.metrics)"
-        wg = g.create_group("window")
-        for key, unit, text in (("t_start", "s", "start of the window"),
-                                ("t_end", "s", "end of the window"),
-                                ("t_mid", "s", "middle of the window"),
-                                ("speed", "rad/s", f"mean speed of {body} (the engine)")):
-            if key in w["_window"]:
-                ds = wg.create_dataset("engine_speed" if key == "speed" else key,
-                                       data=w["_window"][key])
-                ds.attrs["units"] = udunits(unit)
-                ds.attrs["long_name"] = text
-                if key == "speed":
-                    ds.attrs["body"] = body
-        angular = {layout.kernels[i].name for i in layout.clearances
-                   if layout.kernels[i].spec.cls.clearance_unit == "rad"}
-        for pair in view.events:
-            units = ANGULAR_METRIC_UNITS if pair in angular else METRIC_UNITS
-            pg = g.create_group(pair)
-            for key in STORED:
-                if key in w[pair]:
-                    ds = pg.create_dataset(key, data=w[pair][key])
-                    ds.attrs["units"] = udunits(units[key])
-                    ds.attrs["long_name"] = f"{key.replace('_', ' ')} of {pair} per window"
-        return w
+    if "metrics" in f:
+        del f["metrics"]
+    g = f.create_group("metrics")
+    g.attrs["long_name"] = "rattle metrics per time window (rattle.post.metrics)"
+    wg = g.create_group("window")
+    for key, unit, text in (("t_start", "s", "start of the window"),
+                            ("t_end", "s", "end of the window"),
+                            ("t_mid", "s", "middle of the window"),
+                            ("speed", "rad/s", f"mean speed of {body} (the engine)")):
+        if key in w["_window"]:
+            ds = wg.create_dataset("engine_speed" if key == "speed" else key,
+                                   data=w["_window"][key])
+            ds.attrs["units"] = udunits(unit)
+            ds.attrs["long_name"] = text
+            if key == "speed":
+                ds.attrs["body"] = body
+    angular = {layout.kernels[i].name for i in layout.clearances
+               if layout.kernels[i].spec.cls.clearance_unit == "rad"}
+    for pair, stats in w.items():
+        if pair == "_window":
+            continue
+        units = ANGULAR_METRIC_UNITS if pair in angular else METRIC_UNITS
+        pg = g.create_group(pair)
+        for key in STORED:
+            if key in stats:
+                ds = pg.create_dataset(key, data=stats[key])
+                ds.attrs["units"] = udunits(units[key])
+                ds.attrs["long_name"] = f"{key.replace('_', ' ')} of {pair} per window"

@@ -22,8 +22,10 @@ report writes into OUTDIR (default ``RESULT_report/``):
 - ``summary.md``            run information, a table of whole-run metrics per pair, links to
   the figures (also printed).
 
-Metrics from a file (:func:`file_metrics`) are those of :mod:`rattle.post.metrics`,
-computed with its helper ``_window_stats`` on the loaded arrays. The equivalent mass of a pair,
+Metrics from a file (:func:`file_metrics`) are those of :mod:`rattle.post.metrics`
+(``pair_metrics``, ``windowed_metrics``) with the masses below; the impact threshold is the
+run's (``solver.impact_energy``) unless ``rattle report --impact-energy`` gives another; a
+file of rattle before contact records (format 2) holds impacts only. The equivalent mass of a pair,
 m_eq = 1 / (R_a^2 / J_a + R_b^2 / J_b), needs the inertia of the degree of freedom at each
 port, reflected to the port's body (bodies joined by rigid couplings or ideal gears move as
 one DOF with M = sum ratio^2 J). It is found, in this order:
@@ -36,7 +38,8 @@ one DOF with M = sum ratio^2 J). It is found, in this order:
 3. ``"single body"``: if the model text cannot be loaded again (a plugin that is not found,
    say), the ``connect`` of the pair from the raw YAML and each port body's own J, ignoring
    rigid merges (the summary says so);
-4. NaN (impact energy and rattle power are then NaN).
+4. NaN (impact energy and rattle power are then NaN, and with a threshold above 0 no entry
+   can be called an impact).
 
 A pair counts as *loaded* when its contact state (``/signals/PAIR/contact``) is nonzero for
 more than 90 % of the samples (else from the located contact times); every pair is plotted,
@@ -52,16 +55,15 @@ import re
 
 import numpy as np
 
-from .metrics import _window_stats, impact_threshold
+from ..core.impacts import is_impact
+from .metrics import ENGINE_NAMES, impact_threshold, pair_metrics, windowed_metrics
 from .orders import order_map
 from ..core.errors import ModelError, RattleError
 
-ENGINE_NAMES = ("flywheel", "engine", "crank")
 VEHICLE_NAMES = ("vehicle", "car", "body")
 LOADED_FRACTION = 0.9
 RPM = 30.0 / math.pi  # rad/s -> rpm
 MIN_REVOLUTIONS = 8  # below this many engine revolutions, the default windows are fixed
-DEFAULT_WINDOWS = 20
 DPI = 120
 SEPARATION_TOLERANCE = 0.05  # gap fraction: located vs sampled, beyond this a note
 MAP_ORDERS = np.arange(1, 17) / 2.0  # 0.5 .. 8: a four-stroke's half orders included
@@ -293,6 +295,19 @@ def _check_body(topo, body, kind, what):
     raise ModelError(f"{what}: no {kind} body {body!r}{hint}", field=what)
 
 
+def _stored_engine(path):
+    """The body whose speed ``rattle run`` stored as the engine speed of its windows
+    (``/metrics/window/engine_speed``, attribute ``body``), or None."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            body = f["metrics/window/engine_speed"].attrs.get("body")
+    except (OSError, KeyError):
+        return None
+    return body.decode() if isinstance(body, bytes) else body
+
+
 def engine_body(topo, name=None):
     """The body whose speed is "engine speed": ``name``, else the first body named like
     flywheel / engine / crank, else the first rotational body (file order)."""
@@ -343,65 +358,21 @@ def loaded_pairs(res):
 # metrics
 # --------------------------------------------------------------------------------------
 
-def _whole_run(res, topo, peaks):
-    """Whole-run metrics per pair, as :func:`rattle.post.metrics.pair_metrics`."""
-    t = res.time
-    t0, t1 = t[0], t[-1]
-    out = {}
-    for name, ev in res.events.items():
-        force = res.signals.get(f"{name}.force")
-        contact = res.signals.get(f"{name}.contact")
-        stats = _window_stats(t, force, contact, ev, t0, t1, topo.masses[name],
-                              impact_threshold(ev))
-        mx, mn = peaks.get(f"{name}.force", (None, None))
-        if mx is not None:
-            stats["force_peak"] = max(abs(mx), abs(mn))
-        dur = t1 - t0
-        if "time_contact_drive" in ev:
-            tc = ev["time_contact_drive"] + ev["time_contact_coast"]
-            stats["separation_fraction"] = 1.0 - tc / dur if dur > 0 else math.nan
-        out[name] = stats
-    return out
+def _whole_run(res, topo, peaks, e_min=None):
+    """Whole-run metrics per pair: :func:`rattle.post.metrics.pair_metrics` with the file's
+    masses and peaks."""
+    return pair_metrics(res, e_min=e_min, masses=topo.masses, peaks=peaks)
 
 
-def window_edges(t, window=None, theta=None):
-    """Window edges (s): one window per revolution of ``theta`` (rad) if given, else fixed
-    windows of ``window`` seconds (default a 20th of the run), as analysis.windowed_metrics."""
-    if theta is not None:
-        rev = np.floor((theta - theta[0]) / (2 * math.pi))
-        edges_idx = np.nonzero(np.diff(rev) > 0)[0] + 1
-        edges = np.concatenate([[t[0]], t[edges_idx]])
-    else:
-        window = window or (t[-1] - t[0]) / DEFAULT_WINDOWS
-        edges = np.arange(t[0], t[-1] + 1e-12, window)
-    if edges.size < 2:
-        edges = np.array([t[0], t[-1]])
-    return edges
-
-
-def _windowed(res, topo, window, per_revolution_of):
-    """Metrics per window, as :func:`rattle.post.metrics.windowed_metrics`."""
-    t = res.time
-    theta = None
+def _windowed(res, topo, window, per_revolution_of, e_min=None):
+    """Metrics per window: :func:`rattle.post.metrics.windowed_metrics` on the file."""
     if per_revolution_of is not None:
         _check_body(topo, per_revolution_of, "rotational", "--per-revolution")
-        theta = body_angle(res, per_revolution_of, topo)
-    edges = window_edges(t, window, theta)
-    out = {"_window": {"t_start": edges[:-1], "t_end": edges[1:],
-                       "t_mid": 0.5 * (edges[:-1] + edges[1:])}}
-    if theta is not None:
-        th_e = np.interp(edges, t, theta)
-        out["_window"]["speed"] = np.diff(th_e) / np.diff(edges)
-    for name, ev in res.events.items():
-        force = res.signals.get(f"{name}.force")
-        contact = res.signals.get(f"{name}.contact")
-        rows = [_window_stats(t, force, contact, ev, a, b, topo.masses[name],
-                              impact_threshold(ev)) for a, b in zip(edges[:-1], edges[1:])]
-        out[name] = {k: np.array([r.get(k, math.nan) for r in rows]) for k in rows[0]}
-    return out
+    return windowed_metrics(res, window, per_revolution_of, e_min=e_min, masses=topo.masses,
+                            angle=lambda body: body_angle(res, body, topo))
 
 
-def file_metrics(res, window=None, per_revolution_of=None, topo=None):
+def file_metrics(res, window=None, per_revolution_of=None, topo=None, e_min=None):
     """Rattle metrics of a loaded result file (:func:`rattle.core.results.load_results`).
 
     With neither ``window`` nor ``per_revolution_of``: whole-run metrics
@@ -414,8 +385,8 @@ def file_metrics(res, window=None, per_revolution_of=None, topo=None):
     peaks, overrides = _h5_extras(res.path)
     topo = topo or file_topology(res, overrides)
     if window is None and per_revolution_of is None:
-        return _whole_run(res, topo, peaks)
-    return _windowed(res, topo, window, per_revolution_of)
+        return _whole_run(res, topo, peaks, e_min)
+    return _windowed(res, topo, window, per_revolution_of, e_min)
 
 
 def window_speed(res, body, topo, t_start, t_end):
@@ -592,8 +563,9 @@ def plot_metrics_vs_speed(wm, speed, how, outdir, model_name, loaded):
     return _save(fig, outdir, "metrics_vs_speed")
 
 
-def plot_impact_velocity(res, outdir, model_name, loaded):
-    """Histograms of |Xdot| (mm/s) at the impacts per pair, drive and coast flank apart."""
+def plot_impact_velocity(res, outdir, model_name, loaded, masses, e_min=None):
+    """Histograms of |Xdot| (mm/s) at the impacts per pair (the entries of at least the
+    impact energy; ``masses`` {pair: m_eq}), drive and coast flank apart."""
     from matplotlib.ticker import MaxNLocator
 
     pairs = list(res.events)
@@ -603,8 +575,10 @@ def plot_impact_velocity(res, outdir, model_name, loaded):
     axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
     for ax, pair in zip(axes, pairs):
         ev = res.events[pair]
-        v = np.abs(ev["velocity"]) * 1e3
-        fl = ev["flank"]
+        impact = is_impact(ev["velocity"], masses.get(pair, math.nan),
+                           impact_threshold(ev, e_min))
+        v = np.abs(ev["velocity"][impact]) * 1e3
+        fl = ev["flank"][impact]
         if v.size == 0:
             ax.text(0.5, 0.5, "no impacts", ha="center", va="center", transform=ax.transAxes)
         else:
@@ -875,7 +849,7 @@ def summary_markdown(res, ctx):
 # the report and the command
 # --------------------------------------------------------------------------------------
 
-def _windows_for_report(res, topo, engine, window, per_revolution):
+def _windows_for_report(res, topo, engine, window, per_revolution, e_min=None):
     """Windowed metrics for the metrics-vs-speed figure, the engine speed in each window,
     and a description. Default: per engine revolution if the run covers at least
     MIN_REVOLUTIONS of them, else 20 fixed windows."""
@@ -884,7 +858,7 @@ def _windows_for_report(res, topo, engine, window, per_revolution):
         revs = abs(theta[-1] - theta[0]) / (2 * math.pi)
         if revs >= MIN_REVOLUTIONS:
             per_revolution = engine
-    wm = _windowed(res, topo, window, per_revolution)
+    wm = _windowed(res, topo, window, per_revolution, e_min)
     ws = wm["_window"]
     if per_revolution is not None:
         how = f"one per revolution of {per_revolution}"
@@ -894,9 +868,9 @@ def _windows_for_report(res, topo, engine, window, per_revolution):
     return wm, speed, how
 
 
-def make_report(path, outdir=None, window=None, per_revolution=None, engine=None):
+def make_report(path, outdir=None, window=None, per_revolution=None, engine=None, e_min=None):
     """Write the figures and ``summary.md`` of a result file; return the summary text and
-    {figure key: path}."""
+    {figure key: path}. ``e_min`` (J): the impact-energy threshold instead of the run's."""
     from ..core.results import load_results
 
     path = Path(path)
@@ -913,6 +887,9 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
     outdir.mkdir(parents=True, exist_ok=True)
     peaks, overrides = _h5_extras(path)
     topo = file_topology(res, overrides)
+    stored = _stored_engine(path)  # the run's choice: an engine block's body
+    if engine is None and topo.kinds.get(stored) == "rotational":
+        engine = stored
     eng = engine_body(topo, engine)
     veh = vehicle_body(res, topo)
     name = res.attrs.get("model_name", path.stem)
@@ -923,14 +900,15 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
         figures["vehicle_speed"] = plot_vehicle_speed(res, veh, topo, outdir, name)
     ctx = {"topo": topo, "overrides": overrides, "engine": eng, "vehicle": veh,
            "engine_speed": body_speed(res, eng, topo), "fractions": fractions,
-           "loaded": loaded, "metrics": _whole_run(res, topo, peaks), "figures": figures,
+           "loaded": loaded, "metrics": _whole_run(res, topo, peaks, e_min), "figures": figures,
            "vehicle_speed": body_speed(res, veh, topo) if veh else None}
     if res.events:
         figures["rattle_force"] = plot_rattle_force(res, fractions, loaded, outdir, name)
-        wm, speed, how = _windows_for_report(res, topo, eng, window, per_revolution)
+        wm, speed, how = _windows_for_report(res, topo, eng, window, per_revolution, e_min)
         figures["metrics_vs_speed"] = plot_metrics_vs_speed(wm, speed, how, outdir, name,
                                                             loaded)
-        figures["impact_velocity"] = plot_impact_velocity(res, outdir, name, loaded)
+        figures["impact_velocity"] = plot_impact_velocity(res, outdir, name, loaded,
+                                                          topo.masses, e_min)
         ctx.update(how=how, n_windows=len(speed))
     else:
         ctx.update(how="none (no backlash pairs)", n_windows=0)

@@ -260,10 +260,9 @@ class Archive:
             ds.attrs["unit"] = series["units"].get(sig, "")
         for pair, ev in series["events"].items():
             eg = g.require_group("events").require_group(pair)
-            for k, unit in (("time", "s"), ("flank", "1"), ("velocity", "m/s"),
-                            ("exit_time", "s"), ("exit_velocity", "m/s"), ("peak_force", "N")):
-                if k in ev:
-                    eg.create_dataset(k, data=ev[k]).attrs["unit"] = unit
+            units = series.get("event_units", {}).get(pair, {})
+            for k, arr in ev.items():
+                eg.create_dataset(k, data=arr).attrs["unit"] = units.get(k, "")
 
     def drop_orphan_series(self):
         """Delete /runs groups of runs that have no summary row (killed mid-write)."""

@@ -111,7 +111,22 @@ def _series(result, which):
         "events": {p: {k: ev[k] for k in ("time", "flank", "velocity", "exit_time",
                                            "exit_velocity", "peak_force")}
                    for p, ev in result.events.items()},
+        "event_units": _event_units(result.layout),
     }
+
+
+def _event_units(layout):
+    """{pair: {record column: unit}}: Xdot in m/s (rad/s for an angular clearance), the
+    peak force in the unit of the block's first output (N, N m)."""
+    out = {}
+    for i in layout.clearances:
+        kb = layout.kernels[i]
+        cls = kb.spec.cls
+        xdot = f"{cls.clearance_unit}/s"
+        force = cls.outputs[0].unit if cls.outputs else ""
+        out[kb.name] = {"time": "s", "flank": "1", "velocity": xdot, "exit_time": "s",
+                        "exit_velocity": xdot, "peak_force": force}
+    return out
 
 
 def run_one(task):

@@ -69,8 +69,7 @@ CL_REGION, CL_T_REGION, CL_X, CL_V, CL_T_IN, CL_V_IN = 0, 1, 2, 3, 4, 5
 CL_F_MAX, CL_T_MAX, CL_F_BEFORE, CL_T_BEFORE, CL_F_AFTER, CL_T_AFTER, CL_F_LAST, CL_T_LAST = (
     6, 7, 8, 9, 10, 11, 12, 13)
 NCLC = 14
-# per-clearance stats cls (float64, NCL x 4): entries_pos, entries_neg, t_contact_pos,
-# t_contact_neg
+# per-clearance stats cls (float64, NCL x 2): time in contact on the drive and coast flank
 # contact records ev (float64, NEV_BUF x NEVC), one row per contact, written at its exit
 EV_T_IN, EV_V_IN, EV_T_OUT, EV_V_OUT, EV_F_PEAK, EV_FLANK = 0, 1, 2, 3, 4, 5
 NEVC = 6
@@ -190,13 +189,15 @@ def _peak_force(i, cl):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def init_clearances(clearances, t, y, p, W, ix, cl, cfg, wc):
     """Regions of every clearance element at the initial state; a contact closed there is
-    recorded from t with an unknown entry velocity (NaN)."""
+    recorded from t with an unknown entry velocity (NaN). The contacts still closed when a
+    run stops are recorded by the caller (exit time NaN), from ``cl`` and ``_peak_force``."""
     Xc = wc[WC_XC]
     Vc = wc[WC_VC]
     Hc = wc[WC_HC]
     clearances(t, y, p, W, ix, Xc, Vc, Hc)
     for i in range(ix[IX_NCL]):
-        cl[i, CL_REGION] = _region(Xc[i], Hc[i])
+        # an element without backlash (H = 0) has no gap: no region, no contact records
+        cl[i, CL_REGION] = _region(Xc[i], Hc[i]) if Hc[i] > 0.0 else 0.0
         cl[i, CL_T_REGION] = t
         cl[i, CL_X] = Xc[i]
         cl[i, CL_V] = Vc[i]
@@ -208,9 +209,9 @@ def _close_region(i, t_event, cl, cls):
     """Book the time spent in the region that ends at t_event."""
     region = cl[i, CL_REGION]
     if region > 0.0:
-        cls[i, 2] += t_event - cl[i, CL_T_REGION]
+        cls[i, 0] += t_event - cl[i, CL_T_REGION]
     elif region < 0.0:
-        cls[i, 3] += t_event - cl[i, CL_T_REGION]
+        cls[i, 1] += t_event - cl[i, CL_T_REGION]
     cl[i, CL_T_REGION] = t_event
 
 
@@ -235,10 +236,6 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev, ev_pair):
         return
     cl[i, CL_REGION] = flank
     _open_contact(i, t_ev, v_ev, cl)
-    if flank > 0.0:
-        cls[i, 0] += 1.0
-    else:
-        cls[i, 1] += 1.0
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -321,23 +318,6 @@ def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytm
     return dense_ready
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _record_open_contacts(ncl, cl, istat, ev, ev_pair):
-    """At the end of the run: a record of each contact still closed (exit time NaN)."""
-    for i in range(ncl):
-        if cl[i, CL_REGION] == 0.0:
-            continue
-        n = istat[ST_NEV]
-        ev[n, EV_T_IN] = cl[i, CL_T_IN]
-        ev[n, EV_V_IN] = cl[i, CL_V_IN]
-        ev[n, EV_T_OUT] = math.nan
-        ev[n, EV_V_OUT] = math.nan
-        ev[n, EV_F_PEAK] = _peak_force(i, cl)
-        ev[n, EV_FLANK] = cl[i, CL_REGION]
-        ev_pair[n] = i
-        istat[ST_NEV] = n + 1
-
-
 @njit(cache=True, error_model="numpy", _nrt=False, nogil=True)
 def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc, D,
             out_t, out_y, out_sig, rec_idx,
@@ -403,7 +383,6 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     while True:
         if t >= t_end - t_eps:
             status = STATUS_DONE
-            _record_open_contacts(ncl, cl, istat, ev, ev_pair)
             break
         if istat[ST_STEPS] + istat[ST_REJECTED] >= budget:
             status = STATUS_YIELD
@@ -412,7 +391,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         if room < int(min(h, hmax) / dt) + 2:
             status = STATUS_BUFFER
             break
-        if nevbuf - istat[ST_NEV] < 3 * ncl + 1:  # a step's records and the open ones
+        if nevbuf - istat[ST_NEV] < 2 * ncl + 1:
             status = STATUS_EVENTS_FULL
             break
         if h > hmax:

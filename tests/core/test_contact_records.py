@@ -59,8 +59,7 @@ def test_every_entry_and_exit_at_the_closed_form_times(bounce):
     want = closed_form(V, 0.01)
     assert len(want) >= 4
     # the last contact may still be closed at the end (exit time NaN); the others are whole
-    n = len(ev["time"])
-    assert n == len(want) or (n == len(want) + 1 and ev["time"][-1] > 0.01)
+    assert len(ev["time"]) == len(want)
     for k, (t_in, v_in, t_out, v_out, flank) in enumerate(want):
         assert ev["flank"][k] == flank
         assert ev["time"][k] == pytest.approx(t_in, rel=1e-7)
@@ -79,8 +78,8 @@ def test_peak_force_of_each_contact(bounce):
     ev = res.events["mesh"]
     whole = np.isfinite(ev["exit_time"])
     assert whole.sum() >= 3
-    np.testing.assert_allclose(ev["peak_force"][whole], V * math.sqrt(K * M_EQ), rtol=1e-6)
-    # at the default tolerance (fewer steps per contact) the parabola keeps it to 1e-4
+    np.testing.assert_allclose(ev["peak_force"][whole], V * math.sqrt(K * M_EQ), rtol=2e-7)
+    # at the default tolerance (fewer steps per contact) the parabola keeps it to 6e-5
     default = run_text(BOUNCE.replace("@omega@", repr(-V / RB)).replace("rtol: 1e-10", ""))
     ev = default.events["mesh"]
     whole = np.isfinite(ev["exit_time"])
@@ -161,5 +160,59 @@ def test_rattle_run_stores_the_windowed_metrics(tmp_path):
                 np.testing.assert_allclose(g[pair][key][()], want[key], rtol=1e-12)
             assert g[pair]["impacts"][()].sum() == back.events[pair]["impacts_drive"] + \
                 back.events[pair]["impacts_coast"]
-        speed = g["window/engine_speed"][()]
-        assert np.all(np.isfinite(speed)) and np.all(speed > 0)
+        # the mean speed of the flywheel (the demo's engine body) over each window
+        assert g["window/engine_speed"].attrs["body"] == "flywheel"
+        theta = back.states["flywheel.theta"]
+        want = np.diff(np.interp(np.r_[t_start, t_end[-1]], back.time, theta)) / (t_end - t_start)
+        np.testing.assert_allclose(g["window/engine_speed"][()], want, rtol=1e-12)
+
+
+def test_a_report_of_a_run_that_starts_in_contact(tmp_path):
+    """A contact closed at the start has no entry velocity (NaN): the report's histogram of
+    impact velocities takes the impacts only."""
+    pytest.importorskip("matplotlib")
+    from rattle.post.report import make_report
+
+    theta = -(B / 2 + 1e-6) / RB
+    text = BOUNCE.replace("{gear: {omega: @omega@}}",
+                          f"{{gear: {{theta: {theta!r}, omega: {0.05 / RB!r}}}}}")
+    path = tmp_path / "start.h5"
+    run_text(text, out=path)
+    summary, figures = make_report(path, tmp_path / "rep")
+    assert figures["impact_velocity"].stat().st_size > 0
+    assert "mesh" in summary
+
+
+def test_a_mesh_without_backlash_has_no_contact_records():
+    """b = 0: no gap, so no entries or exits, and no time booked on a flank, though the
+    mesh force changes sign."""
+    text = (BOUNCE.replace(f"backlash: {B}", "backlash: 0")
+            .replace("{gear: {omega: @omega@}}", f"{{gear: {{omega: {0.05 / RB!r}}}}}"))
+    res = run_text(text)
+    ev = res.events["mesh"]
+    assert len(ev["time"]) == 0
+    assert ev["time_contact_drive"] == ev["time_contact_coast"] == 0.0
+    F = res.signals["mesh.force"]
+    assert F.max() > 0 > F.min()
+
+
+def test_a_file_of_the_format_before_contact_records(tmp_path):
+    """rattle-result/2 held impacts only (time, flank, velocity): all its events count as
+    impacts, and there is no contact peak force."""
+    import h5py
+
+    omega = -0.05 / RB
+    path = tmp_path / "old.h5"
+    run_text(BOUNCE.replace("@omega@", repr(omega)), out=path)
+    with h5py.File(path, "r+") as f:
+        f.attrs["format"] = "rattle-result/2"
+        g = f["events/mesh"]
+        for name in ("exit_time", "exit_velocity", "peak_force"):
+            del g[name]
+        for name in ("impact_energy_threshold", "entries_drive", "entries_coast"):
+            del g.attrs[name]
+    old = pair_metrics(load(path), e_min=None)["mesh"]
+    assert old["impacts"] == old["entries"] > 0
+    assert math.isnan(old["contact_force_peak"])
+    # a threshold given by the caller applies all the same
+    assert pair_metrics(load(path), e_min=1.0)["mesh"]["impacts"] == 0

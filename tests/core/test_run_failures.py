@@ -197,8 +197,10 @@ def test_ctrl_c_says_where_the_samples_are(tmp_path):
     r = _check_readable_part(part)
     assert r.attrs["status"] == f"interrupted at t = {r.time[-1]:.6g} s"  # all it computed
     for pair, ev in r.events.items():  # the counters count what the file holds
+        # the counts come from the records in memory, the datasets from the writer thread:
+        # every record reached the file
         n_file = int(np.isfinite(ev["velocity"]).sum())  # the records that are entries
-        assert ev["entries_drive"] + ev["entries_coast"] >= n_file - 1, pair
+        assert ev["entries_drive"] + ev["entries_coast"] == n_file, pair
 
 
 # ---- class 4: a plugin kernel numba cannot compile ------------------------------------
