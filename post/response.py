@@ -1,9 +1,11 @@
 """Steady-state forced response to the engine orders and the rattle onset of each idle gear
 (``rattle response``; docs/physics.md section 14).
 
-Excitation. The model's one ``engine`` block gives, at the crank speed omega_e, the pulsating
-torque T_p = sum_k A_k(omega_e) cos(o_k theta_e + phi_k) (blocks/engine.py: ``orders`` are
-per crank revolution, 2, 4, 6 for a four-stroke four-cylinder; A_k from ``amplitudes`` or
+Excitation. The model's ``engine`` blocks on one body (:func:`engine_blocks`; their
+harmonics add order by order; ``engine=NAME`` takes one alone; a ``crank_engine`` has no
+order law and is refused) give, at the crank speed omega_e, the pulsating torque
+T_p = sum_k A_k(omega_e) cos(o_k theta_e + phi_k) (blocks/engine.py: ``orders`` are per
+crank revolution, 2, 4, 6 for a four-stroke four-cylinder; A_k from ``amplitudes`` or
 the ``amplitude_table``, times the throttle when ``harmonic_load: throttle``). Order o_k
 excites at Omega_k = o_k omega_e (rad/s). Its complex amplitude U_k = A_k e^(i phi_k) is
 read from the engine's own compiled law (``engine_torque``) at that speed and throttle, by
@@ -27,8 +29,9 @@ with ``rattle modes`` and ``rattle campbell``):
   1e-3 b/2 inside its contact (the slope of a closed mesh does not depend on how far).
 
 The Jacobian A of the compiled rhs (post/modes.py, central differences) is taken with the
-engine's harmonics set to zero (the model is reloaded with ``amplitudes: 0``,
-``amplitude_table: null``), so that A holds the engine's mean-torque slope but not the
+engines' harmonics set to zero and every mesh's tooth-passing variation off (the model is
+reloaded by post.modes.linear_model with ``amplitudes: 0``, ``amplitude_table: null``,
+``stiffness_harmonics`` and ``te_amplitude`` zeroed), so that A holds the engine's mean-torque slope but not the
 crank-angle derivative of the excitation. The input enters the engine body's DOF as
 B = ratio / M (a torque on the body). Per order, X = (i Omega I - A)^-1 B U_k; rigid-body
 modes are no obstacle at Omega > 0.
