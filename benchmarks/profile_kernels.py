@@ -1,8 +1,11 @@
 """Time each block kernel of a model in isolation (ns per call), at the initial state.
 
-Run: ``python benchmarks/profile_kernels.py [MODEL]`` (default: the reference model).
-A kernel far slower than its peers usually has a numba performance trap (see README:
-``error_model="numpy"``; branchy stores).
+Run: ``python benchmarks/profile_kernels.py [MODEL] [REPEATS]`` (default: the reference
+model, 5 repeats). Each kernel is the one the block runs for its parameter values
+(``kernels_for``: a gear mesh with a stiffness variation runs ``varying_mesh_kernel``); its
+time is the best of REPEATS loops of 200000 calls, so that other work on the machine inflates
+it less. A kernel far slower than its peers usually has a numba performance trap (see
+README: ``error_model="numpy"``; branchy stores).
 """
 import sys
 import time
@@ -31,6 +34,7 @@ def make_loop(kernel):
 
 def main():
     path = sys.argv[1] if len(sys.argv) > 1 else builtin("reference")
+    repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 5
     lay, mod = prepare(load_model(path))
     s = initial_state(lay)
     p = lay.p.copy()
@@ -41,7 +45,7 @@ def main():
     rows = []
     loops = {}
     for kb in lay.kernels:
-        k = materialize(kb.spec.cls.kernel)
+        k = materialize(kb.spec.cls.kernels_for(kb.spec.values)[0])
         if k not in loops:
             loops[k] = make_loop(k)
         args = (0.0, s, p, ds, p, W.copy(), np.array(kb.ports, dtype=np.int64), kb.p_off,
@@ -51,9 +55,12 @@ def main():
         args = (args[0], args[1], args[2], args[3], args[5], *args[6:])
         loops[k](10, *args)
         n = 200000
-        t0 = time.perf_counter()
-        loops[k](n, *args)
-        rows.append((kb.name, kb.spec.cls.name, (time.perf_counter() - t0) / n * 1e9))
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            loops[k](n, *args)
+            best = min(best, time.perf_counter() - t0)
+        rows.append((kb.name, kb.spec.cls.name, best / n * 1e9))
     for name, typ, ns in sorted(rows, key=lambda r: -r[2]):
         print(f"{name:<14} {typ:<16} {ns:8.1f} ns")
     print(f"sum {sum(r[2] for r in rows):.0f} ns per rhs (kernels only)")

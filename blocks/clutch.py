@@ -32,7 +32,7 @@ import numpy as np
 
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal, State
 from ..core.jit import jit
-from .damper import elastoplastic_alpha
+from .damper import elastoplastic_step
 from .sources import interp_table, parse_table
 
 # packed layout: header, then an optional kinetic-friction table (n speeds, n values);
@@ -61,11 +61,8 @@ def friction_clutch_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     T_s = p[P_MU_S] * Fn * p[P_R] * p[P_N]  # static capacity
     z_max = p[P_ZMAX]
     k = T_s / z_max  # bristle stiffness, proportional to the clamp force
-    z = x[0]
     z_ss = z_max * friction_coefficient(w, p) / p[P_MU_S]
-    al = elastoplastic_alpha(z, w, z_ss, p[P_BETA])
-    sgn = 1.0 if w > 0.0 else -1.0
-    dx[0] = w * (1.0 - al * sgn * z / z_ss)
+    dx[0], al, Tz, Vz, diss_z = elastoplastic_step(x[0], w, z_ss, k, p[P_BETA])
     # damping of the stuck mode at a fixed ratio: c = 2 zeta sqrt(k J_eq) of the two DOFs
     Ja = p[p.shape[0] - 2]
     Jb = p[p.shape[0] - 1]
@@ -74,7 +71,7 @@ def friction_clutch_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     else:
         J_eq = Ja + Jb  # one side fixed: the other side's inertia
     c = 2.0 * p[P_ZETA] * math.sqrt(k * J_eq)
-    T = k * z + c * (1.0 - al) * w  # the damping fades out as the contact slides
+    T = Tz + c * (1.0 - al) * w  # the damping fades out as the contact slides
     tau[a] -= T
     tau[b] += T
     y[0] = T
@@ -82,10 +79,10 @@ def friction_clutch_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     y[2] = 1.0 if (al == 0.0 and Fn > 0.0) else 0.0
     y[3] = T_s
     y[4] = Fn
-    y[5] = z
-    diss = k * al * abs(w) * z * z / z_ss + c * (1.0 - al) * w * w
+    y[5] = x[0]
+    diss = diss_z + c * (1.0 - al) * w * w
     y[6] = diss
-    e[0] = 0.5 * k * z * z
+    e[0] = Vz
     e[1] = diss  # T w - d/dt(k z^2 / 2) at constant F_n
     e[2] = 0.0
 

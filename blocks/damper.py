@@ -116,6 +116,22 @@ def elastoplastic_alpha(z, phidot, z_ss, beta):
 
 
 @jit
+def elastoplastic_step(z, w, z_ss, k, beta):
+    """The elasto-plastic bristle (Dupont et al. 2002) of the clutch damper, the DMF arc
+    springs and the friction clutch: (dz/dt, alpha, T_f, stored, dissipated) at deflection
+    z (rad), relative speed w (rad/s), sliding deflection z_ss (rad), bristle stiffness k
+    (N m/rad) and breakaway ratio beta = z_ba / z_ss (1):
+
+        dz/dt = w (1 - alpha(z, w) sign(w) z / z_ss)     (rad/s)
+        T_f = k z (N m),  stored k z^2 / 2 (J),
+        dissipated k z (w - dz/dt) = k alpha |w| z^2 / z_ss >= 0 (W)
+    """
+    al = elastoplastic_alpha(z, w, z_ss, beta)
+    dz = w * (1.0 - al * z / z_ss * (1.0 if w > 0.0 else -1.0))
+    return dz, al, k * z, 0.5 * k * z * z, k * al * abs(w) * z * z / z_ss
+
+
+@jit
 def clutch_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     b = ports[1]
@@ -135,14 +151,9 @@ def clutch_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
         diss = Tf * phidot  # no friction state: all friction power is dissipated
     else:
         kh = p[P_KH]
-        z = x[0]
-        z_ss = Th / kh  # sliding bristle deflection of the active stage
-        al = elastoplastic_alpha(z, phidot, z_ss, p[P_BETA])
-        dx[0] = phidot * (1.0 - al * z / z_ss * (1.0 if phidot > 0.0 else -1.0))
-        Tf = kh * z
-        stored = V + 0.5 * kh * z * z
-        # kh z (phidot - dz/dt): the power into the bristle not stored in it
-        diss = kh * al * abs(phidot) * z * z / z_ss
+        # sliding bristle deflection of the active stage: Th / kh
+        dx[0], _, Tf, Vz, diss = elastoplastic_step(x[0], phidot, Th / kh, kh, p[P_BETA])
+        stored = V + Vz
     T = Ts + Tf + Tc
     tau[a] -= T
     tau[b] += T

@@ -13,7 +13,7 @@ what the lumped form leaves out). T_0 is the speed-independent basic friction.
 The spring characteristic and the stage bookkeeping are those of the clutch damper
 (:func:`rattle.blocks.damper.characteristic`, its packed table follows this block's header);
 the friction is the damper's elasto-plastic element (:func:`~rattle.blocks.damper.
-elastoplastic_alpha`) with a sliding level that changes with omega_p. One bristle stiffness
+elastoplastic_step`) with a sliding level that changes with omega_p. One bristle stiffness
 k_stick serves every speed, so the stored bristle energy k_stick z^2 / 2 depends on z alone
 and the ledger stays exact while omega_p changes.
 """
@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.block import Block, Flange, Output, Param, ParamError, State
 from ..core.jit import jit
-from .damper import ClutchDamper, characteristic, elastoplastic_alpha
+from .damper import ClutchDamper, characteristic, elastoplastic_step
 
 COUPLINGS = ("arc_springs", "locked")
 
@@ -49,14 +49,9 @@ def arc_spring_damper_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     diss = 0.0
     if p[P_FRICTION] > 0.0:
         kh = p[P_KH]
-        z = x[0]
-        z_ss = level / kh  # sliding bristle deflection at this primary speed
-        al = elastoplastic_alpha(z, phidot, z_ss, p[P_BETA])
-        dx[0] = phidot * (1.0 - al * z / z_ss * (1.0 if phidot > 0.0 else -1.0))
-        Tf = kh * z
-        stored = V + 0.5 * kh * z * z
-        # kh z (phidot - dz/dt): the power into the bristle that it does not store
-        diss = kh * al * abs(phidot) * z * z / z_ss
+        # sliding bristle deflection at this primary speed: level / kh
+        dx[0], _, Tf, Vz, diss = elastoplastic_step(x[0], phidot, level / kh, kh, p[P_BETA])
+        stored = V + Vz
     T = Ts + Tf
     tau[a] -= T
     tau[b] += T
