@@ -193,7 +193,5 @@ class FrictionClutch(Block):
         w = float(omega[0] - omega[1])
         if w == 0.0:
             return [0.0]
-        xs = values.get("_x")
-        mu = values["mu_k"] if xs is None else float(np.interp(abs(w), xs, values["_y"]))
-        mu += (values["mu_s"] - mu) * math.exp(-(w / values["v_s"]) ** 2)
+        mu = friction_coefficient(w, cls.pack(values))  # the kernel's mu(w)
         return [math.copysign(values["z_max"] * mu / values["mu_s"], w)]

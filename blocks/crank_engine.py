@@ -7,7 +7,8 @@ import numpy as np
 
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal
 from ..core.jit import jit
-from .crank_kinematics import closed_cycle_pressure, indicated_work
+from .crank_kinematics import closed_cycle_pressure, indicated_work, slider_crank
+from .engine import throttle_fraction
 from .sources import interp_table, parse_table
 
 FOUR_PI = 4.0 * math.pi
@@ -16,18 +17,6 @@ FOUR_PI = 4.0 * math.pi
 (C_Z, C_AREA, C_R, C_L, C_MREC, C_PCC, C_F0, C_FP, C_F1, C_F2, C_WS, C_TI0, C_PPEAK, C_VD,
  C_NT, C_NF) = range(16)
 C_HEAD = 16
-
-
-@jit
-def slider_crank(x, r, l):
-    """(s'(x), s''(x)) of the piston travel s from TDC, exact slider-crank (m/rad, m/rad^2)."""
-    lam = r / l
-    sx = math.sin(x)
-    cx = math.cos(x)
-    D = math.sqrt(1.0 - lam * lam * sx * sx)
-    ds = r * sx * (1.0 + lam * cx / D)
-    dds = r * (cx + lam * (math.cos(2.0 * x) / D + lam * lam * sx * sx * cx * cx / (D * D * D)))
-    return ds, dds
 
 
 @jit
@@ -46,10 +35,12 @@ def friction_torque(omega, load, p):
 
 @jit
 def pressure_load(omega, throttle, p):
-    """load = throttle * s(omega): the factor on the absolute pressure table. Without a
+    """load = throttle * s(omega), the throttle clamped to [0, 1]: the factor on the absolute
+    pressure table (a negative one would be a negative absolute pressure). Without a
     full-load curve s = 1; with one, s makes the mean brake torque at throttle 1 equal
     T_full(omega): s = (T_full + c f(omega)) / (T_i0 - c f_p p_peak ramp), c = z V_d / (4 pi),
     f = (f0 + f1 v_p + f2 v_p^2) ramp (the load-free part of the friction)."""
+    throttle = throttle_fraction(throttle)  # [0, 1]: no negative absolute pressure
     K = int(p[C_NF])
     if K == 0:
         return throttle
@@ -126,7 +117,7 @@ class CrankEngine(Block):
         "    v_p = stroke |omega| / pi (mean piston speed), p_peak = max p_tab\n"
         "T_e = T_gas + T_inertia - T_friction on the flange\n"
         "load = throttle (no full_load), or throttle * s(omega) with s chosen so that the\n"
-        "    cycle mean at throttle 1 is full_load(omega)\n"
+        "    cycle mean at throttle 1 is full_load(omega); throttle clamped to [0, 1]\n"
         "cycle mean: T_mean = load z W / (4 pi) - T_friction,  W = closed integral p_tab dV\n"
         "p_tab: pressure_table, or a default closed-cycle curve (polytropic compression and\n"
         "    expansion with exponent n_poly, Wiebe burn, valves at the dead centres) whose\n"
@@ -136,7 +127,8 @@ class CrankEngine(Block):
     ports = (Flange("flange", "crankshaft / flywheel body (its J holds crank, flywheel and "
                     "the rotating con-rod masses)"),)
     inputs = (Signal("throttle", "1", "load: factor on the absolute cylinder pressure (an SI "
-                     "engine's pressure scales with the manifold pressure; 1 = full load)",
+                     "engine's pressure scales with the manifold pressure; 1 = full load, 0 = none; "
+                     "clamped to [0, 1])",
                      default=1.0),)
     params = (
         Param("cylinders", "1", "number of cylinders z (four-stroke)", default=4, low=1,

@@ -1,5 +1,7 @@
-"""Slider-crank kinematics, cylinder pressure work and a default pressure curve (pure Python,
-numpy), for the ``crank_engine`` block and its tests (docs/physics.md section 13).
+"""Slider-crank kinematics, cylinder pressure work and a default pressure curve (numpy), for
+the ``crank_engine`` block and its tests (docs/physics.md section 13). The derivatives s', s''
+are one function, :func:`slider_crank`: the kernel's (compiled, scalar) and the array
+helpers' (:func:`piston_velocity_ratio`, :func:`piston_acceleration_ratio`, plain numpy).
 
 Angles: ``x`` is a cylinder's crank angle from its top dead centre (rad); ``phi`` its cycle
 angle over the four-stroke cycle, 0 = firing TDC, 0..4 pi (expansion, exhaust, intake,
@@ -8,6 +10,8 @@ compression). r crank radius, l con-rod length, lambda = r / l (all SI).
 import math
 
 import numpy as np
+
+from ..core.jit import jit
 
 FOUR_PI = 4.0 * math.pi
 
@@ -18,25 +22,42 @@ def piston_position(x, r, l):
     return r * (1.0 - np.cos(x)) + l * (1.0 - np.sqrt(1.0 - (lam * np.sin(x)) ** 2))
 
 
+def _slider_crank(x, r, l):
+    """(s'(x), s''(x)) of the piston travel s from TDC, exact slider-crank; x a crank angle
+    (rad, a float or an array), r crank radius and l con-rod length (m); D = sqrt(1 -
+    lambda^2 sin^2 x), lambda = r / l:
+
+        s'(x)  = ds/dx = r sin x (1 + lambda cos x / D)                              (m/rad)
+        s''(x) = r [cos x + lambda (cos 2x / D + lambda^2 sin^2 x cos^2 x / D^3)]  (m/rad^2)
+    """
+    lam = r / l
+    sx = np.sin(x)
+    cx = np.cos(x)
+    D = np.sqrt(1.0 - lam * lam * sx * sx)
+    ds = r * sx * (1.0 + lam * cx / D)
+    dds = r * (cx + lam * (np.cos(2.0 * x) / D + lam * lam * sx * sx * cx * cx / (D * D * D)))
+    return ds, dds
+
+
+#: the compiled scalar form of :func:`_slider_crank` that the crank_engine kernel calls
+slider_crank = jit(_slider_crank)
+
+
 def piston_velocity_ratio(x, r, l):
     """s'(x) = ds/dx = r sin x (1 + lambda cos x / D), D = sqrt(1 - lambda^2 sin^2 x), m/rad."""
-    lam = r / l
-    D = np.sqrt(1.0 - (lam * np.sin(x)) ** 2)
-    return r * np.sin(x) * (1.0 + lam * np.cos(x) / D)
+    return _slider_crank(x, r, l)[0]
 
 
 def piston_acceleration_ratio(x, r, l):
     """s''(x) = r [cos x + lambda (cos 2x / D + lambda^2 sin^2 x cos^2 x / D^3)], m/rad^2."""
-    lam = r / l
-    s, c = np.sin(x), np.cos(x)
-    D = np.sqrt(1.0 - (lam * s) ** 2)
-    return r * (c + lam * (np.cos(2.0 * x) / D + lam * lam * s * s * c * c / D**3))
+    return _slider_crank(x, r, l)[1]
 
 
 def inertia_torque(x, omega, m_rec, r, l):
     """Torque on the crank of one reciprocating mass at constant crank speed, N m:
     T = -m_rec s'(x) s''(x) omega^2 (the d/dt of its kinetic energy 1/2 m s'^2 omega^2)."""
-    return -m_rec * piston_velocity_ratio(x, r, l) * piston_acceleration_ratio(x, r, l) * omega**2
+    ds, dds = _slider_crank(x, r, l)
+    return -m_rec * ds * dds * omega**2
 
 
 def cylinder_volume(x, bore, r, l, compression_ratio):

@@ -39,10 +39,18 @@ def bracket(xq, p, start, n):
 
 
 @jit
+def throttle_fraction(u):
+    """The throttle input u clamped to [0, 1] (1): shut at 0, full load at 1; a signal that
+    undershoots or overshoots gives neither a pulling engine nor more than full load."""
+    return min(max(u, 0.0), 1.0)
+
+
+@jit
 def engine_torque(t, theta_e, omega_e, throttle, p):
     """Mean and pulsating engine torque (T_m, T_p) in N m, seed eq. 1-3 corrected.
 
-    T_m = throttle * T_full(omega_e), T_full = torque (constant) or a table of omega_e.
+    T_m = throttle * T_full(omega_e), T_full = torque (constant) or a table of omega_e,
+    the throttle clamped to [0, 1] (throttle_fraction).
     crank_angle phasing:  T_p = sum_k A_k cos(order_k theta_e + phi_k)
     time phasing (seed):  T_p = sum_k A_k cos(n_k omega_p t + phi_k),
                           n_k = order_k / (z/2), omega_p = (z/2) omega_ref.
@@ -60,6 +68,7 @@ def engine_torque(t, theta_e, omega_e, throttle, p):
         T_full = p[E_TORQUE]
     else:
         T_full = interp_table(omega_e, p, o_full, K)
+    throttle = throttle_fraction(throttle)
     T_m = throttle * T_full
     scale = throttle if int(p[E_HLOAD]) == 1 else 1.0
     lo = 0
@@ -130,7 +139,8 @@ class Engine(Block):
     summary = "Engine torque: mean torque plus firing harmonics by crank angle (seed eq. 1-3)."
     equation = (
         "T_e = T_m + T_p                                             (seed eq. 1)\n"
-        "T_m = throttle * T_full(omega_e);  T_full = torque (constant) or table (full_load)\n"
+        "T_m = throttle * T_full(omega_e);  T_full = torque (constant) or table (full_load);\n"
+        "    throttle clamped to [0, 1]\n"
         "crank_angle phasing (default, docs/physics.md 2):\n"
         "    T_p = sum_k A_k cos(order_k theta_e + phi_k)   (orders 2, 4, 6 for 4 cyl.)\n"
         "time phasing (the seed's printed eq. 2-3, for comparison):\n"
@@ -143,7 +153,8 @@ class Engine(Block):
     )
     ports = (Flange("flange", "crankshaft / flywheel body"),)
     inputs = (Signal("throttle", "1", "load: scales the full-load torque (1 = full load, "
-                     "0 = none); a constant or a wired signal", default=1.0),)
+                     "0 = none; clamped to [0, 1]); a constant or a wired signal",
+                     default=1.0),)
     params = (
         Param("mode", "1", "how the mean torque is given", default="constant", kind="choice",
               choices=ENGINE_MODES),

@@ -69,7 +69,8 @@ def test_slider_crank_derivatives_match_finite_differences():
     assert np.max(np.abs(piston_velocity_ratio(x, R, ROD) - fd1)) < h**2 * R
     assert np.max(np.abs(piston_acceleration_ratio(x, R, ROD) - fd2)) < 1e-6 * R
     assert piston_position(np.pi, R, ROD) == pytest.approx(STROKE, rel=1e-15)
-    # and the kernel's own slider-crank agrees with the helpers
+    # the kernel's inertia torque is -m_rec s' s'' omega^2 of these s', s'' (one
+    # slider_crank function serves both)
     p = CrankEngine.pack(engine_values(FLAT + ", cylinders: 1"))
     for xi in (0.1, 1.3, 2.9, 4.4):
         T_in = crank_torque(xi, 100.0, 1.0, p)[1]
@@ -191,6 +192,28 @@ def test_full_load_curve_sets_the_cycle_mean():
                             np.zeros(0), np.zeros(0), np.array([1.0]), y, np.zeros(1),
                             np.zeros(3))
         assert y[4] == pytest.approx(expect, rel=1e-12)
+
+
+def test_throttle_is_clamped_to_0_1():
+    """A throttle below 0 is shut (no negative absolute cylinder pressure: the gas torque is
+    the crankcase pressure's alone), one above 1 is full load; with and without full_load."""
+    theta = np.linspace(0.0, 4 * np.pi, 37)
+    for params in ("", "full_load: [['1000 rpm', 110], ['6000 rpm', 120]]"):
+        v = engine_values(params)
+        p = CrankEngine.pack(v)
+        omega = 2000 * RPM
+        shut = torque_on_grid(p, theta, omega, 0.0)
+        full = torque_on_grid(p, theta, omega, 1.0)
+        for throttle, same in ((-0.5, shut), (1.7, full)):
+            got = torque_on_grid(p, theta, omega, throttle)
+            for a, b in zip(got, same):
+                assert np.array_equal(a, b), (params, throttle)
+        assert crank_torque(0.3, omega, -0.5, p)[3] == 0.0  # load
+        # shut: only the crankcase pressure under the piston, -p_cc A sum_i s'(x_i)
+        fire = 4 * np.pi * np.arange(4) / 4
+        s1 = sum(piston_velocity_ratio(theta - f, R, ROD) for f in fire)
+        np.testing.assert_allclose(shut[0], -101325.0 * AREA * s1, rtol=0,
+                                   atol=1e-12 * 101325.0 * AREA * R)
 
 
 def test_default_curve_tends_to_the_otto_cycle():

@@ -85,6 +85,18 @@ def test_full_load_curve_times_throttle():
             assert e[0] == 0.0 and e[1] == 0.0
 
 
+def test_throttle_is_clamped_to_0_1():
+    """Below 0 the engine is shut (no pulling mean torque, no inverted load harmonics),
+    above 1 it gives full load."""
+    p = engine_p("torque: 50, orders: [2, 4], amplitudes: [30, 8], harmonic_load: throttle")
+    for theta in (0.0, 0.7, 2.1):
+        assert engine_torque(0.0, theta, 200.0, -0.4, p) == engine_torque(0.0, theta, 200.0,
+                                                                         0.0, p) == (0.0, 0.0)
+        assert engine_torque(0.0, theta, 200.0, 1.3, p) == engine_torque(0.0, theta, 200.0,
+                                                                        1.0, p)
+    assert engine_torque(0.0, 0.0, 200.0, 1.3, p) == (50.0, 38.0)
+
+
 def test_amplitude_table_by_speed_scaled_by_throttle():
     tab = [[100, 60, 12], [300, 40, 10], [600, 20, 4]]  # omega rad/s, A_2, A_4 (N m)
     p = engine_p(f"torque: 50, orders: [2, 4], amplitude_table: {tab}, "

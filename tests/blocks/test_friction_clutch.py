@@ -322,3 +322,30 @@ blocks:
         model_from(text, filename="bad.yaml")
     msg = str(exc.value)
     assert "bad.yaml" in msg and f"c.{field}" in msg and word in msg
+
+
+@pytest.mark.parametrize("w", [3.0, -0.05, 0.0])
+def test_a_slipping_start_sits_on_the_sliding_deflection(w):
+    """initial_states with a mu_table: the bristle starts at z_ss = z_max mu(w) / mu_s, so
+    the kernel's dz/dt is 0 and the torque is the kinetic one, mu(w) F_n R n sign(w), with
+    mu(w) = mu_kin(|w|) + (mu_s - mu_kin) exp(-(w / v_s)^2), mu_kin the table (np.interp)."""
+    from rattle.blocks.clutch import FrictionClutch, friction_clutch_kernel
+    table = [[0.0, 0.32], [1.0, 0.30], [10.0, 0.26]]
+    text = pair_text([[0, 0], [1, 0], [2, 0], [3, 0]], 10.0, 0.1).replace(
+        f"mu_k: {MU_K}", f"mu_table: {table}")
+    v = model_from(text).blocks["c"].values
+    omega = np.array([w, 0.0])
+    z0 = FrictionClutch.initial_states(v, np.zeros(2), omega)[0]
+    if w == 0.0:
+        assert z0 == 0.0  # no slip: relaxed
+        return
+    xs, ys = np.array(table).T
+    mu_kin = np.interp(abs(w), xs, ys)
+    mu = mu_kin + (MU_S - mu_kin) * math.exp(-(w / V_S) ** 2)
+    assert z0 == pytest.approx(math.copysign(Z_MAX * mu / MU_S, w), rel=1e-14)
+    p = np.concatenate([FrictionClutch.pack(v), [J1, J2]])  # + the port inertias
+    dx, y, tau, e = np.zeros(1), np.zeros(7), np.zeros(2), np.zeros(3)
+    friction_clutch_kernel(0.0, np.zeros(2), omega, np.array([0, 1]), p, np.array([z0]), dx,
+                           np.array([1.0]), y, tau, e)
+    assert abs(dx[0]) < 1e-14 * abs(w)
+    assert y[0] == pytest.approx(math.copysign(mu * F_N * R * N_S, w), rel=1e-13)
