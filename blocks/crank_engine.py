@@ -127,8 +127,8 @@ class CrankEngine(Block):
     ports = (Flange("flange", "crankshaft / flywheel body (its J holds crank, flywheel and "
                     "the rotating con-rod masses)"),)
     inputs = (Signal("throttle", "1", "load: factor on the absolute cylinder pressure (an SI "
-                     "engine's pressure scales with the manifold pressure; 1 = full load, 0 = none; "
-                     "clamped to [0, 1])",
+                     "engine's pressure scales with the manifold pressure; 1 = full load, 0 = "
+                     "none; clamped to [0, 1])",
                      default=1.0),)
     params = (
         Param("cylinders", "1", "number of cylinders z (four-stroke)", default=4, low=1,

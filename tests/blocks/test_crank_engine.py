@@ -126,8 +126,8 @@ def test_cycle_mean_is_indicated_work_over_4pi_minus_friction():
         T_fric = 4 * AREA * STROKE * fmep / (4 * math.pi)
         expect = throttle * 4 * W / (4 * math.pi) - T_fric
         mean = simpson_mean(T_gas + T_in - T_f)
-        assert mean == pytest.approx(expect, rel=1e-6)
-        assert abs(simpson_mean(T_in)) < 1e-9 * abs(expect)
+        assert mean == pytest.approx(expect, rel=1e-12)  # achieved 8e-14
+        assert abs(simpson_mean(T_in)) < 1e-15 * abs(expect)  # achieved 6e-17
         assert np.all(T_f == pytest.approx(T_fric, rel=1e-14))
 
 
@@ -184,7 +184,8 @@ def test_full_load_curve_sets_the_cycle_mean():
         omega = rpm * RPM
         T_gas, T_in, T_f = torque_on_grid(p, theta, omega, 1.0)
         expect = np.interp(rpm, [r[0] for r in rows], [r[1] for r in rows])
-        assert simpson_mean(T_gas + T_in - T_f) == pytest.approx(expect, rel=1e-6)
+        # achieved 1.1e-12
+        assert simpson_mean(T_gas + T_in - T_f) == pytest.approx(expect, rel=1e-11)
         # the kernel's mean_torque output says the same
         y = np.zeros(6)
         from rattle.blocks.crank_engine import crank_engine_kernel
@@ -266,17 +267,18 @@ def test_run_follows_the_kernel_and_the_ledger_balances():
     idx = np.arange(0, theta.size, 97)
     T = np.array([sum(np.array(crank_torque(theta[i], omega[i], 0.8, p)[:3]) * [1, 1, -1])
                   for i in idx])
-    assert np.max(np.abs(s["eng.torque"][idx] - T)) < 1e-9 * np.max(np.abs(T))
+    # achieved 0 (the same kernel at the same state); a margin for rounding
+    assert np.max(np.abs(s["eng.torque"][idx] - T)) < 1e-13 * np.max(np.abs(T))
     assert np.ptp(omega) > 5.0  # the firing pulses are visible in the speed
     # ledger: work in - dissipated = change of kinetic energy
     W = s["system.work_in"]
     D = s["system.dissipated"]
     dKE = s["system.kinetic_energy"] - s["system.kinetic_energy"][0]
     scale = np.max(np.abs(W))
-    assert np.max(np.abs(W - D - dKE)) < 1e-6 * scale
+    assert np.max(np.abs(W - D - dKE)) < 1e-10 * scale  # achieved 1.2e-11
     # dissipated = integral of the friction power T_f omega (trapezoid over the samples)
     expect = np.trapezoid(s["eng.friction_torque"] * omega, res.time)
-    assert D[-1] == pytest.approx(expect, rel=1e-4)
+    assert D[-1] == pytest.approx(expect, rel=2e-7)  # achieved 1.4e-8 (20 kHz samples)
 
 
 def test_reference_crank_model_keeps_the_reference_mean_torque():
@@ -293,4 +295,5 @@ def test_reference_crank_model_keeps_the_reference_mean_torque():
     for rpm in (1200, 3000):
         T_gas, T_in, T_f = torque_on_grid(p, theta, rpm * RPM)
         expect = np.interp(rpm * RPM, ref["_full_x"], ref["_full_y"])
-        assert simpson_mean(T_gas + T_in - T_f) == pytest.approx(expect, rel=1e-6)
+        # achieved 1.7e-11
+        assert simpson_mean(T_gas + T_in - T_f) == pytest.approx(expect, rel=2e-10)

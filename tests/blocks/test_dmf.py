@@ -141,9 +141,9 @@ def test_friction_loop_width_grows_with_omega_squared():
     widths = [loop_width(p, w) for w in (w1, w2)]
     # the loop slides over A / z_ss ~ 10^3 bristle lengths: saturated to exp(-1000)
     for w, width in zip((w1, w2), widths):
-        assert width == pytest.approx(2 * (2.0 + C_W * w**2), rel=1e-9)
+        assert width == pytest.approx(2 * (2.0 + C_W * w**2), rel=1e-14)  # achieved 8e-16
     speed_part = [wd - 2 * 2.0 for wd in widths]
-    assert speed_part[1] / speed_part[0] == pytest.approx((w2 / w1) ** 2, rel=1e-9)
+    assert speed_part[1] / speed_part[0] == pytest.approx((w2 / w1) ** 2, rel=1e-14)  # 1e-15
 
 
 RUN = """\
@@ -179,7 +179,7 @@ solver: {method: dopri5, rtol: 1e-11}
     f = (len(t0) - 1) / (2 * (t0[-1] - t0[0]))
     f_ref = math.sqrt(300 * (1 / J1 + 1 / J2)) / (2 * math.pi)
     assert len(t0) > 25
-    assert f == pytest.approx(f_ref, rel=1e-6)
+    assert f == pytest.approx(f_ref, rel=2e-13)  # achieved 1.9e-14
     assert "d.z" not in r.states  # friction off: no friction state
 
 
@@ -203,7 +203,7 @@ solver: {{method: dopri5, rtol: 1e-9}}
     balance = (s["system.kinetic_energy"] + s["system.stored_energy"] + s["system.dissipated"]
                - s["system.work_in"])
     work = np.abs(s["system.work_in"]).max()
-    assert np.abs(balance - balance[0]).max() < 1e-6 * work
+    assert np.abs(balance - balance[0]).max() < 1e-8 * work  # achieved 1.3e-9
     # the recorded ledger is the solver's dense output, not monotone between steps to
     # better than its own accuracy; the kernel's power itself is checked >= 0 in loop_width
     assert np.all(np.diff(s["system.dissipated"]) >= -1e-6 * work)
@@ -222,7 +222,7 @@ def test_locked_coupling_is_one_body():
 scenario: {t_end: 0.1, sample_rate: 1 kHz}
 """))
     a = 8.0 / (J1 + J2)
-    assert r.signals["primary.omega"][-1] == pytest.approx(a * 0.1, rel=1e-9)
+    assert r.signals["primary.omega"][-1] == pytest.approx(a * 0.1, rel=1e-14)  # 2e-16
     assert np.array_equal(r.signals["primary.omega"], r.signals["secondary.omega"])
 
 

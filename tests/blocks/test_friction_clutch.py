@@ -92,7 +92,7 @@ def test_lock_time_closed_form_and_ledger():
     w = s["c.slip"]
     after = t > t_lock + 0.005
     assert np.all(s["c.locked"][after] == 1.0)
-    assert np.abs(w[after]).max() < 1e-6 * w1
+    assert np.abs(w[after]).max() < 1e-8 * w1  # achieved 9.6e-10
     assert np.abs(s["c.deflection"]).max() <= Z_MAX  # the twist of a stuck clutch
     # constant clamp force: the ledger closes; the heat is the kinetic energy lost
     assert ledger_drift(s) < 1e-9 * s["system.kinetic_energy"][0]
@@ -118,11 +118,11 @@ def test_holds_below_capacity_without_drift_then_breaks_away():
     phi = r.states["a.theta"] - r.states["b.theta"]
     hold = (t > t1 + 0.02) & (t < t2)
     assert np.all(s["c.locked"][hold] == 1.0)
-    assert T[hold] == pytest.approx(0.8 * T_S, rel=1e-6)
+    assert T[hold] == pytest.approx(0.8 * T_S, rel=3e-7)  # achieved 2.7e-8
     # no drift: the relative angle is the bristle deflection, which is T z_max / T_s
     held = t < t2
     assert np.ptp((phi - z)[held]) < 1e-12
-    assert np.abs(phi[hold] + 0.8 * Z_MAX).max() < 1e-6 * Z_MAX
+    assert np.abs(phi[hold] + 0.8 * Z_MAX).max() < 3e-7 * Z_MAX  # achieved 2.6e-8
     assert np.abs(phi[held]).max() <= 0.8 * Z_MAX * 1.01  # the stuck mode's overshoot
     # breakaway at the static capacity: creep between breakaway z_ss and z_ss only
     peak = T.max()
@@ -132,7 +132,7 @@ def test_holds_below_capacity_without_drift_then_breaks_away():
     assert load == pytest.approx(T_L, rel=0.01)
     assert T[start] == pytest.approx(T_S, rel=0.01)
     # then it slides at the kinetic torque, b running ahead of a
-    assert T[-1] == pytest.approx(T_K, rel=1e-6) and s["c.slip"][-1] < -10 * V_S
+    assert T[-1] == pytest.approx(T_K, rel=1e-7) and s["c.slip"][-1] < -10 * V_S  # 6.3e-9
     assert ledger_drift(s) < 1e-9 * np.abs(s["system.work_in"]).max()
 
 

@@ -20,11 +20,10 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
-
 from conftest import run_text
 from rattle.cli import main
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 J_B, R_A, R_B, K_M, Z_A = 1e-3, 0.04, 0.05, 1e6, 20
 M_B = J_B / R_B**2  # kg, gear b on the line of action
@@ -134,14 +133,16 @@ def checked_mathieu_run(nu, periods):
     # the whole trajectory is the Mathieu equation's
     ref = solve_ivp(mathieu_rhs(EPS, nu), (0.0, tau[-1]), [X0, 0.0], t_eval=tau,
                     method="DOP853", rtol=1e-12, atol=1e-14 * X0).y[0]
+    # achieved 1.8e-9 (zone centre) to 8.3e-8 (above the zone, 350 periods)
     np.testing.assert_allclose(X, ref, rtol=0, atol=1e-7 * np.max(np.abs(ref)))
     # the Floquet multipliers seen by the run are the monodromy oracle's
     strobe = np.arange(0, len(X), 16)
     assert res.time[strobe] == pytest.approx(period * np.arange(len(strobe)), abs=1e-12)
     states = np.vstack([X[strobe], Xd[strobe] / W_N])
     lam_run = np.linalg.eigvals(fitted_monodromy(states))
+    # achieved 8e-11 to 2.3e-10
     np.testing.assert_allclose(np.sort_complex(lam_run),
-                               np.sort_complex(np.linalg.eigvals(M_ref)), atol=1e-8)
+                               np.sort_complex(np.linalg.eigvals(M_ref)), atol=2e-9)
     return np.linalg.norm(states, axis=0), lam_run, period, M_ref
 
 
@@ -150,7 +151,7 @@ def test_parametric_resonance_grows_at_the_zone_centre():
     growth = math.log(max(abs(lam))) / period  # 1/s
     floquet = math.log(max(abs(np.linalg.eigvals(monodromy(EPS, 2.0))))) / period
     # unstable: exponential growth at the Floquet exponent, eps w_n / 4 + O(eps^3)
-    assert growth == pytest.approx(floquet, rel=1e-8)
+    assert growth == pytest.approx(floquet, rel=3e-10)  # achieved 3.4e-11
     assert growth == pytest.approx(EPS * W_N / 4, rel=EPS**2 / 10)
     assert norm[-1] > 50.0 * norm[0]  # e^(60 pi eps / 4) = 110
 
@@ -167,7 +168,7 @@ def test_bounded_just_outside_the_zone(side):
     norm, lam, period, _ = checked_mathieu_run(nu, periods=2 * beat)
     # on the unit circle; ||M^n s0|| <= cond(V) ||s0|| for all n, and the second beat
     # rises no higher than the first
-    np.testing.assert_allclose(abs(lam), 1.0, atol=1e-8)
+    np.testing.assert_allclose(abs(lam), 1.0, atol=2e-9)  # achieved 2.3e-10
     assert np.max(norm) <= np.linalg.cond(V) * norm[0] * (1.0 + 1e-6)
     assert np.max(norm[beat:]) == pytest.approx(np.max(norm[:beat]), rel=1e-3)
 
@@ -185,22 +186,56 @@ def test_energy_ledger_books_the_parametric_work():
     work = np.max(np.abs(s["system.work_in"]))
     # without the booking the balance would be off by the work itself
     assert work > 0.05 * np.max(s["system.stored_energy"])
-    assert np.max(np.abs(total - total[0])) < 1e-6 * work
+    assert np.max(np.abs(total - total[0])) < 2e-7 * work  # achieved 1.5e-8
     assert s["system.dissipated"][-1] > 0.0
     assert len(res.events["mesh"]["time"]) > 0  # the gap opened and closed
 
 
 def test_default_path_is_unchanged_bit_for_bit():
-    """Absent parameters and present-but-zero ones give the same run, bit for bit."""
-    base = "    c: 50\n    backlash: 1e-4\n    gap_damping: 5\n"
-    zero = base + ("    teeth_a: 23\n    stiffness_harmonics: [0, 0, 0]\n"
-                   "    stiffness_phases: [1, 2, 3]\n    te_amplitude: 0\n    te_phase: 1\n")
-    runs = [run_text(model(extra, omega_a=100.0, X=0.0, Xd=0.3, J_a=2e-3, t_end=0.02))
-            for extra in (base, zero)]
-    assert len(runs[0].events["mesh"]["time"]) > 2  # it rattles
-    for key in runs[0].signals:
-        assert np.array_equal(runs[0].signals[key], runs[1].signals[key]), key
-    assert np.array_equal(runs[0].events["mesh"]["time"], runs[1].events["mesh"]["time"])
+    """With eps = 0 and e_0 = 0 the varying kernels give exactly the constant ones' outputs:
+    gear_mesh_kernel vs varying_mesh_kernel (tau, y, e) and gear_mesh_clearance vs
+    varying_mesh_clearance, on the same random inputs, for every law and coupling."""
+    from rattle.blocks.mesh import (
+        COUPLINGS,
+        LAWS,
+        GearMesh,
+        gear_mesh_clearance,
+        gear_mesh_kernel,
+        varying_mesh_clearance,
+        varying_mesh_kernel,
+    )
+    from rattle.core.jit import materialize
+    rng = np.random.default_rng(7)
+    ports = np.array([2, 0])
+    for law in LAWS:
+        for coupling in COUPLINGS:
+            values = {"base_radius_a": rng.uniform(0.02, 0.06),
+                      "base_radius_b": rng.uniform(0.02, 0.06), "k": rng.uniform(1e7, 1e9),
+                      "c": rng.uniform(0, 500), "backlash": 1e-4, "law": law,
+                      "coupling": coupling, "gap_damping": rng.uniform(0, 50),
+                      "teeth_a": int(rng.integers(13, 40)),
+                      "stiffness_harmonics": [0.0, 0.0, 0.0],
+                      "stiffness_phases": list(rng.uniform(0, 6, 3)), "te_amplitude": 0.0,
+                      "te_phase": rng.uniform(0, 6)}
+            p = GearMesh.pack(values)
+            # eps = 0 and e_0 = 0: a block runs the constant kernel
+            assert materialize(GearMesh.kernels_for(values)[0]) is materialize(gear_mesh_kernel)
+            for _ in range(200):
+                theta = rng.uniform(-1.0, 1.0, 3)
+                omega = rng.uniform(-300.0, 300.0, 3)
+                # X within a few backlashes of the gap: gap, both flanks and their damping
+                theta[0] = (p[0] * theta[2] - rng.uniform(-3e-4, 3e-4)) / p[1]
+                outs = []
+                for kernel in (gear_mesh_kernel, varying_mesh_kernel):
+                    tau = np.array([0.25, -0.5, 0.125])
+                    y, e = np.full(3, np.nan), np.full(3, np.nan)
+                    kernel(0.0, theta, omega, ports, p, np.zeros(0), np.zeros(0), np.zeros(0),
+                           y, tau, e)
+                    outs.append(np.concatenate([tau, y, e]))
+                assert np.array_equal(outs[0], outs[1]), (law, coupling, outs)
+                assert gear_mesh_clearance(theta, omega, ports, p) == \
+                    varying_mesh_clearance(theta, omega, ports, p)
+        assert np.any(outs[0][3:6] != 0.0)
 
 
 def test_transmission_error_forced_response():
