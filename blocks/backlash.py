@@ -61,8 +61,10 @@ class Backlash(Block):
         "    tau_d, 0 where its sign disagrees with tau_c; law seed: tau_c + tau_d)\n"
         "torque +tau on a, -tau on b; output torque T = -tau (> 0 when a drives b)\n"
         "clearance X = theta_a - theta_b = -phi_rel: X = +b/2 is the drive flank (a drives\n"
-        "    b), X = -b/2 the coast flank; the solver locates each entry (impact) and\n"
-        "    records Xdot = omega_a - omega_b in rad/s\n"
+        "    b), X = -b/2 the coast flank; the solver locates every entry and exit and\n"
+        "    records their time and Xdot = omega_a - omega_b (rad/s), the flank and the peak\n"
+        "    torque |T|; an entry is an impact when 1/2 J_eq Xdot^2 >= solver.impact_energy\n"
+        "    (default 1e-7 J; docs/physics.md 11.1)\n"
         "contact duration (undamped) pi sqrt(J_eq / c), J_eq = 1 / (1/J_a + 1/J_b)\n"
         "energy: stored 1/2 c (|phi_rel| - b/2)^2 in contact, dissipated (tau - tau_c) w_rel"
     )
