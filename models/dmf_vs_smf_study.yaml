@@ -1,5 +1,5 @@
 # Dual-mass against single-mass flywheel over the reference launch (1st gear, wide-open
-# throttle, 1000 rpm to about 3700 rpm in 1.6 s): rattle of the idle pairs mesh2..mesh5.
+# throttle, 1000 rpm to about 3860 rpm in 1.6 s): rattle of the idle pairs mesh2..mesh5.
 #
 # One model, two variants (design rows):
 #   dmf: models/reference_dmf.yaml as it is (primary 0.108 + secondary 0.049 kg m^2 on arc
