@@ -121,7 +121,7 @@ def main():
             mono_times.append(time.perf_counter() - t0)
         st = r.stats
         print(f"rattle: {st['steps']} steps, {st['rejected']} rejected, {st['rhs_evaluations']} "
-              f"rhs, {st['events']} impacts; solve median / best {statistics.median(solves):.3f}"
+              f"rhs, {st['events']} contacts; solve median / best {statistics.median(solves):.3f}"
               f" / {min(solves):.3f} s")
         t_mono = statistics.median(mono_times)
         print(f"monolithic numba DOPRI5 (no events, no output): {steps} steps, {rej} rejected, "
