@@ -201,8 +201,9 @@ def cmd_blocks(args):
 
 
 def cmd_modes(args):
-    """``rattle modes``: linear modes about the operating point; a table, -o an HDF5 group."""
-    from .post.modes import analyse, table, write_h5
+    """``rattle modes``: linear modes about the operating point; a table, -o an HDF5 group,
+    --plot the mode shapes along the driveline (PNG)."""
+    from .post.modes import analyse, plot, table, write_h5
 
     _check_outputs(args)
     at = None
@@ -210,7 +211,7 @@ def cmd_modes(args):
         at = _quantity(args.at, "rad/s", "--at")
     res = analyse(_load(args), at=at, idle=args.idle)
     print(table(res))
-    _write_outputs(args, res, write_h5, "modes")
+    _write_outputs(args, res, write_h5, "modes", plot)
     return 0
 
 
@@ -478,6 +479,9 @@ def build_parser():
                         "number is rad/s; 0 (at rest) is allowed")
     p.add_argument("-o", "--output", metavar="OUT.h5",
                    help="also write the modes to this HDF5 file (group /modes)")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help="the shapes of the first modes along the driveline as a PNG (needs "
+                        "matplotlib)")
     add_idle_option(p)
     add_set(p)
     p.set_defaults(func=cmd_modes)

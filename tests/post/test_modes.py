@@ -216,3 +216,25 @@ def test_cli_modes_table_and_hdf5(tmp_path, capsys):
         assert list(g["dofs"].asstr()[()]) == ["p", "w"]
         assert g["contacts"].attrs["m"] == "closed (no backlash)"
     assert main(["modes", str(path), "--at", "fast"]) == 2
+
+
+def test_shape_along_the_driveline_and_its_figure(tmp_path):
+    """A 3-DOF chain: the shape drawn is the eigenvector of M^-1 K (signs kept, the largest
+    component 1); --plot writes the PNG of the shapes."""
+    pytest.importorskip("matplotlib")
+    from rattle.cli import main
+    from rattle.post.modes import shape_along
+
+    J, k = [0.2, 0.05, 0.1], [2.0e4, 1.0e4]
+    res = analyse(model_from(chain(J, k)))
+    M, K = matrices(J, k)
+    w2, V = np.linalg.eig(np.linalg.solve(M, K))
+    for m in range(2):
+        v = V[:, np.argsort(w2.real)[m + 1]].real  # skip the rigid-body mode
+        v = v / v[np.argmax(np.abs(v))]
+        np.testing.assert_allclose(shape_along(res, m), v, atol=1e-9)
+    path = tmp_path / "chain.yaml"
+    path.write_text(chain(J, k))
+    png = tmp_path / "shapes.png"
+    assert main(["modes", str(path), "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
