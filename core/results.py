@@ -183,17 +183,21 @@ class ResultWriter:
             raise DiskFull(f"no room for the file's header ({_room(folder, None) / 1e6:.2f} "
                            f"MB left on the disk or under the file-size limit)")
         self.f = h5py.File(path, "w", rdcc_nbytes=4 * 8 * max(16, chunk), rdcc_w0=1.0)
-        try:
-            self._create(model, layout, recorded, version, chunk, compression, scenario)
-        except Exception as exc:
-            self.error = exc  # HDF5 failed on the header: its state is unreliable (_BROKEN)
-            _BROKEN.append(self)
-            from .errors import SolverError
+        # the header (about 0.2 s of HDF5 calls for the reference model) is written by the
+        # writer thread while the solver runs, or at the first chunk without a thread
+        self._header = (model, layout, recorded, version, chunk, compression, scenario)
 
-            err = SolverError(f"writing the header of {path} failed: {type(exc).__name__}: "
-                              f"{exc}")
-            err.partial, err.fatal = path, True
-            raise err from None
+    def _ensure_header(self):
+        """Write the header if it is not written yet; a failure is the writer's error (HDF5
+        failed on the header: its state is unreliable, see _BROKEN)."""
+        if self._header is None:
+            return
+        args, self._header = self._header, None
+        try:
+            self._create(*args)
+        except Exception as exc:
+            self.error = exc
+            _BROKEN.append(self)
 
     def _create(self, model, layout, recorded, version, chunk, compression, scenario):
         """The header: attributes, every dataset (empty), the model's text and values."""
@@ -315,6 +319,9 @@ class ResultWriter:
         self._thread.start()
 
     def _work(self):
+        t0 = time.perf_counter()
+        self._ensure_header()
+        self.write_time += time.perf_counter() - t0
         while True:
             item = self._queue.get()
             if item is None:
@@ -337,7 +344,9 @@ class ResultWriter:
             return
         if self._thread is None:
             t0 = time.perf_counter()
-            self.write_chunk(samples, events)
+            self._ensure_header()
+            if self.error is None:
+                self.write_chunk(samples, events)
             self.write_time += time.perf_counter() - t0
         elif self.error is None:  # else the main thread reports it and stops the run
             self._queue.put((samples, events))  # a Ctrl-C in a blocked put: not yet taken
@@ -399,6 +408,7 @@ class ResultWriter:
         """Store the last samples and the run's attributes, and close the file. Raises
         DiskFull (after closing) if the last samples did not fit."""
         self.drain()
+        self._ensure_header()
         tail_error = None
         if self.error is None:
             try:  # the tail that did not fill a whole chunk

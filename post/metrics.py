@@ -262,17 +262,32 @@ def engine_body(layout):
     return rotational[0] if rotational else None
 
 
-class _Window:
-    """One window's slice of a result file, in the shape ``_window_stats`` reads."""
+#: below this many values (8 B each), store_windowed reads the signals it needs at once;
+#: above, one window at a time (compressed chunks are then decompressed more than once)
+WHOLE_READ = 8_000_000
 
-    def __init__(self, f, pairs, i0, i1):
-        self.time = f["time"][i0:i1]
-        self.signals = {}
-        for name in pairs:
-            for out, key in (("force", "force"), ("torque", "force"), ("contact", "contact")):
-                path = f"signals/{name}/{out}"
-                if path in f and f"{name}.{key}" not in self.signals:
-                    self.signals[f"{name}.{key}"] = f[path][i0:i1]
+
+class _Window:
+    """One window's slice of the signals ``_window_stats`` reads, from the file or from
+    arrays read whole."""
+
+    def __init__(self, sources, t, i0, i1):
+        self.time = t[i0:i1]
+        self.signals = {key: ds[i0:i1] for key, ds in sources.items()}
+
+
+def _window_sources(f, pairs):
+    """{PAIR.force / PAIR.contact: dataset} (a backlash block's torque is its force); read
+    whole when small (:data:`WHOLE_READ`)."""
+    sources = {}
+    for name in pairs:
+        for out, key in (("force", "force"), ("torque", "force"), ("contact", "contact")):
+            path = f"signals/{name}/{out}"
+            if path in f and f"{name}.{key}" not in sources:
+                sources[f"{name}.{key}"] = f[path]
+    if sum(ds.shape[0] for ds in sources.values()) <= WHOLE_READ:
+        sources = {key: ds[()] for key, ds in sources.items()}
+    return sources
 
 
 def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
@@ -280,8 +295,8 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
     into it, group ``/metrics``: ``/metrics/window/{t_start, t_end, t_mid, engine_speed}``
     and ``/metrics/PAIR/METRIC`` (:data:`STORED`), each with ``units`` and ``long_name``,
     for ``windows`` equal windows; the engine speed is the mean speed of
-    :func:`engine_body`. The file is read one window at a time: the memory needed does not
-    grow with the run. Returns {pair: {metric: array}} and ``"_window"``, or None (no pair)."""
+    :func:`engine_body`. A long run's signals are read one window at a time, so the memory
+    needed does not grow with the run. Returns {pair: {metric: array}} and ``"_window"``, or None (no pair)."""
     import h5py
 
     with h5py.File(path, "r+") as f:
@@ -293,8 +308,9 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
                  for name, g in f["events"].items()}
         cuts = np.searchsorted(t, edges)
         rows = {name: [] for name in pairs}
+        sources = _window_sources(f, pairs)
         for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-            view = _Window(f, pairs, max(cuts[k] - 1, 0), min(cuts[k + 1] + 1, t.size))
+            view = _Window(sources, t, max(cuts[k] - 1, 0), min(cuts[k + 1] + 1, t.size))
             for name, ev in pairs.items():
                 rows[name].append(_window_stats(
                     view.time, view.signals.get(f"{name}.force"),

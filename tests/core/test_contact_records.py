@@ -136,14 +136,19 @@ def test_threshold_setting_reaches_the_file(tmp_path):
     assert w_mem["entries"].sum() == mem["entries"]
 
 
-def test_rattle_run_stores_the_windowed_metrics(tmp_path):
+@pytest.mark.parametrize("whole_read", [True, False])
+def test_rattle_run_stores_the_windowed_metrics(tmp_path, monkeypatch, whole_read):
     """The file of ``rattle run`` holds the metrics per window, equal to those computed from
     the loaded file, with units; the engine speed of each window is the mean of the
-    driven body's speed."""
+    driven body's speed. Signals read whole or one window at a time: the same numbers."""
     import h5py
 
     from rattle.cli import main
     from rattle.models import builtin
+    from rattle.post import metrics
+
+    if not whole_read:
+        monkeypatch.setattr(metrics, "WHOLE_READ", 0)
 
     out = tmp_path / "demo.h5"
     assert main(["run", str(builtin("demo")), "-o", str(out), "--quiet", "--t-end", "0.05"]) == 0
