@@ -30,7 +30,7 @@ from ..core.errors import ModelError
 from ..core.run import prepare
 from ..core.system import initial_state
 from .contacts import place_contacts
-from .modes import (ZERO_TOL, contact_states, jacobian, linear_model, modes_of,
+from .modes import (ZERO_TOL, contact_states, engine_blocks, jacobian, linear_model, modes_of,
                     operating_point)
 
 RPM = 30.0 / math.pi  # rad/s -> rpm
@@ -84,7 +84,8 @@ def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
         raise ModelError("a Campbell diagram needs a model with initial.steady (the speed "
                          "grid sets the speed of its steady motion)", model.file, None,
                          "initial.steady")
-    model = linear_model(model)  # the meshes' tooth-passing variation off, as rattle modes
+    # the meshes' tooth-passing variation and the engines' harmonics off, as rattle modes
+    model = linear_model(model, engine_blocks(model))
     operating_point(model, float(omega[0]))  # an explicit omega of the body would override
     lay, mod = prepare(model)
     compile_system(mod)  # once: the operating point is only the initial state

@@ -160,6 +160,14 @@ def linear_model(model, engines=()):
                       overrides=list(model.overrides) + extra, max_samples=None)
 
 
+def engine_blocks(model):
+    """The ``engine`` blocks of a model (specs): their harmonic torque, a function of the
+    crank angle, is left out of the linear model, whose Jacobian would otherwise take its
+    angle derivative at the one crank angle of the operating point as a stiffness (its
+    mean torque, a function of speed and throttle, stays)."""
+    return [s for s in model.blocks.values() if s.cls.name == "engine"]
+
+
 def steps(lay, y0):
     """The central-difference step of each dynamic state (see the module docstring)."""
     n = lay.ledger
@@ -244,8 +252,8 @@ def contact_states(lay, mod, y0, t=0.0):
 def analyse(model, at=None, zero_tol=ZERO_TOL, t=None, idle="locked"):
     """The :class:`Modes` of ``model`` at its initial state (``at``: steady speed, rad/s),
     its contacts placed (post/contacts.py; ``idle``: 'locked' or 'free'), its meshes'
-    tooth-passing variation off (:func:`linear_model`)."""
-    model = linear_model(model)
+    tooth-passing variation and its engines' harmonics off (:func:`linear_model`)."""
+    model = linear_model(model, engine_blocks(model))
     operating_point(model, at)
     lay, mod = prepare(model)
     compile_system(mod)

@@ -238,3 +238,23 @@ def test_shape_along_the_driveline_and_its_figure(tmp_path):
     png = tmp_path / "shapes.png"
     assert main(["modes", str(path), "--plot", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_engine_harmonics_are_left_out_of_the_linear_model():
+    """The engine's harmonic torque depends on the crank angle: its derivative at the
+    operating point's angle would be a spurious stiffness to the housing (with it, this
+    chain showed a 1.55 Hz mode and its spring mode 2.4e-4 off). The modes with harmonics
+    equal those with zero amplitudes: the spring's mode alone."""
+    text = chain([0.2, 0.05], [2.0e3]) + textwrap.dedent("""\
+        initial: {steady: {body: b1, omega: 150.0}}
+        """)
+    text = text.replace("blocks:\n", "blocks:\n  engine: {type: engine, connect: {flange: b1}, "
+                        "torque: 0.0, amplitudes: [40.0], orders: [2], phases: [0.3]}\n")
+    with_harmonics = analyse(model_from(text))
+    without = analyse(model_from(text, ["engine.amplitudes=[0]"]))
+    assert len(with_harmonics.f_n) == 1
+    np.testing.assert_allclose(with_harmonics.f_n, without.f_n, rtol=1e-12)
+    np.testing.assert_allclose(with_harmonics.zeta, without.zeta, rtol=1e-9, atol=1e-15)
+    # the spring alone: sqrt(k (1/J1 + 1/J2)) / (2 pi)
+    w = math.sqrt(2.0e3 * (1 / 0.2 + 1 / 0.05))
+    assert with_harmonics.f_n[0] == pytest.approx(w / (2 * np.pi), rel=1e-9)
