@@ -757,7 +757,7 @@ def _run_info(res, overrides):
             f"- solver {s.get('method', '?')} (rtol {_g(s.get('rtol'))}): "
             f"{s.get('steps', '?')} steps ({s.get('rejected', '?')} rejected), "
             f"{s.get('rhs_evaluations', '?')} rhs evaluations, {s.get('events', '?')} "
-            f"impacts located; solve {_g(s.get('solve_time'), '.3f')} s, wall "
+            f"contacts located; solve {_g(s.get('solve_time'), '.3f')} s, wall "
             f"{_g(s.get('wall_time'), '.3f')} s, cache {s.get('cache', '?')}")
         if s.get("warnings"):
             lines.append(f"- solver warnings: {s['warnings']}")
