@@ -27,11 +27,18 @@ DEFAULT_MODEL = "reference"
 
 
 def _model_path(arg):
-    if arg:
-        return Path(arg)
+    """The model file: ``arg`` if it names a file; else, if ``arg`` is the name of a model
+    shipped with rattle (``creep_1st``, ``coast_3rd.yaml``: an installed rattle has them
+    without the repository), that one; no ``arg``: the reference model."""
     from .models import builtin
 
-    return builtin(DEFAULT_MODEL)
+    if not arg:
+        return builtin(DEFAULT_MODEL)
+    path = Path(arg)
+    if not path.exists() and path.parent == Path(".") and builtin(path.stem).is_file() \
+            and path.suffix in ("", ".yaml"):
+        return builtin(path.stem)
+    return path
 
 
 def _load(args, t_end=None):

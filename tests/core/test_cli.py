@@ -52,3 +52,16 @@ def test_the_parser_imports_no_numerics():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_shipped_model_runs_by_its_name(tmp_path, monkeypatch, capsys):
+    """``rattle validate creep_1st`` (no such file here) takes the model shipped with rattle;
+    a file of that name in the working directory comes first."""
+    from rattle.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", "creep_1st"]) == 0
+    assert "creep_1st" in capsys.readouterr().out
+    (tmp_path / "creep_1st.yaml").write_text("rattle: 1\nname: mine\nblocks: {}\n")
+    assert main(["validate", "creep_1st.yaml"]) == 2  # the local file, which is no model
+    assert main(["validate", "no_such_model"]) == 2
