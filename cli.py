@@ -327,6 +327,14 @@ SPEED_HELP = ("engine speed range (of the initial.steady body), e.g. 800rpm..600
               "bare number is rad/s")
 
 
+def _add_outputs(p, what, group, figure):
+    """-o and --plot of rattle modes / response / campbell (see _write_outputs)."""
+    p.add_argument("-o", "--output", metavar="OUT.h5",
+                   help=f"also write {what} to this HDF5 file (group /{group})")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help=f"{figure} as a PNG (needs matplotlib)")
+
+
 def _add_set(p):
     p.add_argument("--set", action="append", metavar="PATH=VALUE",
                    help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
@@ -353,11 +361,7 @@ def add_campbell_parser(subparsers):
                    help="speeds on the grid, an integer >= 2 (default 100)")
     p.add_argument("--orders", default="2,4,6,8",
                    help="order lines per revolution, e.g. 2,4,6,8 (the default)")
-    p.add_argument("-o", "--output", metavar="OUT.h5",
-                   help="also write the diagram to this HDF5 file (group /campbell)")
-    p.add_argument("--plot", metavar="OUT.png",
-                   help="frequency vs engine speed with the order lines as a PNG "
-                        "(needs matplotlib)")
+    _add_outputs(p, "the diagram", "campbell", "frequency vs engine speed with the order lines")
     _add_set(p)
     add_idle_option(p)
     p.set_defaults(func=cmd_campbell)
@@ -438,8 +442,6 @@ def build_parser():
                     help="more messages (debug level), e.g. the cache and compile steps")
     sub = ap.add_subparsers(dest="command", required=True)
 
-    add_set = _add_set
-
     def add_max_samples(p):
         p.add_argument("--max-samples", type=_positive_count, metavar="N",
                        help="allow a run to write more than 1e7 samples "
@@ -454,20 +456,20 @@ def build_parser():
     p.add_argument("--compression", choices=("gzip", "lzf", "none"), default="gzip",
                    help="HDF5 compression of the samples (default gzip, level 1; lzf needs "
                    "h5py to read; none: 1.7x larger files)")
-    add_set(p)
+    _add_set(p)
     add_max_samples(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a model file without running it")
     p.add_argument("model")
-    add_set(p)
+    _add_set(p)
     add_max_samples(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("graph", help="print the system graph (bodies, couplings, DOFs)")
     p.add_argument("model")
     p.add_argument("--dot", help="also write the graph as Graphviz DOT to this file")
-    add_set(p)
+    _add_set(p)
     p.set_defaults(func=cmd_graph)
 
     p = sub.add_parser("blocks", help="list block types, or document one")
@@ -484,13 +486,9 @@ def build_parser():
     p.add_argument("--at", metavar="SPEED",
                    help="speed of the steady motion (initial.steady), e.g. 2000rpm; a bare "
                         "number is rad/s; 0 (at rest) is allowed")
-    p.add_argument("-o", "--output", metavar="OUT.h5",
-                   help="also write the modes to this HDF5 file (group /modes)")
-    p.add_argument("--plot", metavar="OUT.png",
-                   help="the shapes of the first modes along the driveline as a PNG (needs "
-                        "matplotlib)")
+    _add_outputs(p, "the modes", "modes", "the shapes of the first modes along the driveline")
     add_idle_option(p)
-    add_set(p)
+    _add_set(p)
     p.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("response", help="steady-state response to engine orders over a "
@@ -506,11 +504,8 @@ def build_parser():
                    help="the engine block whose harmonics excite (default: every engine "
                         "block, when they all drive one body; else those on the "
                         "initial.steady body)")
-    p.add_argument("-o", "--output", metavar="OUT.h5",
-                   help="also write the curves to this HDF5 file (group /response)")
-    p.add_argument("--plot", metavar="OUT.png",
-                   help="onset ratio vs engine speed as a PNG (needs matplotlib)")
-    add_set(p)
+    _add_outputs(p, "the curves", "response", "onset ratio vs engine speed")
+    _add_set(p)
     p.set_defaults(func=cmd_response)
 
     from .studies.sweep import add_parser as add_sweep_parser

@@ -61,11 +61,10 @@ def contact_duration(k, bodies):
     return math.pi * math.sqrt(1.0 / inv / k) if inv > 0.0 else None
 
 
-# Packed slots of the optional tooth-passing variation, after the 8 base entries (P_VARY: 1.0
-# when a stiffness harmonic or a transmission error is given). Such a mesh is computed by
-# its own kernel (GearMesh.kernels_for), so the default one, the hottest kernel of a
-# driveline, pays nothing for the option.
-P_VARY, P_TEETH, P_EPS, P_PHI, P_TE, P_TE_PHASE = 8, 9, 10, 13, 16, 17
+# Packed slots of the optional tooth-passing variation, after the 8 base entries. A mesh
+# with a variation is computed by a kernel of its own (GearMesh.kernels_for), so the default
+# one, the hottest kernel of a driveline, pays nothing for the option.
+P_TEETH, P_EPS, P_PHI, P_TE, P_TE_PHASE = 8, 9, 12, 15, 16
 N_HARMONICS = 3
 
 
@@ -299,7 +298,7 @@ class GearMesh(Block):
             [values["base_radius_a"], values["base_radius_b"], values["k"], values["c"],
              values["backlash"], float(LAWS.index(values["law"])),
              float(COUPLINGS.index(values["coupling"])), values["gap_damping"],
-             1.0 if varies(values) else 0.0, 0.0 if teeth is None else float(teeth),
+             0.0 if teeth is None else float(teeth),
              *eps, *pad, *phases, *pad, values["te_amplitude"], values["te_phase"]],
             dtype=np.float64,
         )

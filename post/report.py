@@ -98,22 +98,23 @@ class Topology:
 
 
 def _h5_extras(path):
-    """Signal peaks {name: (max, min)} over the solver steps and the model's overrides."""
-    peaks, overrides = {}, []
+    """What a loaded result does not carry: the model's overrides, and the body whose speed
+    ``rattle run`` stored as the engine speed of its windows (``/metrics/window/
+    engine_speed``, attribute ``body``; None without one)."""
+    overrides, engine = [], None
     try:
         import h5py
 
         with h5py.File(path, "r") as f:
-            for g, grp in f.get("signals", {}).items():
-                for n, ds in grp.items():
-                    if "max" in ds.attrs and "min" in ds.attrs:
-                        peaks[f"{g}.{n}"] = (float(ds.attrs["max"]), float(ds.attrs["min"]))
             if "model" in f:
                 overrides = [o.decode() if isinstance(o, bytes) else str(o)
                              for o in f["model"].attrs.get("overrides", [])]
+            if "metrics/window/engine_speed" in f:
+                engine = f["metrics/window/engine_speed"].attrs.get("body")
+                engine = engine.decode() if isinstance(engine, bytes) else engine
     except (OSError, KeyError):
         pass
-    return peaks, overrides
+    return overrides, engine
 
 
 def _reload_graph(res, overrides):
@@ -207,7 +208,7 @@ def _has_speed(res, body):
 def file_topology(res, overrides=None):
     """Bodies, DOF membership and pair masses of a loaded result (see the module doc)."""
     if overrides is None:
-        overrides = _h5_extras(res.path)[1]
+        overrides = _h5_extras(res.path)[0]
     notes = []
     try:
         sg = _reload_graph(res, overrides)
@@ -295,19 +296,6 @@ def _check_body(topo, body, kind, what):
     raise ModelError(f"{what}: no {kind} body {body!r}{hint}", field=what)
 
 
-def _stored_engine(path):
-    """The body whose speed ``rattle run`` stored as the engine speed of its windows
-    (``/metrics/window/engine_speed``, attribute ``body``), or None."""
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            body = f["metrics/window/engine_speed"].attrs.get("body")
-    except (OSError, KeyError):
-        return None
-    return body.decode() if isinstance(body, bytes) else body
-
-
 def engine_body(topo, name=None):
     """The body whose speed is "engine speed": ``name``, else the first body named like
     flywheel / engine / crank, else the first rotational body (file order)."""
@@ -382,10 +370,9 @@ def file_metrics(res, window=None, per_revolution_of=None, topo=None, e_min=None
     windowed metrics of ``analysis.windowed_metrics``, {pair: {metric: array}} plus
     ``"_window"``. m_eq of each pair: see the module doc.
     """
-    peaks, overrides = _h5_extras(res.path)
-    topo = topo or file_topology(res, overrides)
+    topo = topo or file_topology(res, _h5_extras(res.path)[0])
     if window is None and per_revolution_of is None:
-        return _whole_run(res, topo, peaks, e_min)
+        return _whole_run(res, topo, res.peaks, e_min)
     return _windowed(res, topo, window, per_revolution_of, e_min)
 
 
@@ -885,9 +872,9 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
         raise RattleError(f"{path}: fewer than two samples, nothing to report")
     outdir = Path(outdir) if outdir else path.parent / f"{path.stem}_report"
     outdir.mkdir(parents=True, exist_ok=True)
-    peaks, overrides = _h5_extras(path)
+    overrides, stored = _h5_extras(path)  # stored: the run's engine body (an engine block's)
     topo = file_topology(res, overrides)
-    stored = _stored_engine(path)  # the run's choice: an engine block's body
+    peaks = res.peaks
     if engine is None and topo.kinds.get(stored) == "rotational":
         engine = stored
     eng = engine_body(topo, engine)

@@ -10,6 +10,7 @@ import textwrap
 import h5py
 import numpy as np
 import pytest
+from pair_model import pair_model
 
 from rattle.core.errors import ModelError
 from rattle.core.model import load_model
@@ -18,30 +19,7 @@ from rattle.core.units import to_si
 from rattle.studies import sweep
 from rattle.studies.sweep import lhs_design, load_study, load_summary, run_study
 
-PAIR = """\
-rattle: 1
-name: sweep_pair
-blocks:
-  driver: {type: inertia, J: 0.05 kg m^2}
-  idler:  {type: inertia, J: 6.5e-4 kg m^2}
-  mesh:
-    type: gear_mesh
-    connect: {a: driver, b: idler}
-    base_radius_a: 30 mm
-    base_radius_b: 40 mm
-    k: 2e8 N/m
-    c: 500 N s/m
-    backlash: 0.1 mm
-  drag: {type: torque_source, torque: -0.08 N m, connect: {flange: idler}}
-  drive:
-    type: torque_source
-    mode: time_table
-    connect: {flange: driver}
-    table: [[0, 0], [0.005, 3], [0.01, -3], [0.015, 3], [0.02, -3]]
-initial:
-  steady: {body: driver, omega: 1000 rpm}
-scenario: {t_end: 0.02 s, sample_rate: 10 kHz}
-"""
+PAIR = pair_model("sweep_pair")
 
 # three valid rows and one with a negative inertia (bad input of that run only)
 EXEC = """\

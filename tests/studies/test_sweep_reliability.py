@@ -17,6 +17,7 @@ import time
 import h5py
 import numpy as np
 import pytest
+from pair_model import pair_model
 
 from rattle.cli import main
 from rattle.studies import sweep
@@ -26,32 +27,8 @@ from rattle.studies.sweep import load_study, load_summary, run_study
 DATA = Path(__file__).parent.parent / "data"
 HAZARDS = "RATTLE_TEST_WORKER_HAZARDS"
 
-PAIR = """\
-rattle: 1
-name: reliability_pair
-plugins: [PLUGIN]
-blocks:
-  driver: {type: inertia, J: 0.05 kg m^2}
-  idler:  {type: inertia, J: 6.5e-4 kg m^2}
-  mesh:
-    type: gear_mesh
-    connect: {a: driver, b: idler}
-    base_radius_a: 30 mm
-    base_radius_b: 40 mm
-    k: 2e8 N/m
-    c: 500 N s/m
-    backlash: 0.1 mm
-  drag: {type: torque_source, torque: -0.08 N m, connect: {flange: idler}}
-  drive:
-    type: torque_source
-    mode: time_table
-    connect: {flange: driver}
-    table: [[0, 0], [0.005, 3], [0.01, -3], [0.015, 3], [0.02, -3]]
-  hazard: {type: worker_hazard, connect: {flange: idler}}
-initial:
-  steady: {body: driver, omega: 1000 rpm}
-scenario: {t_end: 0.02 s, sample_rate: 10 kHz}
-""".replace("PLUGIN", str(DATA / "worker_hazards.py"))
+PAIR = pair_model("reliability_pair", DATA / "worker_hazards.py",
+                  "  hazard: {type: worker_hazard, connect: {flange: idler}}\n")
 
 # runs 0 and 1 finish at once, the others keep their worker busy for a minute (while
 # RATTLE_TEST_WORKER_HAZARDS=1; without it every run takes milliseconds)
