@@ -666,11 +666,14 @@ def _mono_loop():
 
 
 def _framework_loop(f):
+    """A loop calling the generated rhs ``f`` directly (inlined: no call through a pointer)."""
+    from rattle.core.abi import address
+
     @njit(error_model="numpy")
     def loop(nrep, t, s, p, ds, W, ix, probe):
         acc = 0.0
         for i in range(nrep):
-            f(t + i * 1e-12, s, p, ds, W, ix)
+            f(t + i * 1e-12, address(s), address(p), address(ds), address(W), address(ix))
             acc += ds[probe]
         return acc
     return loop
@@ -697,6 +700,7 @@ def groups(lay):
 def compare(lay, mod, arr, states, t=0.0):
     """Worst difference of the derivatives over ``states``: per group max |diff| divided by
     the max |ds| of the framework in that group. Returns (worst, per-group dict)."""
+    from rattle.core.abi import array_functions
     from rattle.core.system import initial_work
 
     p = lay.p.copy()
@@ -706,7 +710,7 @@ def compare(lay, mod, arr, states, t=0.0):
     args = rhs_args(arr)
     per = {}
     for y in states:
-        mod.rhs(t, y, p, ds, W, lay.ix)
+        array_functions(mod)[0](t, y, p, ds, W, lay.ix)
         rhs(t, y, dm, *args)
         for name, sl in groups(lay):
             scale = np.max(np.abs(ds[sl]))

@@ -13,6 +13,7 @@ import time
 import numpy as np
 from numba import njit
 
+from rattle.core.abi import array_functions
 from rattle.core.jit import materialize
 from rattle.core.model import load_model
 from rattle.core.run import prepare
@@ -40,7 +41,7 @@ def main():
     p = lay.p.copy()
     W = initial_work(lay)
     ds = np.zeros_like(s)
-    mod.rhs(0.0, s, p, ds, W, lay.ix)
+    array_functions(mod)[0](0.0, s, p, ds, W, lay.ix)
     nb = len(lay.bodies)
     rows = []
     loops = {}

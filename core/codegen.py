@@ -30,7 +30,7 @@ from .cachedir import cache_root
 from .ixtable import HEADER, port_offsets
 from .jit import materialize
 
-CODEGEN_VERSION = "3"
+CODEGEN_VERSION = "4"
 
 
 def cache_dir():
@@ -68,6 +68,7 @@ _JIT = '@njit(cache=True, error_model="numpy", _nrt=False)'
 
 _HEAD = """\
 from numba import njit
+from rattle.core.abi import array_at
 from rattle.core.registry import load_kernel
 
 {header}
@@ -214,7 +215,18 @@ def generate_source(lay):
     port_at = port_offsets(lay)
     movable = set(lay.movable)
     bodies = _bodies(lay, movable)
-    lines += ["", _JIT, "def rhs(t, s, p, ds, W, ix):", bodies,
+    # the arrays arrive as data pointers (see rattle.core.abi); their sizes are constants
+    ns, n_p, nix = lay.n_states, lay.p.size, lay.ix.size
+    lines += [f"NS, NP, NW, NIX, NCL = {ns}, {n_p}, {lay.nW}, {nix}, "
+              f"{max(len(lay.clearances), 1)}  # the arrays' sizes", ""]
+    arrays = {"s": "NS", "p": "NP", "ds": "NS", "W": "NW", "ix": "NIX", "X": "NCL",
+              "V": "NCL", "H": "NCL"}
+
+    def head(name, args):
+        out = [_JIT, f"def {name}({', '.join(a if a == 't' else a + '_at' for a in args)}):"]
+        return out + [f"    {a} = array_at({a}_at, {arrays[a]})" for a in args if a != "t"]
+
+    lines += ["", *head("rhs", ("t", "s", "p", "ds", "W", "ix")), bodies,
               "    tau = W[2 * nb:3 * nb]",
               f"    Y = W[{lay.w_Y}:{lay.w_Y + lay.nY}]",
               f"    U = W[{lay.w_U}:{lay.w_U + lay.nU}]",
@@ -238,8 +250,8 @@ def generate_source(lay):
             lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
             lines.append(f"    {_call(refs[id(func)], kb, port_at[j])}")
     lines.append(f"    W[{err}] = 0.0")
-    lines += [_motion(lay, movable), *_ledger(lay), "", _JIT,
-              "def clearances(t, s, p, W, ix, X, V, H):"]
+    lines += [_motion(lay, movable), *_ledger(lay), "",
+              *head("clearances", ("t", "s", "p", "W", "ix", "X", "V", "H"))]
     if lay.cgroups:
         lines += [bodies]
         c = 0
@@ -285,7 +297,7 @@ def system_module(lay):
 def compile_system(module):
     """Compile (or load from numba's cache) the rhs and clearances of a system module with
     the signatures the loop calls them with. Returns (seconds, loaded_from_cache)."""
-    from .loops import CLEARANCES_SIG, RHS_SIG
+    from .abi import CLEARANCES_SIG, RHS_SIG
 
     t0 = time.perf_counter()
     hits = misses = 0

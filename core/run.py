@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from . import loops
+from . import abi, loops
 from .codegen import compile_system, plugin_kernel_failure, system_module
 from .errors import ModelError, SolverError
 from .graph import build_graph
@@ -207,8 +207,8 @@ class Integration:
         wk = self.wk = np.zeros((L.NWK, n))
         self.wc = np.zeros((L.NWC, max(ncl, 1)))
         D = np.zeros((loop.ND, n))
-        rhs = loops.Compiled(mod.rhs, loops.RHS_SIG)
-        clearances = loops.Compiled(mod.clearances, loops.CLEARANCES_SIG)
+        rhs = abi.Compiled(mod.rhs, abi.RHS_SIG)
+        clearances = abi.Compiled(mod.clearances, abi.CLEARANCES_SIG)
         self.args = (rhs, clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
                      self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
                      self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls, self.peak_max, self.peak_min)

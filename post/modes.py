@@ -66,6 +66,7 @@ import math
 
 import numpy as np
 
+from ..core.abi import array_functions
 from ..core.codegen import compile_system
 from ..core.errors import ModelError
 from ..core.run import prepare
@@ -205,7 +206,7 @@ def jacobian(lay, mod, y0, t=0.0):
 def _call(lay, mod, t, y, p, dy, W0):
     W = W0.copy()
     dy[:] = 0.0
-    mod.rhs(t, y, p, dy, W, lay.ix)
+    array_functions(mod)[0](t, y, p, dy, W, lay.ix)
     if W[-1] != 0.0:
         kb = lay.kernels[int(W[-1]) - 1]
         raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file,
@@ -217,9 +218,9 @@ def clearance_X(lay, mod, t, y, W):
     """(X, H): each clearance element's spring coordinate and half gap at state y (W: the
     work vector of an rhs call at y)."""
     ncl = len(lay.clearances)
-    X, V, H = np.zeros(ncl), np.zeros(ncl), np.zeros(ncl)
-    mod.clearances(t, np.array(y, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
-    return X, H
+    X, V, H = (np.zeros(max(ncl, 1)) for _ in range(3))
+    array_functions(mod)[1](t, np.array(y, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
+    return X[:ncl], H[:ncl]
 
 
 def _on_flank_tol(x, half):

@@ -2,7 +2,8 @@
 
 This file is a *template*: :mod:`rattle.core.loops` puts it with ``loop.py`` into the loop
 module of this stepper, compiled once for all models and cached on disk; the model's
-``rhs(t, y, p, dy, W, ix)`` is an argument. Do not import it to run it.
+``rhs(t, y, p, dy, W, ix)`` is an argument, called through ``call_rhs`` (see
+``rattle.core.abi``). Do not import it to run it.
 
 Interface shared by every stepper (see ``loop.py``):
 
@@ -46,26 +47,26 @@ def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
-    rhs(t + C2 * h, ytmp, p, K[1], W, ix)
+    call_rhs(rhs, t + C2 * h, ytmp, p, K[1], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (A31 * K[0, i] + A32 * K[1, i])
-    rhs(t + C3 * h, ytmp, p, K[2], W, ix)
+    call_rhs(rhs, t + C3 * h, ytmp, p, K[2], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (A41 * K[0, i] + A42 * K[1, i] + A43 * K[2, i])
-    rhs(t + C4 * h, ytmp, p, K[3], W, ix)
+    call_rhs(rhs, t + C4 * h, ytmp, p, K[3], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (A51 * K[0, i] + A52 * K[1, i] + A53 * K[2, i] + A54 * K[3, i])
-    rhs(t + C5 * h, ytmp, p, K[4], W, ix)
+    call_rhs(rhs, t + C5 * h, ytmp, p, K[4], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * (
             A61 * K[0, i] + A62 * K[1, i] + A63 * K[2, i] + A64 * K[3, i] + A65 * K[4, i]
         )
-    rhs(t + h, ytmp, p, K[5], W, ix)
+    call_rhs(rhs, t + h, ytmp, p, K[5], W, ix)
     for i in range(n):
         ynew[i] = y[i] + h * (
             A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i] + A76 * K[5, i]
         )
-    rhs(t + h, ynew, p, K[6], W, ix)
+    call_rhs(rhs, t + h, ynew, p, K[6], W, ix)
     for i in range(n):
         yerr[i] = h * (
             E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]

@@ -111,7 +111,7 @@ def _locate(clearances, target, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc, 
         else:
             s = (a * fb - b * fa) / (fb - fa)
         stepper_dense(D, s, ytmp)
-        clearances(t + s * h, ytmp, p, W, ix, Xc, Vc, Hc)
+        call_clearances(clearances, t + s * h, ytmp, p, W, ix, Xc, Vc, Hc)
         istat[ST_LOCATE] += 1
         fs = Xc[i] - target
         v = Vc[i]
@@ -194,7 +194,7 @@ def init_clearances(clearances, t, y, p, W, ix, cl, cfg, wc):
     Xc = wc[WC_XC]
     Vc = wc[WC_VC]
     Hc = wc[WC_HC]
-    clearances(t, y, p, W, ix, Xc, Vc, Hc)
+    call_clearances(clearances, t, y, p, W, ix, Xc, Vc, Hc)
     for i in range(ix[IX_NCL]):
         # an element without backlash (H = 0) has no gap: no region, no contact records
         cl[i, CL_REGION] = _region(Xc[i], Hc[i]) if Hc[i] > 0.0 else 0.0
@@ -261,7 +261,7 @@ def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc,
     stepper_step(rhs, t, y, s * h, p, W, ix, Ks, wk[WK_SUB_TMP], wk[WK_SUB_NEW],
                  wk[WK_SUB_ERR])
     istat[ST_RHS] += NSTAGE_EVALS
-    clearances(t + s * h, wk[WK_SUB_NEW], p, W, ix, Xc, Vc, Hc)
+    call_clearances(clearances, t + s * h, wk[WK_SUB_NEW], p, W, ix, Xc, Vc, Hc)
     return Vc[i]
 
 
@@ -275,7 +275,7 @@ def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytm
     for i in range(ncl):  # W holds the outputs at (t + h, ynew) until a sub-step below
         k = ix[clf + i]
         Fn[i] = abs(W[k]) if k >= 0 else math.nan
-    clearances(t + h, ynew, p, W, ix, Xn, Vn, Hn)
+    call_clearances(clearances, t + h, ynew, p, W, ix, Xn, Vn, Hn)
     xtol_f = cfg[CFG_XTOL]
     for i in range(ncl):
         H = Hn[i]
@@ -367,7 +367,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     # a sample due at the current time (the first one) is the state itself
     t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
     while t_next <= t + t_eps and t_next <= t_end + t_eps and istat[ST_NSAMP] < nbuf:
-        rhs(t, y, p, dtmp, W, ix)
+        call_rhs(rhs, t, y, p, dtmp, W, ix)
         m = istat[ST_NSAMP]
         out_t[m] = t
         for i in range(n):
@@ -467,7 +467,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             if s > 1.0:
                 s = 1.0
             stepper_dense(D, s, ytmp)
-            rhs(t_next, ytmp, p, dtmp, W, ix)
+            call_rhs(rhs, t_next, ytmp, p, dtmp, W, ix)
             if W[w_err] != 0.0:
                 break
             m = istat[ST_NSAMP]
@@ -505,4 +505,4 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
 @njit(cache=True, error_model="numpy", _nrt=False)
 def start(rhs, t, y, p, W, ix, K):
     """First stage f(t0, y0) (later steps reuse the last stage: FSAL)."""
-    rhs(t, y, p, K[0], W, ix)
+    call_rhs(rhs, t, y, p, K[0], W, ix)

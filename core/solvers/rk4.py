@@ -20,17 +20,17 @@ def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + 0.5 * h * K[0, i]
-    rhs(t + 0.5 * h, ytmp, p, K[1], W, ix)
+    call_rhs(rhs, t + 0.5 * h, ytmp, p, K[1], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + 0.5 * h * K[1, i]
-    rhs(t + 0.5 * h, ytmp, p, K[2], W, ix)
+    call_rhs(rhs, t + 0.5 * h, ytmp, p, K[2], W, ix)
     for i in range(n):
         ytmp[i] = y[i] + h * K[2, i]
-    rhs(t + h, ytmp, p, K[3], W, ix)
+    call_rhs(rhs, t + h, ytmp, p, K[3], W, ix)
     for i in range(n):
         ynew[i] = y[i] + h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
         yerr[i] = 0.0
-    rhs(t + h, ynew, p, K[4], W, ix)
+    call_rhs(rhs, t + h, ynew, p, K[4], W, ix)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)

@@ -1,0 +1,153 @@
+"""How the integration loop calls a model's compiled functions: through a pointer, with
+the arrays passed as raw data pointers.
+
+The loop is compiled once for every model (:mod:`rattle.core.loops`) and calls the model's
+``rhs`` and ``clearances`` through their addresses. With arrays in the signature, numba
+passes each array through such a call as a 7-word structure on the stack, which its C
+wrapper copies again: on the two-inertia benchmark that was a quarter of the rhs's time
+(stalled loads of the copied structures, `perf`). So the generated functions take data
+pointers and rebuild their arrays with sizes that are literal constants of the generated
+text (``numba.carray``), and the loop passes ``address(a)`` of each array.
+
+- :data:`RHS_SIG` ``rhs(t, s, p, ds, W, ix)``: the state derivative ds of state s;
+- :data:`CLEARANCES_SIG` ``clearances(t, s, p, W, ix, X, V, H)``: the relative
+  displacement, its rate and the half gap of every clearance element;
+- :func:`call_rhs`, :func:`call_clearances`: those calls from compiled code, with arrays;
+- :class:`Compiled`: a compiled function handed to the loop by its address;
+- :func:`array_caller`: the same call from Python, with NumPy arrays (size-checked).
+"""
+import ctypes
+
+import numpy as np
+from numba import njit, types
+from numba.core.types.function_type import FunctionType, WrapperAddressProtocol
+from numba.extending import intrinsic
+
+_f8 = types.float64
+_pf = types.CPointer(types.float64)
+_pi = types.CPointer(types.int64)
+
+#: rhs(t, s, p, ds, W, ix), each array by its data pointer
+RHS_SIG = types.void(_f8, _pf, _pf, _pf, _pf, _pi)
+#: clearances(t, s, p, W, ix, X, V, H), each array by its data pointer
+CLEARANCES_SIG = types.void(_f8, _pf, _pf, _pf, _pi, _pf, _pf, _pf)
+RHS = FunctionType(RHS_SIG)
+CLEARANCES = FunctionType(CLEARANCES_SIG)
+
+
+@intrinsic
+def address(typingctx, arr):
+    """The data pointer of a contiguous array (typed: a pointer to its dtype)."""
+    if not isinstance(arr, types.Array) or arr.layout != "C":
+        return None
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(arr)(context, builder, args[0]).data
+
+    return types.CPointer(arr.dtype)(arr), codegen
+
+
+@intrinsic
+def array_at(typingctx, ptr, size):
+    """The 1-D array of ``size`` items at a data pointer, owned by the caller (numba's own
+    ``carray`` cannot be used without reference counting)."""
+    if not isinstance(ptr, types.CPointer) or not isinstance(size, types.Integer):
+        return None
+    arrty = types.Array(ptr.dtype, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        data, n = args
+        ary = context.make_array(arrty)(context, builder)
+        itemsize = context.get_abi_sizeof(context.get_data_type(ptr.dtype))
+        intp = context.get_value_type(types.intp)
+        n = context.cast(builder, n, signature.args[1], types.intp)
+        cgutils_populate(context, builder, ary, data, n, intp(itemsize))
+        return ary._getvalue()
+
+    return arrty(ptr, size), codegen
+
+
+def cgutils_populate(context, builder, ary, data, n, itemsize):
+    from numba.np.arrayobj import populate_array
+
+    populate_array(ary, data=data, shape=[n], strides=[itemsize], itemsize=itemsize,
+                   meminfo=None)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def call_rhs(rhs, t, s, p, ds, W, ix):
+    rhs(t, address(s), address(p), address(ds), address(W), address(ix))
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def call_clearances(clearances, t, s, p, W, ix, X, V, H):
+    clearances(t, address(s), address(p), address(W), address(ix), address(X), address(V),
+               address(H))
+
+
+class Compiled(WrapperAddressProtocol):
+    """A compiled model function handed to the loop by its address, resolved once.
+
+    Passing the numba dispatcher itself works too, but numba then looks the address up
+    again at every call of the loop (about 0.4 ms: it dominated a sweep run's overhead)."""
+
+    def __init__(self, dispatcher, sig):
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self.dispatcher = dispatcher  # keeps the machine code alive
+        self._sig = sig
+        self._address = _get_wrapper_address(dispatcher, sig)
+
+    def __wrapper_address__(self):
+        return self._address
+
+    def signature(self):
+        return self._sig
+
+
+_CTYPES = {types.float64: ctypes.c_double, _pf: ctypes.c_void_p, _pi: ctypes.c_void_p}
+_DTYPES = {_pf: np.float64, _pi: np.int64}
+
+
+def array_caller(dispatcher, sig, sizes):
+    """A Python function calling the compiled ``dispatcher`` with NumPy arrays.
+
+    ``sizes`` gives the least length of each array argument (None: any); an array of
+    another dtype, not contiguous or too short raises ValueError instead of corrupting
+    memory."""
+    compiled = Compiled(dispatcher, sig)
+    cfunc = ctypes.CFUNCTYPE(None, *[_CTYPES[a] for a in sig.args])(compiled._address)
+    kinds = list(sig.args)
+
+    def call(*args):
+        raw = []
+        for k, (a, kind, size) in enumerate(zip(args, kinds, sizes)):
+            if kind == _f8:
+                raw.append(float(a))
+                continue
+            if (not isinstance(a, np.ndarray) or a.dtype != _DTYPES[kind]
+                    or not a.flags.c_contiguous or (size is not None and a.size < size)):
+                raise ValueError(f"argument {k} of {dispatcher.__name__}: a contiguous "
+                                 f"{np.dtype(_DTYPES[kind]).name} array of at least {size} "
+                                 "items expected")
+            raw.append(a.ctypes.data)
+        cfunc(*raw)
+
+    call.compiled = compiled  # keeps the machine code alive
+    return call
+
+
+def array_functions(module):
+    """(rhs, clearances) of a compiled system module, callable from Python with arrays,
+    made once per module."""
+    calls = module.__dict__.get("_array_functions")
+    if calls is None:
+        n = {"s": module.NS, "p": module.NP, "W": module.NW, "ix": module.NIX,
+             "c": module.NCL}
+        calls = (array_caller(module.rhs, RHS_SIG, (None, n["s"], n["p"], n["s"], n["W"],
+                                                    n["ix"])),
+                 array_caller(module.clearances, CLEARANCES_SIG,
+                              (None, n["s"], n["p"], n["W"], n["ix"], n["c"], n["c"],
+                               n["c"])))
+        module._array_functions = calls
+    return calls
