@@ -74,12 +74,12 @@ def cgutils_populate(context, builder, ary, data, n, itemsize):
                    meminfo=None)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def call_rhs(rhs, t, s, p, ds, W, ix):
     rhs(t, address(s), address(p), address(ds), address(W), address(ix))
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def call_clearances(clearances, t, s, p, W, ix, X, V, H):
     clearances(t, address(s), address(p), address(W), address(ix), address(X), address(V),
                address(H))

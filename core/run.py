@@ -177,7 +177,7 @@ class Integration:
         ctx[L.CTX_HMAX] = min(hmax, max(nbuf - 3, 1) * dt)
         ctx[L.CTX_HMIN] = 1e-14 * max(1.0, abs(t1))
         ctx[L.CTX_RTOL] = sv["rtol"]
-        ctx[L.CTX_ERROLD] = 1e-4
+        ctx[L.CTX_LOG_ERROLD] = L.LOG_ERR_MIN  # log err_old of the PI controller
         ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
         ctx[L.CTX_STEP_BUDGET] = STEP_BUDGET  # absolute: the step count of the first yield
         self.max_steps = sv["max_steps"]

@@ -41,7 +41,7 @@ D1, D3, D4, D5, D6, D7 = (
 )
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     """One DOPRI5 step from (t, y) with K[0] = f(t, y); fills ynew, yerr and K[1..6]."""
     n = y.size
@@ -74,7 +74,7 @@ def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
         )
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def stepper_dense_prep(y, ynew, h, K, D):
     """Coefficients of the continuous extension over the step just accepted."""
     n = y.size
@@ -91,7 +91,7 @@ def stepper_dense_prep(y, ynew, h, K, D):
         )
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def stepper_dense(D, s, out):
     """y(t + s h), s in [0, 1]."""
     s1 = 1.0 - s

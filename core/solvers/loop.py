@@ -45,8 +45,9 @@ from numba import njit
 
 # ctx (float64 array)
 CTX_T, CTX_H, CTX_TEND, CTX_TSAMPLE0, CTX_DT, CTX_HMAX, CTX_HMIN, CTX_RTOL = 0, 1, 2, 3, 4, 5, 6, 7
-CTX_ERROLD, CTX_NCTRL, CTX_STEP_BUDGET = 8, 9, 10
-NCTX = 11
+CTX_LOG_ERROLD, CTX_NCTRL, CTX_STEP_BUDGET, CTX_REJECTED = 8, 9, 10, 11
+NCTX = 12
+LOG_ERR_MIN = math.log(1e-4)  # the least err_old of the PI controller
 # istat (int64 array)
 ST_STEPS, ST_REJECTED, ST_RHS, ST_EVENTS, ST_NSAMP, ST_NEV, ST_SAMPLE_K, ST_FAIL_STATE = (
     0, 1, 2, 3, 4, 5, 6, 7)
@@ -83,7 +84,7 @@ STATUS_NONFINITE = -2
 STATUS_KERNEL_ERROR = -3  # a block kernel raised; istat[ST_FAIL_STATE] is its number
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _region(X, H):
     if X >= H:
         return 1.0
@@ -143,7 +144,7 @@ def _open_contact(i, t_in, v_in, cl):
     cl[i, CL_F_LAST] = -1.0
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _sample_force(i, t, F, cl):
     """One step-end sample |F| at t of element i's open contact (see _peak_force)."""
     if F > cl[i, CL_F_MAX]:
@@ -238,7 +239,7 @@ def _cross(i, flank, t_ev, v_ev, cl, cls, istat, ev, ev_pair):
     _open_contact(i, t_ev, v_ev, cl)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _kernel_failed(W, w_err, istat):
     """Did a kernel raise (the rhs left its number in W[w_err])? Then name it in istat."""
     if W[w_err] == 0.0:
@@ -266,6 +267,36 @@ def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc,
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
+def _crossings(rhs, clearances, i, r_old, r_new, H, t, h, y, K, D, p, W, ix, wk, ytmp, Xa,
+               Xb, Xc, Vc, Hc, cl, cls, cfg, istat, ev, ev_pair):
+    """Element i left region r_old for r_new within the step (the dense output D is ready):
+    locate the crossings of +H and of -H and book them in time order."""
+    xtol = cfg[CFG_XTOL] * H
+    s_pos = -1.0
+    v_pos = 0.0
+    s_neg = -1.0
+    v_neg = 0.0
+    if (r_old == 1.0) != (r_new == 1.0):
+        s_pos, v_pos = _locate(clearances, H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
+                               xtol, istat)
+    if (r_old == -1.0) != (r_new == -1.0):
+        s_neg, v_neg = _locate(clearances, -H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
+                               xtol, istat)
+    if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
+        v = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix, wk,
+                             Xc, Vc, Hc, cl, istat, v_neg)
+        _cross(i, -1.0, t + s_neg * h, v, cl, cls, istat, ev, ev_pair)
+        s_neg = -1.0
+    for flank, s, v in ((1.0, s_pos, v_pos), (-1.0, s_neg, v_neg)):
+        if s >= 0.0:
+            v = _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix,
+                                 wk, Xc, Vc, Hc, cl, istat, v)
+            _cross(i, flank, t + s * h, v, cl, cls, istat, ev, ev_pair)
+    cl[i, CL_REGION] = r_new
+
+
+# inlined into advance: the check of every step; the crossings themselves are out of line
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytmp, Xn, Vn, Hn,
             Xc, Vc, Hc, cl, cls, cfg, istat, ev, ev_pair, Fn):
     """Regions of every clearance element at the end of the step; a change of region is
@@ -276,7 +307,6 @@ def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytm
         k = ix[clf + i]
         Fn[i] = abs(W[k]) if k >= 0 else math.nan
     call_clearances(clearances, t + h, ynew, p, W, ix, Xn, Vn, Hn)
-    xtol_f = cfg[CFG_XTOL]
     for i in range(ncl):
         H = Hn[i]
         if H <= 0.0:
@@ -287,30 +317,8 @@ def _events(rhs, clearances, t, h, y, ynew, K, D, dense_ready, p, W, ix, wk, ytm
             if not dense_ready:
                 stepper_dense_prep(y, ynew, h, K, D)
                 dense_ready = True
-            Xa = cl[i, CL_X]
-            Xb = Xn[i]
-            # crossings of +H and of -H within the step, in time order
-            s_pos = -1.0
-            v_pos = 0.0
-            s_neg = -1.0
-            v_neg = 0.0
-            if (r_old == 1.0) != (r_new == 1.0):
-                s_pos, v_pos = _locate(clearances, H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
-                                       xtol_f * H, istat)
-            if (r_old == -1.0) != (r_new == -1.0):
-                s_neg, v_neg = _locate(clearances, -H, Xa, Xb, i, t, h, D, p, W, ix, ytmp, Xc, Vc, Hc,
-                                       xtol_f * H, istat)
-            if s_pos >= 0.0 and s_neg >= 0.0 and s_neg < s_pos:
-                v = _impact_velocity(rhs, clearances, i, -1.0, s_neg, t, h, y, K, p, W, ix, wk,
-                                     Xc, Vc, Hc, cl, istat, v_neg)
-                _cross(i, -1.0, t + s_neg * h, v, cl, cls, istat, ev, ev_pair)
-                s_neg = -1.0
-            for flank, s, v in ((1.0, s_pos, v_pos), (-1.0, s_neg, v_neg)):
-                if s >= 0.0:
-                    v = _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix,
-                                         wk, Xc, Vc, Hc, cl, istat, v)
-                    _cross(i, flank, t + s * h, v, cl, cls, istat, ev, ev_pair)
-            cl[i, CL_REGION] = r_new
+            _crossings(rhs, clearances, i, r_old, r_new, H, t, h, y, K, D, p, W, ix, wk,
+                       ytmp, cl[i, CL_X], Xn[i], Xc, Vc, Hc, cl, cls, cfg, istat, ev, ev_pair)
         if r_new != 0.0 and Fn[i] == Fn[i]:
             _sample_force(i, t + h, Fn[i], cl)
         cl[i, CL_X] = Xn[i]
@@ -378,7 +386,7 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         istat[ST_SAMPLE_K] += 1
         t_next = ctx[CTX_TSAMPLE0] + istat[ST_SAMPLE_K] * dt
 
-    last_rejected = False
+    last_rejected = ctx[CTX_REJECTED] != 0.0  # kept over a return to Python
     budget = int(ctx[CTX_STEP_BUDGET])  # absolute: Python moves it on at each yield
     while True:
         if t >= t_end - t_eps:
@@ -387,8 +395,9 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
         if istat[ST_STEPS] + istat[ST_REJECTED] >= budget:
             status = STATUS_YIELD
             break
-        room = nbuf - istat[ST_NSAMP]
-        if room < int(min(h, hmax) / dt) + 2:
+        # room for the samples of the next step: int(min(h, hmax) / dt) + 2 of them, tested
+        # without the division
+        if min(h, hmax) >= (nbuf - istat[ST_NSAMP] - 1) * dt:
             status = STATUS_BUFFER
             break
         if nevbuf - istat[ST_NEV] < 2 * ncl + 1:
@@ -487,18 +496,23 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             y[i] = ynew[i]
             K[0, i] = K[LAST, i]
         if ADAPTIVE:
+            # safety err^-expo err_old^beta, with logarithms: one log and one exp per step
+            # instead of two pows
             if err == 0.0:
                 fac = facmax
+                log_err = LOG_ERR_MIN
             else:
-                fac = safety * err ** -expo * ctx[CTX_ERROLD] ** beta
+                log_err = math.log(err)
+                fac = safety * math.exp(beta * ctx[CTX_LOG_ERROLD] - expo * log_err)
                 fac = min(facmax, max(facmin, fac))
             if last_rejected and fac > 1.0:
                 fac = 1.0
-            ctx[CTX_ERROLD] = max(err, 1e-4)
+            ctx[CTX_LOG_ERROLD] = max(log_err, LOG_ERR_MIN)  # err_old >= 1e-4 (Hairer's)
             h = h * fac
             last_rejected = False
     ctx[CTX_T] = t
     ctx[CTX_H] = h
+    ctx[CTX_REJECTED] = 1.0 if last_rejected else 0.0
     return status
 
 

@@ -14,7 +14,7 @@ ND = 4
 LAST = 4
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     """One RK4 step from (t, y) with K[0] = f(t, y); K[4] = f(t + h, ynew)."""
     n = y.size
@@ -33,7 +33,7 @@ def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     call_rhs(rhs, t + h, ynew, p, K[4], W, ix)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def stepper_dense_prep(y, ynew, h, K, D):
     n = y.size
     for i in range(n):
@@ -43,7 +43,7 @@ def stepper_dense_prep(y, ynew, h, K, D):
         D[3, i] = h * K[4, i]
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def stepper_dense(D, s, out):
     """Cubic Hermite interpolation between the step's end points."""
     s2 = s * s

@@ -19,9 +19,11 @@ SCRIPT = textwrap.dedent("""
 
     lay, mod = prepare(load_model(builtin("reference")))
     loop, _, _ = compile_model(mod, "dopri5")
+    # the step and the check of the contacts are inlined into advance; the sub-step to an
+    # entry (another inlined step) and the location of crossings are out of line
     for name, f in [("rhs", mod.rhs), ("clearances", mod.clearances),
-                    ("advance", loop.advance), ("stepper_step", loop.stepper_step),
-                    ("events", loop._events)]:
+                    ("advance", loop.advance), ("impact_velocity", loop._impact_velocity),
+                    ("crossings", loop._crossings)]:
         ir = f.inspect_llvm(f.signatures[0])
         print(name, len(ir), ir.count("NRT_incref"), ir.count("NRT_decref"),
               "lugre_tire_kernel" in ir or "clutch_damper" in ir)
@@ -44,7 +46,8 @@ def test_no_reference_counting_in_the_rhs_and_the_step(tmp_path):
                          text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     rows = {line.split()[0]: line.split()[1:] for line in out.stdout.splitlines()}
-    assert set(rows) == {"rhs", "clearances", "advance", "stepper_step", "events", "control"}
+    assert set(rows) == {"rhs", "clearances", "advance", "impact_velocity", "crossings",
+                         "control"}
     for name, (size, incref, decref, _) in rows.items():
         assert int(size) > 1000, name  # real IR, not the placeholder of cached code
         if name == "control":
