@@ -572,6 +572,20 @@ def main(argv=None):
         return 130
 
 
+def console():
+    """The ``rattle`` command (and ``python -m rattle``): :func:`main`, then the process ends.
+
+    The objects of numba's compiler and the loaded machine code are hundreds of thousands;
+    the interpreter's last garbage collections at exit took 0.2-0.35 s of a 1.5 s run.
+    Frozen (``gc.freeze``), they are left to the end of the process, as any short-lived
+    process may do. Only here, not in ``main``, which tests and other programs call."""
+    import gc
+
+    code = main()
+    gc.freeze()
+    return code
+
+
 def _stdout_broken():
     """True if the reader of stdout has gone (the pipe reports an error or a hang-up)."""
     import select
@@ -597,4 +611,4 @@ def _silence_stdout():
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())

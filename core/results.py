@@ -54,6 +54,7 @@ import time
 
 import numpy as np
 
+from .chunkio import write_whole_chunks
 from .impacts import COLUMNS
 
 FORMAT = "rattle-result/3"
@@ -113,9 +114,10 @@ EVENT_BLOCK = 256
 class _Pending:
     """Rows for datasets of one length, kept until they fill whole HDF5 chunks."""
 
-    def __init__(self, block, datasets):
+    def __init__(self, block, datasets, direct=False):
         self.block = block
         self.datasets = datasets
+        self.direct = direct  # gzip-filtered float64 datasets: compress here (chunkio)
         self.parts = []  # lists of columns, one per add
         self.n = 0
 
@@ -136,7 +138,10 @@ class _Pending:
         for ds, col in zip(self.datasets, cols):
             n0 = ds.shape[0]
             ds.resize((n0 + k,))
-            ds[n0:] = col[:k]
+            if self.direct and k % self.block == 0 and n0 % self.block == 0:
+                write_whole_chunks(ds, n0, col[:k], self.block)
+            else:  # the tail of the run: a part of a chunk, through HDF5's filters
+                ds[n0:] = col[:k]
         rest = [c[k:] for c in cols]
         self.parts = [rest] if len(rest[0]) else []
         self.n -= k
@@ -280,7 +285,8 @@ class ResultWriter:
             self.events.append((g, dsets))
         for g, _ in self.events:
             g.attrs["written"] = np.int64(0)
-        self._samples = _Pending(self.block, [self.time, *self.sig, *self.states])
+        self._samples = _Pending(self.block, [self.time, *self.sig, *self.states],
+                                 direct=(compression or DEFAULT_COMPRESSION) == "gzip")
         self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
         mg = f.require_group("model")
         mg.create_dataset("yaml", data=model.text)

@@ -1,0 +1,38 @@
+"""Whole HDF5 chunks of the sample datasets, compressed here and stored as they are.
+
+A dataset written with ``compression="gzip", shuffle=True`` is filtered by HDF5 (byte
+shuffle, then zlib's deflate) inside h5py's lock, one chunk after the other; for the
+reference launch (16,001 samples of 172 series, 22 MB) that took 0.45-0.65 s, longer than
+the 0.3 s solve it runs beside. The same two filters applied here and the chunk stored
+with ``write_direct_chunk`` make a file that every HDF5 reader decodes the same way (the
+dataset keeps its filter pipeline; only the writing skips it), and the deflate can be
+ISA-L's (python-isal): on those samples 0.04 s for all chunks against zlib's 0.26 s at
+level 1, for a file 5 % larger (13.8 vs 13.2 MB). Without python-isal (a platform it has no
+wheel for), zlib does it.
+"""
+import numpy as np
+
+try:
+    from isal import isal_zlib as _deflate  # zlib-format streams, as HDF5's filter writes
+
+    LEVEL = 1  # ISA-L's levels are 0-3
+except ImportError:  # pragma: no cover - python-isal is a dependency where it has wheels
+    import zlib as _deflate
+
+    LEVEL = 1
+
+
+def shuffle(values):
+    """HDF5's shuffle filter: byte 0 of every value, then byte 1, and so on."""
+    return np.ascontiguousarray(values).view(np.uint8).reshape(
+        -1, values.itemsize).T.tobytes()
+
+
+def write_whole_chunks(ds, start, values, block):
+    """Store ``values`` in ``ds`` from sample ``start`` (both multiples of the chunk
+    length ``block``), chunk by chunk, shuffled and deflated here. The dataset must have
+    been created with ``chunks=(block,)``, ``shuffle=True`` and gzip compression, and be
+    long enough already."""
+    for k in range(0, values.size, block):
+        ds.id.write_direct_chunk((start + k,),
+                                 _deflate.compress(shuffle(values[k:k + block]), LEVEL))
