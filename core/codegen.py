@@ -284,27 +284,49 @@ def system_module(lay):
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)  # atomic: parallel workers never see half a file
+    module = import_system_file(path)
+    _loaded[digest] = module
+    return module
+
+
+def import_system_file(path):
+    """Import a written system module (``sys_<hash>.py``), uncompiled."""
     materialize()  # the kernels' module globals must be numba dispatchers from here on
-    name = f"rattle_sys_{digest}"
+    name = f"rattle_{path.stem}"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    _loaded[digest] = module
     return module
 
 
 def compile_system(module):
     """Compile (or load from numba's cache) the rhs and clearances of a system module with
     the signatures the loop calls them with. Returns (seconds, loaded_from_cache)."""
+    from . import cocompile
     from .abi import CLEARANCES_SIG, RHS_SIG
 
     t0 = time.perf_counter()
     hits = misses = 0
-    for func, sig in ((module.rhs, RHS_SIG), (module.clearances, CLEARANCES_SIG)):
-        func.compile(sig.args)
-        hits += sum(func.stats.cache_hits.values())
-        misses += sum(func.stats.cache_misses.values())
+    helper = cocompile.start(module)  # a new system: half of its kernels in a second process
+    try:
+        if helper is not None:
+            cocompile.compile_mine(module)
+            helper.wait_kernels()
+        for func, sig in ((module.rhs, RHS_SIG), (module.clearances, CLEARANCES_SIG)):
+            func.compile(sig.args)
+            hits += sum(func.stats.cache_hits.values())
+            misses += sum(func.stats.cache_misses.values())
+    except BaseException:
+        if helper is not None:
+            helper.stop()
+        raise
+    marker = cocompile.done_marker(module)
+    if not marker.exists():
+        try:
+            marker.write_text("compiled\n")
+        except OSError:
+            pass  # a read-only cache: a helper next time too, no harm
     return time.perf_counter() - t0, misses == 0 and hits > 0
 
 
