@@ -39,8 +39,8 @@ def test_the_helper_compiles_every_other_kernel(tmp_path):
     assert not before and after  # a new system, marked as compiled afterwards
     assert len(kernels) >= 2
     for half, hits, misses in kernels:
-        if half == 1:  # the helper's: loaded from the cache here, not compiled
-            assert (hits, misses) == (1, 0)
+        if half == 1:  # the helper's: loaded from the cache here (or not at all: a
+            assert misses == 0  # clearance kernel when the helper's clearances are ready)
         else:  # this process's
             assert misses == 1
     # a second run starts no helper and compiles nothing (the rhs comes whole from the cache)
