@@ -28,11 +28,14 @@ def shuffle(values):
         -1, values.itemsize).T.tobytes()
 
 
-def write_whole_chunks(ds, start, values, block):
-    """Store ``values`` in ``ds`` from sample ``start`` (both multiples of the chunk
-    length ``block``), chunk by chunk, shuffled and deflated here. The dataset must have
-    been created with ``chunks=(block,)``, ``shuffle=True`` and gzip compression, and be
-    long enough already."""
+def write_chunks(ds, start, values, block):
+    """Store ``values`` in ``ds`` from sample ``start`` (a multiple of the chunk length
+    ``block``), chunk by chunk, shuffled and deflated here; a last, partial chunk (the end
+    of the run) is padded with zeros beyond the dataset's extent, which no reader sees. The
+    dataset must have been created with ``chunks=(block,)``, ``shuffle=True`` and gzip
+    compression, and be long enough already."""
     for k in range(0, values.size, block):
-        ds.id.write_direct_chunk((start + k,),
-                                 _deflate.compress(shuffle(values[k:k + block]), LEVEL))
+        part = values[k:k + block]
+        if part.size < block:
+            part = np.concatenate([part, np.zeros(block - part.size, dtype=part.dtype)])
+        ds.id.write_direct_chunk((start + k,), _deflate.compress(shuffle(part), LEVEL))

@@ -54,7 +54,7 @@ import time
 
 import numpy as np
 
-from .chunkio import write_whole_chunks
+from .chunkio import write_chunks
 from .impacts import COLUMNS
 
 FORMAT = "rattle-result/3"
@@ -138,9 +138,9 @@ class _Pending:
         for ds, col in zip(self.datasets, cols):
             n0 = ds.shape[0]
             ds.resize((n0 + k,))
-            if self.direct and k % self.block == 0 and n0 % self.block == 0:
-                write_whole_chunks(ds, n0, col[:k], self.block)
-            else:  # the tail of the run: a part of a chunk, through HDF5's filters
+            if self.direct and n0 % self.block == 0:
+                write_chunks(ds, n0, col[:k], self.block)
+            else:
                 ds[n0:] = col[:k]
         rest = [c[k:] for c in cols]
         self.parts = [rest] if len(rest[0]) else []
@@ -408,7 +408,8 @@ class ResultWriter:
         self.f.attrs.modify("samples_written", self.time.shape[0])
         for g, dsets in self.events:
             g.attrs.modify("written", dsets[0].shape[0])
-        self.f.flush()
+        if not final:  # the last chunk: the file is closed (and flushed) right after
+            self.f.flush()
 
     def finish(self, status, solver_attrs, peaks, contact_counts, complete):
         """Store the last samples and the run's attributes, and close the file. Raises

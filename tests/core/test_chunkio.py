@@ -14,7 +14,7 @@ def test_shuffle_is_hdf5s_byte_shuffle():
 def test_direct_chunks_read_back_by_the_filter_pipeline(tmp_path):
     rng = np.random.default_rng(7)
     block = 64
-    values = np.cumsum(rng.normal(size=5 * block))  # a signal-like series
+    values = np.cumsum(rng.normal(size=5 * block - 9))  # ends in a part of a chunk
     opts = dict(maxshape=(None,), chunks=(block,), compression="gzip", compression_opts=1,
                 shuffle=True, dtype="f8")
     path = tmp_path / "chunks.h5"
@@ -22,10 +22,10 @@ def test_direct_chunks_read_back_by_the_filter_pipeline(tmp_path):
         ours = f.create_dataset("ours", shape=(0,), **opts)
         theirs = f.create_dataset("theirs", shape=(0,), **opts)
         ours.resize((3 * block,))
-        chunkio.write_whole_chunks(ours, 0, values[:3 * block], block)
-        ours.resize((5 * block,))  # a second store, from a chunk boundary
-        chunkio.write_whole_chunks(ours, 3 * block, values[3 * block:], block)
-        theirs.resize((5 * block,))
+        chunkio.write_chunks(ours, 0, values[:3 * block], block)
+        ours.resize((values.size,))  # a second store, from a chunk boundary, to the end
+        chunkio.write_chunks(ours, 3 * block, values[3 * block:], block)
+        theirs.resize((values.size,))
         theirs[:] = values
     with h5py.File(path, "r") as f:
         assert f["ours"].compression == "gzip" and f["ours"].shuffle
