@@ -48,6 +48,15 @@ def impact_threshold(ev, e_min=None):
 
 
 def _window_stats(t, force, contact, ev, t0, t1, m_eq, e_min):
+    out = _event_stats(ev, t0, t1, m_eq, e_min)
+    acc = _SignalStats(t0, t1)
+    acc.add(t, force, contact)
+    out.update(acc.result(out["impacts"]))
+    return out
+
+
+def _event_stats(ev, t0, t1, m_eq, e_min):
+    """The metrics of the contacts whose entry lies in [t0, t1)."""
     v_all = np.asarray(ev["velocity"], dtype=float)
     t_in = np.asarray(ev["time"], dtype=float)
     flank = np.asarray(ev["flank"])
@@ -57,8 +66,6 @@ def _window_stats(t, force, contact, ev, t0, t1, m_eq, e_min):
     v = np.abs(v_all[impact])
     n = int(impact.sum())
     dur = t1 - t0
-    m = (t >= t0) & (t <= t1)
-    F = force[m] if force is not None else np.zeros(0)
     out = {
         "entries": int(entry.sum()),
         "entries_drive": int(np.sum(entry & (flank > 0))),
@@ -80,15 +87,65 @@ def _window_stats(t, force, contact, ev, t0, t1, m_eq, e_min):
         out["contact_force_peak"] = math.nan  # a file without contact records
     else:
         out["contact_force_peak"] = float(peaks.max()) if peaks.size else 0.0
-    if F.size:
-        out["force_peak"] = float(np.max(np.abs(F)))
-        out["force_rms"] = float(np.sqrt(np.mean(F ** 2)))
-        out["force_std"] = float(np.std(F))
-        impulse = float(np.trapezoid(np.abs(F), t[m])) if F.size > 1 else 0.0
-        out["impulse_per_impact"] = impulse / n if n else 0.0
-    if contact is not None and m.any():
-        out["separation_fraction"] = float(np.mean(contact[m] == 0))
     return out
+
+
+class _SignalStats:
+    """The sampled-force metrics of the window [t0, t1], from its samples given in blocks
+    (consecutive, in time order), so that a long window is never held whole: peak |F|,
+    RMS, standard deviation (blocks combined by Chan et al.'s pairwise update, as accurate
+    as two passes), the integral of |F| dt (trapezoids, across block boundaries too) and
+    the fraction of samples in the gap (contact state 0)."""
+
+    def __init__(self, t0, t1):
+        self.t0, self.t1 = t0, t1
+        self.n = 0
+        self.peak = 0.0
+        self.sum_sq = 0.0
+        self.mean = 0.0
+        self.m2 = 0.0  # sum of squared deviations from the mean
+        self.impulse = 0.0
+        self.last = None  # (t, |F|) of the last sample in the window so far
+        self.n_contact = 0
+        self.n_gap = 0
+
+    def add(self, t, force, contact):
+        m = (t >= self.t0) & (t <= self.t1)
+        if force is not None:
+            F = force[m]
+            if F.size:
+                tm = t[m]
+                a = np.abs(F)
+                self.peak = max(self.peak, float(a.max()))
+                self.sum_sq += float(np.sum(F ** 2))
+                mean_b = float(F.mean())
+                m2_b = float(np.sum((F - mean_b) ** 2))
+                n = self.n + F.size
+                delta = mean_b - self.mean
+                self.m2 += m2_b + delta * delta * self.n * F.size / n
+                self.mean += delta * F.size / n
+                self.n = n
+                if self.last is not None:  # the trapezoid between the blocks
+                    self.impulse += 0.5 * (self.last[1] + a[0]) * (tm[0] - self.last[0])
+                if F.size > 1:
+                    self.impulse += float(np.trapezoid(a, tm))
+                self.last = (tm[-1], a[-1])
+        if contact is not None:
+            c = contact[m]
+            self.n_contact += c.size
+            self.n_gap += int(np.sum(c == 0))
+
+    def result(self, impacts):
+        out = {}
+        if self.n:
+            out["force_peak"] = self.peak
+            out["force_rms"] = math.sqrt(self.sum_sq / self.n)
+            out["force_std"] = math.sqrt(self.m2 / self.n)
+            impulse = self.impulse if self.n > 1 else 0.0
+            out["impulse_per_impact"] = impulse / impacts if impacts else 0.0
+        if self.n_contact:
+            out["separation_fraction"] = self.n_gap / self.n_contact
+        return out
 
 
 def _masses(result):
@@ -263,8 +320,10 @@ def engine_body(layout):
 
 
 #: below this many values (8 B each), store_windowed reads the signals it needs at once;
-#: above, one window at a time (compressed chunks are then decompressed more than once)
-WHOLE_READ = 8_000_000
+#: above, a block of READ_BLOCK samples at a time, so that its memory does not grow with
+#: the run (compressed chunks are then decompressed more than once)
+WHOLE_READ = 1_000_000
+READ_BLOCK = 1 << 16
 
 
 class _Window:
@@ -290,32 +349,50 @@ def _window_sources(f, pairs):
     return sources
 
 
+def _cuts(t, edges, block=READ_BLOCK):
+    """``np.searchsorted(t, edges)`` for a dataset of increasing sample times ``t``, read
+    ``block`` samples at a time: the count of the samples before each edge is the sum of
+    the counts in every block."""
+    cuts = np.zeros(len(edges), dtype=np.int64)
+    for i0 in range(0, t.shape[0], block):
+        cuts += np.searchsorted(t[i0:i0 + block], edges)
+    return cuts
+
+
 def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
     """Write the windowed metrics of a finished result file (a ``.part`` before its rename)
     into it, group ``/metrics``: ``/metrics/window/{t_start, t_end, t_mid, engine_speed}``
     and ``/metrics/PAIR/METRIC`` (:data:`STORED`), each with ``units`` and ``long_name``,
     for ``windows`` equal windows; the engine speed is the mean speed of
-    :func:`engine_body`. A long run's signals are read one window at a time, so the memory
-    needed does not grow with the run. Returns {pair: {metric: array}} and ``"_window"``, or None (no pair)."""
+    :func:`engine_body`. A long run's time and signals are read a block at a time, so the
+    memory needed does not grow with the run. Returns {pair: {metric: array}} and ``"_window"``, or None (no pair)."""
     import h5py
 
-    with h5py.File(path, "r+") as f:
+    # a small chunk cache: the samples are read once, in order (the default cache grew the
+    # memory by tens of MB on a long run)
+    with h5py.File(path, "r+", rdcc_nbytes=1 << 18) as f:
         if "events" not in f or not len(f["events"]) or f["time"].shape[0] < 2:
             return None
-        t = f["time"][()]
-        edges = window_edges(t, (t[-1] - t[0]) / windows)
+        t = f["time"]  # read a window at a time, as the signals (a long run's is large)
+        ends = np.array([t[0], t[t.size - 1]])
+        edges = window_edges(ends, (ends[1] - ends[0]) / windows)
         pairs = {name: {k: g[k][()] for k in g} | dict(g.attrs.items())
                  for name, g in f["events"].items()}
-        cuts = np.searchsorted(t, edges)
+        cuts = _cuts(t, edges)
         rows = {name: [] for name in pairs}
         sources = _window_sources(f, pairs)
         for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-            view = _Window(sources, t, max(cuts[k] - 1, 0), min(cuts[k + 1] + 1, t.size))
+            i0, i1 = max(cuts[k] - 1, 0), min(cuts[k + 1] + 1, t.size)
+            signal = {name: _SignalStats(a, b) for name in pairs}
+            for j0 in range(i0, max(i1, i0 + 1), READ_BLOCK):  # a window's samples in blocks
+                view = _Window(sources, t, j0, min(j0 + READ_BLOCK, i1))
+                for name in pairs:
+                    signal[name].add(view.time, view.signals.get(f"{name}.force"),
+                                     view.signals.get(f"{name}.contact"))
             for name, ev in pairs.items():
-                rows[name].append(_window_stats(
-                    view.time, view.signals.get(f"{name}.force"),
-                    view.signals.get(f"{name}.contact"), ev, a, b, float(ev["m_eq"]),
-                    impact_threshold(ev)))
+                row = _event_stats(ev, a, b, float(ev["m_eq"]), impact_threshold(ev))
+                row.update(signal[name].result(row["impacts"]))
+                rows[name].append(row)
         out = {"_window": {"t_start": edges[:-1], "t_end": edges[1:],
                            "t_mid": 0.5 * (edges[:-1] + edges[1:])}}
         body = engine_body(layout)

@@ -136,11 +136,12 @@ def test_threshold_setting_reaches_the_file(tmp_path):
     assert w_mem["entries"].sum() == mem["entries"]
 
 
-@pytest.mark.parametrize("whole_read", [True, False])
-def test_rattle_run_stores_the_windowed_metrics(tmp_path, monkeypatch, whole_read):
+@pytest.mark.parametrize("whole_read, block", [(True, None), (False, None), (False, 7)])
+def test_rattle_run_stores_the_windowed_metrics(tmp_path, monkeypatch, whole_read, block):
     """The file of ``rattle run`` holds the metrics per window, equal to those computed from
     the loaded file, with units; the engine speed of each window is the mean of the
-    driven body's speed. Signals read whole or one window at a time: the same numbers."""
+    driven body's speed. Signals read whole, or a block at a time (7 samples: every
+    window's RMS, deviation and impulse combined over many blocks): the same numbers."""
     import h5py
 
     from rattle.cli import main
@@ -149,6 +150,8 @@ def test_rattle_run_stores_the_windowed_metrics(tmp_path, monkeypatch, whole_rea
 
     if not whole_read:
         monkeypatch.setattr(metrics, "WHOLE_READ", 0)
+    if block is not None:
+        monkeypatch.setattr(metrics, "READ_BLOCK", block)
 
     out = tmp_path / "demo.h5"
     assert main(["run", str(builtin("demo")), "-o", str(out), "--quiet", "--t-end", "0.05"]) == 0
@@ -161,7 +164,7 @@ def test_rattle_run_stores_the_windowed_metrics(tmp_path, monkeypatch, whole_rea
         for pair in back.events:
             assert g[pair]["impact_rate"].attrs["units"] == "1/s"
             want = windowed_metrics(back, window=t_end[0] - t_start[0])[pair]
-            for key in ("impacts", "entries", "force_rms", "rattle_power"):
+            for key in ("impacts", "entries", "force_rms", "force_peak", "rattle_power"):
                 np.testing.assert_allclose(g[pair][key][()], want[key], rtol=1e-12)
             assert g[pair]["impacts"][()].sum() == back.events[pair]["impacts_drive"] + \
                 back.events[pair]["impacts_coast"]
