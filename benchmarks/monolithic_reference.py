@@ -23,7 +23,8 @@ State vector
     (car: position), the DOF speeds, the internal states (clutch bristle ``z``, vehicle
     ``v_f``, 8 + 8 tyre patch deflections), then the two ledger states, whose derivatives
     ``rhs`` sets to 0 (they are bookkeeping, not physics). So a state or a derivative can be
-    compared entry by entry with the framework's ``mod.rhs``; they agree to rounding (the
+    compared entry by entry with the framework's generated rhs (called from Python through
+    ``rattle.core.abi.array_functions``); they agree to rounding (the
     torques on a body are summed in another order, and the tyre patch multiplies by 1/h).
 
 Gear

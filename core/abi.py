@@ -7,14 +7,18 @@ passes each array through such a call as a 7-word structure on the stack, which 
 wrapper copies again: on the two-inertia benchmark that was a quarter of the rhs's time
 (stalled loads of the copied structures, `perf`). So the generated functions take data
 pointers and rebuild their arrays with sizes that are literal constants of the generated
-text (``numba.carray``), and the loop passes ``address(a)`` of each array.
+text (:func:`array_at`), and the loop passes :func:`address` of each array. The literal
+sizes also let LLVM fold the slices of the generated code: the reference rhs now runs as
+fast as the hand-written one.
 
 - :data:`RHS_SIG` ``rhs(t, s, p, ds, W, ix)``: the state derivative ds of state s;
 - :data:`CLEARANCES_SIG` ``clearances(t, s, p, W, ix, X, V, H)``: the relative
   displacement, its rate and the half gap of every clearance element;
 - :func:`call_rhs`, :func:`call_clearances`: those calls from compiled code, with arrays;
+- :func:`address` (an array's data pointer), :func:`array_at` (an array at a pointer);
 - :class:`Compiled`: a compiled function handed to the loop by its address;
-- :func:`array_caller`: the same call from Python, with NumPy arrays (size-checked).
+- :func:`array_caller`, :func:`array_functions`: the same calls from Python, with NumPy
+  arrays (dtype, contiguity, size and writability checked).
 """
 import ctypes
 
@@ -61,13 +65,13 @@ def array_at(typingctx, ptr, size):
         itemsize = context.get_abi_sizeof(context.get_data_type(ptr.dtype))
         intp = context.get_value_type(types.intp)
         n = context.cast(builder, n, signature.args[1], types.intp)
-        cgutils_populate(context, builder, ary, data, n, intp(itemsize))
+        _populate(ary, data, n, intp(itemsize))
         return ary._getvalue()
 
     return arrty(ptr, size), codegen
 
 
-def cgutils_populate(context, builder, ary, data, n, itemsize):
+def _populate(ary, data, n, itemsize):
     from numba.np.arrayobj import populate_array
 
     populate_array(ary, data=data, shape=[n], strides=[itemsize], itemsize=itemsize,
@@ -126,10 +130,11 @@ def array_caller(dispatcher, sig, sizes):
                 raw.append(float(a))
                 continue
             if (not isinstance(a, np.ndarray) or a.dtype != _DTYPES[kind]
-                    or not a.flags.c_contiguous or (size is not None and a.size < size)):
-                raise ValueError(f"argument {k} of {dispatcher.__name__}: a contiguous "
-                                 f"{np.dtype(_DTYPES[kind]).name} array of at least {size} "
-                                 "items expected")
+                    or not a.flags.c_contiguous or not a.flags.writeable
+                    or (size is not None and a.size < size)):
+                raise ValueError(f"argument {k} of {dispatcher.__name__}: a contiguous, "
+                                 f"writable {np.dtype(_DTYPES[kind]).name} array of at least "
+                                 f"{size} items expected")
             raw.append(a.ctypes.data)
         cfunc(*raw)
 

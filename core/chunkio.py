@@ -28,12 +28,21 @@ def shuffle(values):
         -1, values.itemsize).T.tobytes()
 
 
+def fits(ds, block):
+    """Can ``ds`` take chunks compressed here: float64, chunks of ``block``, shuffle then
+    gzip (the pipeline a reader will undo)?"""
+    return (ds.dtype == np.float64 and ds.chunks == (block,) and ds.shuffle
+            and ds.compression == "gzip")
+
+
 def write_chunks(ds, start, values, block):
     """Store ``values`` in ``ds`` from sample ``start`` (a multiple of the chunk length
     ``block``), chunk by chunk, shuffled and deflated here; a last, partial chunk (the end
     of the run) is padded with zeros beyond the dataset's extent, which no reader sees. The
     dataset must have been created with ``chunks=(block,)``, ``shuffle=True`` and gzip
     compression, and be long enough already."""
+    if start % block or values.dtype != np.float64:
+        raise ValueError("write_chunks: float64 values from a chunk boundary expected")
     for k in range(0, values.size, block):
         part = values[k:k + block]
         if part.size < block:

@@ -1,16 +1,22 @@
 """A system never compiled on this machine is compiled on two cores: a helper process
-takes every other kernel.
+takes part of its kernels.
 
 About half of a new system's compile is numba compiling the kernels of its blocks, one by
 one (4 of 8.5 s for the reference model); the other half is LLVM compiling the rhs they
-are inlined into. The kernels do not depend on each other and numba caches each on disk,
-so a second process compiles every other kernel while this one compiles the rest; the rhs
-then finds the helper's kernels in the cache. The helper goes on with the system's
-``clearances`` while this process compiles the rhs.
+are inlined into. numba caches each kernel on disk, so a second process compiles some of
+them while this one compiles the others; the rhs then finds the helper's kernels in the
+cache. The helper also takes the clearance functions and, once its kernels are done, the
+system's ``clearances``, while this process compiles the rhs.
+
+No function is compiled by both processes: kernels that call a common jit helper (say
+``mesh_response``) go to the same process. numba's cache index is not locked: two
+processes saving different signatures of one function at once could leave an index entry
+pointing at the other signature's machine code.
 
 A system compiled once is marked (``sys_<hash>.ok``): later runs start no helper. With
-``RATTLE_NO_BACKGROUND_COMPILE`` set there is none either. A helper that fails or hangs
-costs nothing but the wait: this process compiles whatever it did not.
+``RATTLE_NO_BACKGROUND_COMPILE`` set there is none either. A helper that fails costs
+nothing but the time until it ends: this process then compiles what it did not, and
+reports the errors.
 """
 import os
 from pathlib import Path
@@ -19,7 +25,7 @@ import subprocess
 import sys
 import time
 
-#: how long this process waits for the helper's kernels before compiling them itself, s
+#: the longest this process waits for the helper before compiling without it, s
 WAIT_S = 300
 
 
@@ -29,15 +35,52 @@ def kernel_names(module):
     return sorted(names, key=lambda n: int(n[2:]))
 
 
+def _is_clearance(kernel):
+    return kernel.py_func.__code__.co_argcount == 4
+
+
 def signature(kernel):
     """The argument types the rhs (or clearances) calls ``kernel`` with."""
     from numba import types
 
     a = types.Array(types.float64, 1, "C")
     i = types.Array(types.int64, 1, "C")
-    if kernel.py_func.__code__.co_argcount == 4:  # a clearance function
+    if _is_clearance(kernel):
         return (a, a, i, a)
     return (types.float64, a, a, i, a, a, a, a, a, a, a)
+
+
+def callees(func, seen=None):
+    """The ids of the jit functions ``func`` calls by a global name, transitively."""
+    seen = set() if seen is None else seen
+    py = getattr(func, "py_func", None)
+    if py is None:
+        return seen
+    for name in py.__code__.co_names:
+        value = py.__globals__.get(name)
+        if hasattr(value, "py_func") and id(value) not in seen:
+            seen.add(id(value))
+            callees(value, seen)
+    return seen
+
+
+def split(module):
+    """(this process's kernel aliases, the helper's): kernels that share a jit helper are
+    kept together; the groups are dealt out to even the counts; every clearance function
+    goes to the helper, which compiles ``clearances`` too."""
+    names = kernel_names(module)
+    groups = []  # [(set of aliases, set of callee ids)]
+    for name in names:
+        reach = callees(getattr(module, name))
+        joined = [g for g in groups if g[1] & reach]
+        merged = ({name}.union(*(g[0] for g in joined)), reach.union(*(g[1] for g in joined)))
+        groups = [g for g in groups if not any(g is j for j in joined)] + [merged]
+    mine, theirs = [], []
+    for aliases, _ in groups:
+        clearance = any(_is_clearance(getattr(module, a)) for a in aliases)
+        side = theirs if clearance or len(theirs) < len(mine) else mine
+        side.extend(aliases)
+    return sorted(mine, key=names.index), sorted(theirs, key=names.index)
 
 
 def done_marker(module):
@@ -45,7 +88,8 @@ def done_marker(module):
 
 
 class Helper:
-    """The helper process; :meth:`wait_kernels` returns when its kernels are compiled."""
+    """The helper process; :meth:`wait_kernels` returns when its kernels are compiled,
+    :meth:`finish` when it has ended."""
 
     def __init__(self, process, marker):
         self.process, self.marker = process, marker
@@ -55,56 +99,73 @@ class Helper:
         while (not self.marker.exists() and self.process.poll() is None
                and time.monotonic() < end):
             time.sleep(0.02)
+        if self.process.poll() is None and not self.marker.exists():
+            self.stop()  # hung: this process compiles everything itself
+
+    def finish(self, timeout=WAIT_S):
+        """Wait for the helper's clearances, then reap it."""
+        try:
+            self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
         self.marker.unlink(missing_ok=True)
 
     def stop(self):
-        """After a failure here: the helper's work is of no use any more."""
+        """After a failure or a hang: the helper's work is of no use any more."""
         if self.process.poll() is None:
             self.process.kill()
+        self.process.wait()
         self.marker.unlink(missing_ok=True)
 
 
 def start(module):
     """Start a helper for a system not compiled here before; None when there is nothing
-    to share or no process can be started."""
+    to share or no process can be started. Returns (helper or None, this process's
+    kernel aliases)."""
+    names = kernel_names(module)
     if os.environ.get("RATTLE_NO_BACKGROUND_COMPILE") or done_marker(module).exists():
-        return None
-    theirs = kernel_names(module)[1::2]
-    if not theirs:
-        return None
-    marker = Path(module.__file__).with_suffix(f".{os.getpid()}.kernels")
-    marker.unlink(missing_ok=True)
+        return None, names
+    mine, theirs = split(module)
+    if not theirs or not mine:
+        return None, names
     try:
+        marker = Path(module.__file__).with_suffix(f".{os.getpid()}.kernels")
+        marker.unlink(missing_ok=True)
         process = subprocess.Popen(
             [sys.executable, "-c", "from rattle.core import cocompile; cocompile.main()",
-             module.__file__, str(marker), *theirs],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+             module.__file__, str(marker), str(os.getpid()), *theirs],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             env=dict(os.environ, RATTLE_NO_BACKGROUND_COMPILE="1"))
-    except OSError:
-        return None
-    return Helper(process, marker)
+    except OSError:  # no process, or a read-only cache: compile everything here
+        return None, names
+    return Helper(process, marker), mine
 
 
-def compile_mine(module):
-    """This process's half of the kernels (the helper has the other)."""
-    for name in kernel_names(module)[0::2]:
+def compile_kernels(module, names):
+    """Compile the kernels ``names`` of a system module. A kernel that cannot be compiled
+    here (a plugin's with a signature of its own, one that fails) is left to the rhs's
+    compile, which uses it as it is or reports the error."""
+    for name in names:
         kernel = getattr(module, name)
-        kernel.compile(signature(kernel))
+        if not getattr(kernel, "_can_compile", True):
+            continue
+        try:
+            kernel.compile(signature(kernel))
+        except Exception:
+            pass
 
 
 def main():
-    """The helper: ``python -c ... SYSTEM_FILE MARKER KERNEL...``."""
+    """The helper: ``python -c ... SYSTEM_FILE MARKER PARENT_PID KERNEL...``."""
     from .abi import CLEARANCES_SIG
     from .codegen import import_system_file
 
-    path, marker, *names = sys.argv[1:]
+    path, marker, parent, *names = sys.argv[1:]
     module = import_system_file(Path(path))
-    for name in names:
-        kernel = getattr(module, name)
-        try:
-            kernel.compile(signature(kernel))
-        except Exception:  # the main process compiles it again and reports the error
-            pass
+    compile_kernels(module, names)
+    if os.getppid() != int(parent):
+        return  # the run that started it has ended: nobody waits for the marker
     Path(marker).write_text("kernels compiled\n")
     try:
         module.clearances.compile(CLEARANCES_SIG.args)

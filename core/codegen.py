@@ -22,6 +22,7 @@ integration loop is compiled separately, once per method (:mod:`rattle.core.loop
 import hashlib
 import importlib.util
 import os
+from pathlib import Path
 import sys
 import time
 
@@ -267,7 +268,10 @@ def generate_source(lay):
     else:
         lines.append("    return")
     text = "\n".join(lines) + "\n"
-    digest = hashlib.sha1(("\n".join(kern_hashes) + text).encode()).hexdigest()[:20]
+    # array_at is compiled into the text's functions, and numba's cache checks the stamp
+    # of this file only: the calling convention is part of the hash
+    abi = (Path(__file__).parent / "abi.py").read_bytes()
+    digest = hashlib.sha1("\n".join(kern_hashes).encode() + abi + text.encode()).hexdigest()[:20]
     return text, digest
 
 
@@ -302,18 +306,23 @@ def import_system_file(path):
 
 def compile_system(module):
     """Compile (or load from numba's cache) the rhs and clearances of a system module with
-    the signatures the loop calls them with. Returns (seconds, loaded_from_cache)."""
+    the signatures the loop calls them with; a system new to the machine is compiled with
+    a helper process (:mod:`rattle.core.cocompile`) and marked compiled
+    (``sys_<hash>.ok``). Returns (seconds, loaded_from_cache)."""
     from . import cocompile
     from .abi import CLEARANCES_SIG, RHS_SIG
 
     t0 = time.perf_counter()
     hits = misses = 0
-    helper = cocompile.start(module)  # a new system: half of its kernels in a second process
+    helper, mine = cocompile.start(module)  # a new system: kernels in a second process too
     try:
         if helper is not None:
-            cocompile.compile_mine(module)
+            cocompile.compile_kernels(module, mine)
             helper.wait_kernels()
         for func, sig in ((module.rhs, RHS_SIG), (module.clearances, CLEARANCES_SIG)):
+            if helper is not None and func is module.clearances:
+                helper.finish()  # it compiles the clearances: load them from the cache
+                helper = None
             func.compile(sig.args)
             hits += sum(func.stats.cache_hits.values())
             misses += sum(func.stats.cache_misses.values())

@@ -8,9 +8,10 @@ model's code is compiled into the loop and one cached loop serves every model. I
 call through a pointer per right-hand-side evaluation with the arrays as data pointers
 (:mod:`rattle.core.abi`), is a few nanoseconds.
 
-A machine compiles each loop once (about 4 s). When a run finds no compiled loop, it starts
+A machine compiles each loop once (about 6 s). When a run finds no compiled loop, it starts
 that compilation in a second process (:func:`start_background`) and compiles its own model
-meanwhile: on two cores the two overlap. A lock file makes other processes wait for that
+meanwhile (itself with a helper process for part of the kernels, :mod:`rattle.core.cocompile`),
+so the compiles share the cores. A lock file makes other processes wait for that
 compilation instead of repeating it.
 """
 import hashlib

@@ -54,7 +54,7 @@ import time
 
 import numpy as np
 
-from .chunkio import write_chunks
+from .chunkio import fits, write_chunks
 from .impacts import COLUMNS
 
 FORMAT = "rattle-result/3"
@@ -117,7 +117,8 @@ class _Pending:
     def __init__(self, block, datasets, direct=False):
         self.block = block
         self.datasets = datasets
-        self.direct = direct  # gzip-filtered float64 datasets: compress here (chunkio)
+        # the datasets whose chunks are compressed here (chunkio): gzip-filtered float64
+        self.direct = [direct and fits(ds, block) for ds in datasets]
         self.parts = []  # lists of columns, one per add
         self.n = 0
 
@@ -135,10 +136,10 @@ class _Pending:
         if k == 0:
             return
         cols = [np.concatenate(c) for c in zip(*self.parts)]
-        for ds, col in zip(self.datasets, cols):
+        for ds, col, direct in zip(self.datasets, cols, self.direct):
             n0 = ds.shape[0]
             ds.resize((n0 + k,))
-            if self.direct and n0 % self.block == 0:
+            if direct and n0 % self.block == 0:
                 write_chunks(ds, n0, col[:k], self.block)
             else:
                 ds[n0:] = col[:k]

@@ -219,7 +219,12 @@ def clearance_X(lay, mod, t, y, W):
     work vector of an rhs call at y)."""
     ncl = len(lay.clearances)
     X, V, H = (np.zeros(max(ncl, 1)) for _ in range(3))
+    W = W.copy()
     array_functions(mod)[1](t, np.array(y, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
+    if W[-1] != 0.0:  # a clearance function raised (numba's C wrapper only prints it)
+        kb = lay.kernels[int(W[-1]) - 1]
+        raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file,
+                         kb.spec.line, f"blocks.{kb.name}")
     return X[:ncl], H[:ncl]
 
 

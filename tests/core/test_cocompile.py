@@ -5,6 +5,10 @@ import subprocess
 import sys
 import textwrap
 
+from numba import njit
+
+from rattle.core import cocompile
+
 SCRIPT = textwrap.dedent("""
     from rattle.core import cocompile
     from rattle.core.codegen import compile_system
@@ -14,10 +18,12 @@ SCRIPT = textwrap.dedent("""
 
     lay, mod = prepare(load_model(builtin("demo")))
     print("marker", cocompile.done_marker(mod).exists())
+    mine, theirs = cocompile.split(mod)
     compile_system(mod)
-    for i, name in enumerate(cocompile.kernel_names(mod)):
+    for name in cocompile.kernel_names(mod):
         k = getattr(mod, name)
-        print(name, i % 2, sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()))
+        print(name, int(name in theirs), sum(k.stats.cache_hits.values()),
+              sum(k.stats.cache_misses.values()))
     print("marker", cocompile.done_marker(mod).exists())
 """)
 
@@ -34,16 +40,62 @@ def _run(tmp_path):
         (int(half), int(hits), int(misses)) for _, half, hits, misses in lines[1:-1]]
 
 
-def test_the_helper_compiles_every_other_kernel(tmp_path):
+def test_the_helper_compiles_its_share_of_the_kernels(tmp_path):
     before, after, kernels = _run(tmp_path)
     assert not before and after  # a new system, marked as compiled afterwards
-    assert len(kernels) >= 2
+    assert {half for half, _, _ in kernels} == {0, 1}  # both processes had kernels
     for half, hits, misses in kernels:
         if half == 1:  # the helper's: loaded from the cache here (or not at all: a
-            assert misses == 0  # clearance kernel when the helper's clearances are ready)
+            assert misses == 0  # clearance function, once the helper's clearances are in)
         else:  # this process's
             assert misses == 1
+    assert not list((tmp_path / "rattle").rglob("*.kernels"))  # no marker left behind
     # a second run starts no helper and compiles nothing (the rhs comes whole from the cache)
     before, after, kernels = _run(tmp_path)
     assert before and after
     assert all(misses == 0 for _, _, misses in kernels)
+
+
+def _helper_a(x):
+    return x + 1.0
+
+
+def _helper_b(x):
+    return 2.0 * x
+
+
+class _Module:
+    """A stand-in for a system module: kernels _k0.._k3 calling jit helpers."""
+
+
+def test_kernels_that_share_a_helper_go_to_one_process():
+    a, b = njit(_helper_a), njit(_helper_b)
+    g = {"a": a, "b": b}
+
+    def make(src, name):
+        exec(src, g)
+        return njit(g[name])
+
+    mod = _Module()
+    mod._k0 = make("def k0(t, th, om, ports, p, x, dx, u, y, tau, e):\n    y[0] = a(t)", "k0")
+    mod._k1 = make("def k1(t, th, om, ports, p, x, dx, u, y, tau, e):\n    y[0] = b(t)", "k1")
+    mod._k2 = make("def k2(t, th, om, ports, p, x, dx, u, y, tau, e):\n    y[0] = a(b(t))",
+                   "k2")
+    mod._k3 = make("def k3(th, om, ports, p):\n    return 0.0, 0.0, 1.0", "k3")
+    mine, theirs = cocompile.split(mod)
+    # k2 calls a and b: k0, k1 and k2 are one group; the clearance function k3 is the helper's
+    assert sorted(mine + theirs) == ["_k0", "_k1", "_k2", "_k3"]
+    assert {"_k0", "_k1", "_k2"} <= set(mine) or {"_k0", "_k1", "_k2"} <= set(theirs)
+    assert "_k3" in theirs
+
+
+def test_a_kernel_with_its_own_signature_is_left_to_the_rhs():
+    """A plugin kernel compiled eagerly with an explicit signature cannot be compiled again
+    with the rhs's: compile_kernels skips it instead of failing the run."""
+    k = njit("void(float64, float64[:], float64[:], int64[:], float64[:], float64[:], "
+             "float64[:], float64[:], float64[:], float64[:], float64[:])")(
+        lambda t, th, om, ports, p, x, dx, u, y, tau, e: None)
+    mod = _Module()
+    mod._k0 = k
+    cocompile.compile_kernels(mod, ["_k0"])  # does not raise
+    assert len(k.signatures) == 1
