@@ -508,7 +508,7 @@ def build_parser():
     _add_set(p)
     p.set_defaults(func=cmd_response)
 
-    from .studies.sweep import add_parser as add_sweep_parser
+    from .studies.sweep_cli import add_parser as add_sweep_parser
 
     add_campbell_parser(sub)
     add_report_parser(sub)

@@ -43,12 +43,14 @@ def test_python_m_rattle():
 
 def test_the_parser_imports_no_numerics():
     """``rattle --help`` builds every subcommand's parser: none may pull in numpy, numba,
-    h5py or networkx (the help took 0.35 s instead of 0.08 s when one did)."""
+    h5py or networkx (the help took 0.35 s instead of 0.08 s when one did), nor the sweep
+    machinery (20 ms of every command)."""
     import subprocess
     import sys
 
     code = ("import sys; from rattle.cli import build_parser; build_parser(); "
-            "print(sorted(m for m in ('numpy', 'numba', 'h5py', 'networkx') if m in sys.modules))")
+            "print(sorted(m for m in ('numpy', 'numba', 'h5py', 'networkx', "
+            "'rattle.studies.sweep', 'rattle.studies.archive') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"

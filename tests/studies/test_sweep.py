@@ -302,13 +302,15 @@ def test_resume_runs_only_the_missing_runs_and_keeps_the_finished_rows(folder):
         run_study(load_study(changed), out, use_dask=False, resume=True)
 
 
-def test_parser_has_the_sweep_options():
+def test_parser_has_the_sweep_options(monkeypatch):
     ap = argparse.ArgumentParser()
     sweep.add_parser(ap.add_subparsers(dest="command"))
     a = ap.parse_args(["sweep", "s.yaml"])
     assert (a.study, a.output, a.workers, a.scheduler, a.resume, a.quiet, a.no_dask) == (
         "s.yaml", None, None, None, False, False, False)
-    assert a.func is sweep.cmd_sweep
+    # the parser's command imports the sweep only when it runs, then calls cmd_sweep
+    monkeypatch.setattr(sweep, "cmd_sweep", lambda args: ("ran", args.study))
+    assert a.func(a) == ("ran", "s.yaml")
     a = ap.parse_args(["sweep", "s.yaml", "-o", "a.h5", "--workers", "3", "--scheduler",
                        "tcp://h:8786", "--resume", "--quiet", "--no-dask"])
     assert (a.output, a.workers, a.scheduler, a.resume, a.quiet, a.no_dask) == (

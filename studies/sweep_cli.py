@@ -1,0 +1,58 @@
+"""The ``rattle sweep`` subcommand's arguments, apart from the sweep itself: the parser of
+every ``rattle`` command is built at start-up, and importing the sweep machinery for it
+cost every command 20 ms."""
+from .study import MAX_RUNS
+
+
+def _cmd_sweep(args):
+    from .sweep import cmd_sweep
+
+    return cmd_sweep(args)
+
+
+EXIT_CODES = ("Exit codes: 0 all runs ok; 1 some runs failed (the model's error: the archive "
+              "is complete all the same) or were lost (a worker process died: the archive "
+              "stays ARCHIVE.h5.part and --resume runs them again); 2 bad input (nothing "
+              "is run); 130 interrupted by Ctrl-C, 143 terminated by SIGTERM (kill): the "
+              "workers are stopped at once, the finished runs are in ARCHIVE.h5.part and "
+              "--resume continues.")
+
+
+def _max_runs(text):
+    """argparse type of --max-runs: an integer >= 1 (1e6 accepted)."""
+    import argparse
+
+    try:
+        n = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of runs, got {text!r}") from None
+    if not (n >= 1 and n == int(n)):
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return int(n)
+
+
+def add_parser(subparsers):
+    """Add the ``sweep`` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "sweep", help="run a parameter study (grid, list or Latin hypercube) into one archive",
+        description="Run every run of a study file in parallel and write one HDF5 archive "
+                    "(summary table, optional time series). " + EXIT_CODES)
+    p.add_argument("study", metavar="STUDY.yaml", help="study file")
+    p.add_argument("-o", "--output", metavar="ARCHIVE.h5",
+                   help="archive (HDF5); default STUDYNAME.h5 in the working directory (the "
+                        "study's name made a safe file name)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address of an existing dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted study: run only the missing and the lost "
+                        "runs")
+    p.add_argument("--max-runs", type=_max_runs, metavar="N",
+                   help=f"allow a study of more than {MAX_RUNS:,} runs (design points x "
+                        f"ensemble size); larger studies are refused before anything runs")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no messages")
+    p.add_argument("--no-dask", action="store_true",
+                   help="run on a local process pool instead of dask.distributed")
+    p.set_defaults(func=_cmd_sweep)
+    return p
