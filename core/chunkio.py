@@ -29,10 +29,15 @@ def shuffle(values):
 
 
 def fits(ds, block):
-    """Can ``ds`` take chunks compressed here: float64, chunks of ``block``, shuffle then
-    gzip (the pipeline a reader will undo)?"""
-    return (ds.dtype == np.float64 and ds.chunks == (block,) and ds.shuffle
-            and ds.compression == "gzip")
+    """Can ``ds`` take chunks compressed here: float64, chunks of ``block``, and exactly
+    the filters shuffle then deflate (the pipeline a reader will undo)?"""
+    if ds.dtype != np.float64 or ds.chunks != (block,):
+        return False
+    from h5py import h5z
+
+    dcpl = ds.id.get_create_plist()
+    filters = [dcpl.get_filter(i)[0] for i in range(dcpl.get_nfilters())]
+    return filters == [h5z.FILTER_SHUFFLE, h5z.FILTER_DEFLATE]
 
 
 def write_chunks(ds, start, values, block):

@@ -13,10 +13,13 @@ No function is compiled by both processes: kernels that call a common jit helper
 processes saving different signatures of one function at once could leave an index entry
 pointing at the other signature's machine code.
 
-A system compiled once is marked (``sys_<hash>.ok``): later runs start no helper. With
-``RATTLE_NO_BACKGROUND_COMPILE`` set there is none either. A helper that fails costs
-nothing but the time until it ends: this process then compiles what it did not, and
-reports the errors.
+A system compiled once is marked (``sys_<hash>.ok``), and so are its kernels
+(``systems/kernels_compiled.txt``: source hash and name of each): later runs of the system
+start no helper, and a new system hands the helper only kernels never compiled here. With
+``RATTLE_NO_BACKGROUND_COMPILE`` set, or a cache folder that is not writable, there is no
+helper. A helper that fails costs nothing but the time until it ends (at most
+:data:`WAIT_S` for its kernels, :data:`GRACE_S` for its clearances): this process then
+compiles what it did not, and reports the errors.
 """
 import os
 from pathlib import Path
@@ -24,9 +27,12 @@ import re
 import subprocess
 import sys
 import time
+import types
 
-#: the longest this process waits for the helper before compiling without it, s
-WAIT_S = 300
+#: how long this process waits for the helper's kernels before compiling them itself, s
+WAIT_S = 120
+#: how long it waits for the helper's clearances once its rhs is compiled, s
+GRACE_S = 10
 
 
 def kernel_names(module):
@@ -41,34 +47,42 @@ def _is_clearance(kernel):
 
 def signature(kernel):
     """The argument types the rhs (or clearances) calls ``kernel`` with."""
-    from numba import types
+    from numba import types as nt
 
-    a = types.Array(types.float64, 1, "C")
-    i = types.Array(types.int64, 1, "C")
+    a = nt.Array(nt.float64, 1, "C")
+    i = nt.Array(nt.int64, 1, "C")
     if _is_clearance(kernel):
         return (a, a, i, a)
-    return (types.float64, a, a, i, a, a, a, a, a, a, a)
+    return (nt.float64, a, a, i, a, a, a, a, a, a, a)
 
 
 def callees(func, seen=None):
-    """The ids of the jit functions ``func`` calls by a global name, transitively."""
+    """The ids of ``func`` and of the jit functions it calls, transitively: by a global
+    name, as an attribute of a module it names (``helpers.h``), or held in a closure."""
     seen = set() if seen is None else seen
+    seen.add(id(func))
     py = getattr(func, "py_func", None)
     if py is None:
         return seen
-    for name in py.__code__.co_names:
-        value = py.__globals__.get(name)
+    names = py.__code__.co_names
+    found = [py.__globals__.get(name) for name in names]
+    for value in list(found):
+        if isinstance(value, types.ModuleType):
+            found += [getattr(value, name, None) for name in names]
+    found += [cell.cell_contents for cell in (py.__closure__ or ())
+              if cell.cell_contents is not None]
+    for value in found:
         if hasattr(value, "py_func") and id(value) not in seen:
-            seen.add(id(value))
             callees(value, seen)
     return seen
 
 
-def split(module):
-    """(this process's kernel aliases, the helper's): kernels that share a jit helper are
-    kept together; the groups are dealt out to even the counts; every clearance function
-    goes to the helper, which compiles ``clearances`` too."""
-    names = kernel_names(module)
+def split(module, names=None):
+    """(this process's kernel aliases, the helper's) among ``names`` (default: all):
+    kernels that share a jit function are kept together; every group holding a clearance
+    function goes to the helper (which compiles ``clearances`` too), then the other groups
+    to the side with fewer kernels."""
+    names = kernel_names(module) if names is None else names
     groups = []  # [(set of aliases, set of callee ids)]
     for name in names:
         reach = callees(getattr(module, name))
@@ -76,11 +90,48 @@ def split(module):
         merged = ({name}.union(*(g[0] for g in joined)), reach.union(*(g[1] for g in joined)))
         groups = [g for g in groups if not any(g is j for j in joined)] + [merged]
     mine, theirs = [], []
-    for aliases, _ in groups:
-        clearance = any(_is_clearance(getattr(module, a)) for a in aliases)
-        side = theirs if clearance or len(theirs) < len(mine) else mine
+    clearance = [any(_is_clearance(getattr(module, a)) for a in g[0]) for g in groups]
+    for (aliases, _), c in sorted(zip(groups, clearance), key=lambda gc: not gc[1]):
+        side = theirs if c or len(theirs) < len(mine) else mine
         side.extend(aliases)
     return sorted(mine, key=names.index), sorted(theirs, key=names.index)
+
+
+def _ledger():
+    """The file that lists the kernels compiled on this machine (source hash, name)."""
+    from .cachedir import cache_root
+
+    return cache_root() / "systems" / "kernels_compiled.txt"
+
+
+def _kernel_key(kernel):
+    from .registry import kernel_source_hash
+
+    py = kernel.py_func
+    return f"{kernel_source_hash(kernel)} {py.__module__}.{py.__qualname__}"
+
+
+def uncompiled(module):
+    """The kernel aliases of a module never compiled on this machine (by this ledger)."""
+    try:
+        done = set(_ledger().read_text().splitlines())
+    except OSError:
+        done = set()
+    return [n for n in kernel_names(module) if _kernel_key(getattr(module, n)) not in done]
+
+
+def mark_compiled(module):
+    """Record the module's kernels (and the system) as compiled; a read-only cache: no."""
+    try:
+        new = uncompiled(module)
+        if new:
+            with open(_ledger(), "a") as fh:  # appends of a few lines: no lock needed
+                fh.write("".join(_kernel_key(getattr(module, n)) + "\n" for n in new))
+        marker = done_marker(module)
+        if not marker.exists():
+            marker.write_text("compiled\n")
+    except OSError:
+        pass
 
 
 def done_marker(module):
@@ -94,18 +145,18 @@ class Helper:
     def __init__(self, process, marker):
         self.process, self.marker = process, marker
 
-    def wait_kernels(self, timeout=WAIT_S):
-        end = time.monotonic() + timeout
+    def wait_kernels(self):
+        end = time.monotonic() + WAIT_S
         while (not self.marker.exists() and self.process.poll() is None
                and time.monotonic() < end):
             time.sleep(0.02)
         if self.process.poll() is None and not self.marker.exists():
             self.stop()  # hung: this process compiles everything itself
 
-    def finish(self, timeout=WAIT_S):
-        """Wait for the helper's clearances, then reap it."""
+    def finish(self):
+        """Wait for the helper's clearances (a little), then reap it."""
         try:
-            self.process.wait(timeout=timeout)
+            self.process.wait(timeout=GRACE_S)
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
@@ -121,12 +172,17 @@ class Helper:
 
 def start(module):
     """Start a helper for a system not compiled here before; None when there is nothing
-    to share or no process can be started. Returns (helper or None, this process's
-    kernel aliases)."""
+    to share (every kernel compiled here before, or too few), the cache is not writable,
+    or no process can be started. Returns (helper or None, the kernel aliases this process
+    compiles first)."""
     names = kernel_names(module)
-    if os.environ.get("RATTLE_NO_BACKGROUND_COMPILE") or done_marker(module).exists():
+    folder = Path(module.__file__).parent
+    if (os.environ.get("RATTLE_NO_BACKGROUND_COMPILE") or done_marker(module).exists()
+            or not os.access(folder, os.W_OK)):
         return None, names
-    mine, theirs = split(module)
+    new = [n for n in uncompiled(module)
+           if getattr(getattr(module, n), "_can_compile", True)]
+    mine, theirs = split(module, new)
     if not theirs or not mine:
         return None, names
     try:
@@ -137,7 +193,7 @@ def start(module):
              module.__file__, str(marker), str(os.getpid()), *theirs],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             env=dict(os.environ, RATTLE_NO_BACKGROUND_COMPILE="1"))
-    except OSError:  # no process, or a read-only cache: compile everything here
+    except OSError:  # no process: compile everything here
         return None, names
     return Helper(process, marker), mine
 

@@ -330,13 +330,10 @@ def compile_system(module):
         if helper is not None:
             helper.stop()
         raise
-    marker = cocompile.done_marker(module)
-    if not marker.exists():
-        try:
-            marker.write_text("compiled\n")
-        except OSError:
-            pass  # a read-only cache: a helper next time too, no harm
-    return time.perf_counter() - t0, misses == 0 and hits > 0
+    cached = misses == 0 and hits > 0
+    if not cached or not cocompile.done_marker(module).exists():
+        cocompile.mark_compiled(module)
+    return time.perf_counter() - t0, cached
 
 
 def plugin_kernel_failure(lay, exc):

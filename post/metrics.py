@@ -116,7 +116,7 @@ class _SignalStats:
             if F.size:
                 tm = t[m]
                 a = np.abs(F)
-                self.peak = max(self.peak, float(a.max()))
+                self.peak = float(np.maximum(self.peak, a.max()))  # NaN stays NaN
                 self.sum_sq += float(np.sum(F ** 2))
                 mean_b = float(F.mean())
                 m2_b = float(np.sum((F - mean_b) ** 2))
@@ -327,8 +327,8 @@ READ_BLOCK = 1 << 16
 
 
 class _Window:
-    """One window's slice of the signals ``_window_stats`` reads, from the file or from
-    arrays read whole."""
+    """A block of samples (time and the signals ``_SignalStats`` reads), from the file or
+    from arrays read whole."""
 
     def __init__(self, sources, t, i0, i1):
         self.time = t[i0:i1]
@@ -349,10 +349,11 @@ def _window_sources(f, pairs):
     return sources
 
 
-def _cuts(t, edges, block=READ_BLOCK):
+def _cuts(t, edges, block=None):
     """``np.searchsorted(t, edges)`` for a dataset of increasing sample times ``t``, read
-    ``block`` samples at a time: the count of the samples before each edge is the sum of
-    the counts in every block."""
+    ``block`` (default :data:`READ_BLOCK`) samples at a time: the count of the samples
+    before each edge is the sum of the counts in every block."""
+    block = block or READ_BLOCK
     cuts = np.zeros(len(edges), dtype=np.int64)
     for i0 in range(0, t.shape[0], block):
         cuts += np.searchsorted(t[i0:i0 + block], edges)

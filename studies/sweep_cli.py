@@ -4,7 +4,7 @@ cost every command 20 ms."""
 from .study import MAX_RUNS
 
 
-def _cmd_sweep(args):
+def _run_sweep(args):
     from .sweep import cmd_sweep
 
     return cmd_sweep(args)
@@ -54,5 +54,5 @@ def add_parser(subparsers):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no messages")
     p.add_argument("--no-dask", action="store_true",
                    help="run on a local process pool instead of dask.distributed")
-    p.set_defaults(func=_cmd_sweep)
+    p.set_defaults(func=_run_sweep)
     return p

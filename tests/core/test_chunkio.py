@@ -71,3 +71,10 @@ def test_the_results_do_not_depend_on_the_chunk_length(tmp_path):
                             "events/rattle2/time", "events/rattle2/velocity"]}
     for name, a in data[512].items():
         np.testing.assert_array_equal(a, data[4096][name], err_msg=name)
+
+
+def test_a_dataset_with_another_filter_is_not_compressed_here(tmp_path):
+    with h5py.File(tmp_path / "y.h5", "w") as f:
+        ds = f.create_dataset("a", shape=(0,), maxshape=(None,), chunks=(64,), dtype="f8",
+                              compression="gzip", shuffle=True, fletcher32=True)
+        assert not chunkio.fits(ds, 64)

@@ -99,3 +99,23 @@ def test_a_kernel_with_its_own_signature_is_left_to_the_rhs():
     mod._k0 = k
     cocompile.compile_kernels(mod, ["_k0"])  # does not raise
     assert len(k.signatures) == 1
+
+
+def test_a_new_system_of_compiled_kernels_starts_no_helper(tmp_path, monkeypatch):
+    """The ledger of compiled kernels: once a system's kernels are marked, another system
+    made of them has nothing for a helper."""
+    monkeypatch.setenv("RATTLE_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("RATTLE_NO_BACKGROUND_COMPILE", raising=False)
+    (tmp_path / "systems").mkdir()
+    a, b = njit(_helper_a), njit(_helper_b)
+    mod = _Module()
+    mod.__file__ = str(tmp_path / "systems" / "sys_x.py")
+    mod._k0, mod._k1 = a, b
+    assert cocompile.uncompiled(mod) == ["_k0", "_k1"]
+    cocompile.mark_compiled(mod)
+    assert cocompile.uncompiled(mod) == [] and cocompile.done_marker(mod).exists()
+    other = _Module()
+    other.__file__ = str(tmp_path / "systems" / "sys_y.py")  # a new system, same kernels
+    other._k0, other._k1 = b, a
+    helper, mine = cocompile.start(other)
+    assert helper is None and mine == ["_k0", "_k1"]

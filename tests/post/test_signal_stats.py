@@ -29,3 +29,15 @@ def test_blocks_give_the_whole_window_numbers():
     assert a["separation_fraction"] == np.mean(contact[m] == 0)
     for key in a:
         assert b[key] == pytest.approx(a[key], rel=1e-12), key
+
+
+def test_a_nan_sample_makes_the_peak_nan_whatever_the_blocks():
+    t = np.linspace(0.0, 1.0, 11)
+    force = np.arange(11.0)
+    force[3] = np.nan
+    for block in (2, 11):
+        acc = _SignalStats(0.0, 1.0)
+        for i in range(0, t.size, block):
+            acc.add(t[i:i + block], force[i:i + block], None)
+        out = acc.result(1)
+        assert np.isnan(out["force_peak"]) and np.isnan(out["force_rms"])
