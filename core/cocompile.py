@@ -57,10 +57,12 @@ def signature(kernel):
 
 
 def callees(func, seen=None):
-    """The ids of ``func`` and of the jit functions it calls, transitively: by a global
-    name, as an attribute of a module it names (``helpers.h``), or held in a closure."""
-    seen = set() if seen is None else seen
-    seen.add(id(func))
+    """{id: bytecode size} of ``func`` and of the jit functions it calls, transitively: by
+    a global name, as an attribute of a module it names (``helpers.h``), or held in a
+    closure. The sizes stand in for the compile times."""
+    seen = {} if seen is None else seen
+    py = getattr(func, "py_func", None)
+    seen[id(func)] = len(py.__code__.co_code) if py is not None else 0
     py = getattr(func, "py_func", None)
     if py is None:
         return seen
@@ -80,21 +82,33 @@ def callees(func, seen=None):
 def split(module, names=None):
     """(this process's kernel aliases, the helper's) among ``names`` (default: all):
     kernels that share a jit function are kept together; every group holding a clearance
-    function goes to the helper (which compiles ``clearances`` too), then the other groups
-    to the side with fewer kernels."""
+    function goes to the helper (which compiles ``clearances`` too), then the other groups,
+    largest first, to the side with less bytecode to compile."""
     names = kernel_names(module) if names is None else names
-    groups = []  # [(set of aliases, set of callee ids)]
+    groups = []  # [(set of aliases, {callee id: size})]
     for name in names:
         reach = callees(getattr(module, name))
-        joined = [g for g in groups if g[1] & reach]
-        merged = ({name}.union(*(g[0] for g in joined)), reach.union(*(g[1] for g in joined)))
+        joined = [g for g in groups if g[1].keys() & reach.keys()]
+        merged = ({name}.union(*(g[0] for g in joined)), reach)
+        for g in joined:
+            merged[1].update(g[1])
         groups = [g for g in groups if not any(g is j for j in joined)] + [merged]
-    mine, theirs = [], []
-    clearance = [any(_is_clearance(getattr(module, a)) for a in g[0]) for g in groups]
-    for (aliases, _), c in sorted(zip(groups, clearance), key=lambda gc: not gc[1]):
-        side = theirs if c or len(theirs) < len(mine) else mine
-        side.extend(aliases)
-    return sorted(mine, key=names.index), sorted(theirs, key=names.index)
+    sides = {"mine": ([], 0), "theirs": ([], 0)}
+
+    def put(side, aliases, reach):
+        got, size = sides[side]
+        sides[side] = (got + sorted(aliases), size + sum(reach.values()))
+
+    rest = []
+    for aliases, reach in groups:
+        if any(_is_clearance(getattr(module, a)) for a in aliases):
+            put("theirs", aliases, reach)
+        else:
+            rest.append((aliases, reach))
+    for aliases, reach in sorted(rest, key=lambda g: -sum(g[1].values())):
+        put("theirs" if sides["theirs"][1] < sides["mine"][1] else "mine", aliases, reach)
+    return (sorted(sides["mine"][0], key=names.index),
+            sorted(sides["theirs"][0], key=names.index))
 
 
 def _ledger():
