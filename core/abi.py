@@ -60,22 +60,17 @@ def array_at(typingctx, ptr, size):
     arrty = types.Array(ptr.dtype, 1, "C")
 
     def codegen(context, builder, signature, args):
+        from numba.np.arrayobj import populate_array
+
         data, n = args
         ary = context.make_array(arrty)(context, builder)
-        itemsize = context.get_abi_sizeof(context.get_data_type(ptr.dtype))
-        intp = context.get_value_type(types.intp)
+        item = context.get_value_type(types.intp)(
+            context.get_abi_sizeof(context.get_data_type(ptr.dtype)))
         n = context.cast(builder, n, signature.args[1], types.intp)
-        _populate(ary, data, n, intp(itemsize))
+        populate_array(ary, data=data, shape=[n], strides=[item], itemsize=item, meminfo=None)
         return ary._getvalue()
 
     return arrty(ptr, size), codegen
-
-
-def _populate(ary, data, n, itemsize):
-    from numba.np.arrayobj import populate_array
-
-    populate_array(ary, data=data, shape=[n], strides=[itemsize], itemsize=itemsize,
-                   meminfo=None)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")

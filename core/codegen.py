@@ -319,17 +319,17 @@ def compile_system(module):
         if helper is not None:
             cocompile.compile_kernels(module, mine)
             helper.wait_kernels()
-        for func, sig in ((module.rhs, RHS_SIG), (module.clearances, CLEARANCES_SIG)):
-            if helper is not None and func is module.clearances:
-                helper.finish()  # it compiles the clearances: load them from the cache
-                helper = None
-            func.compile(sig.args)
-            hits += sum(func.stats.cache_hits.values())
-            misses += sum(func.stats.cache_misses.values())
+        module.rhs.compile(RHS_SIG.args)
+        if helper is not None:
+            helper.finish()  # it compiles the clearances: load them from the cache
     except BaseException:
         if helper is not None:
             helper.stop()
         raise
+    module.clearances.compile(CLEARANCES_SIG.args)
+    for func in (module.rhs, module.clearances):
+        hits += sum(func.stats.cache_hits.values())
+        misses += sum(func.stats.cache_misses.values())
     cached = misses == 0 and hits > 0
     if not cached or not cocompile.done_marker(module).exists():
         cocompile.mark_compiled(module)

@@ -117,8 +117,7 @@ class _Pending:
     def __init__(self, block, datasets, direct=False):
         self.block = block
         self.datasets = datasets
-        # the datasets whose chunks are compressed here (chunkio): gzip-filtered float64
-        self.direct = [direct and fits(ds, block) for ds in datasets]
+        self.direct = direct  # compress the chunks here (chunkio)
         self.parts = []  # lists of columns, one per add
         self.n = 0
 
@@ -136,10 +135,10 @@ class _Pending:
         if k == 0:
             return
         cols = [np.concatenate(c) for c in zip(*self.parts)]
-        for ds, col, direct in zip(self.datasets, cols, self.direct):
+        for ds, col in zip(self.datasets, cols):
             n0 = ds.shape[0]
             ds.resize((n0 + k,))
-            if direct and n0 % self.block == 0:
+            if self.direct and n0 % self.block == 0:
                 write_chunks(ds, n0, col[:k], self.block)
             else:
                 ds[n0:] = col[:k]
@@ -286,8 +285,9 @@ class ResultWriter:
             self.events.append((g, dsets))
         for g, _ in self.events:
             g.attrs["written"] = np.int64(0)
+        # every sample dataset is float64 with the same creation options: one check serves
         self._samples = _Pending(self.block, [self.time, *self.sig, *self.states],
-                                 direct=(compression or DEFAULT_COMPRESSION) == "gzip")
+                                 direct=fits(self.time, self.block))
         self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
         mg = f.require_group("model")
         mg.create_dataset("yaml", data=model.text)

@@ -48,10 +48,16 @@ def impact_threshold(ev, e_min=None):
 
 
 def _window_stats(t, force, contact, ev, t0, t1, m_eq, e_min):
+    signal = _SignalStats(t0, t1)
+    signal.add(t, force, contact)
+    return _window_row(ev, t0, t1, m_eq, e_min, signal)
+
+
+def _window_row(ev, t0, t1, m_eq, e_min, signal):
+    """Every metric of the window [t0, t1): its contacts' and its samples' (``signal``, a
+    :class:`_SignalStats` given all of them)."""
     out = _event_stats(ev, t0, t1, m_eq, e_min)
-    acc = _SignalStats(t0, t1)
-    acc.add(t, force, contact)
-    out.update(acc.result(out["impacts"]))
+    out.update(signal.result(out["impacts"]))
     return out
 
 
@@ -385,15 +391,14 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
         for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
             i0, i1 = max(cuts[k] - 1, 0), min(cuts[k + 1] + 1, t.size)
             signal = {name: _SignalStats(a, b) for name in pairs}
-            for j0 in range(i0, max(i1, i0 + 1), READ_BLOCK):  # a window's samples in blocks
+            for j0 in range(i0, i1, READ_BLOCK):  # a window's samples in blocks
                 view = _Window(sources, t, j0, min(j0 + READ_BLOCK, i1))
                 for name in pairs:
                     signal[name].add(view.time, view.signals.get(f"{name}.force"),
                                      view.signals.get(f"{name}.contact"))
             for name, ev in pairs.items():
-                row = _event_stats(ev, a, b, float(ev["m_eq"]), impact_threshold(ev))
-                row.update(signal[name].result(row["impacts"]))
-                rows[name].append(row)
+                rows[name].append(_window_row(ev, a, b, float(ev["m_eq"]),
+                                              impact_threshold(ev), signal[name]))
         out = {"_window": {"t_start": edges[:-1], "t_end": edges[1:],
                            "t_mid": 0.5 * (edges[:-1] + edges[1:])}}
         body = engine_body(layout)

@@ -207,11 +207,17 @@ def _call(lay, mod, t, y, p, dy, W0):
     W = W0.copy()
     dy[:] = 0.0
     array_functions(mod)[0](t, y, p, dy, W, lay.ix)
+    _check_kernels(lay, W)
+    return W
+
+
+def _check_kernels(lay, W):
+    """A kernel that raised left its number in W's last slot (numba's C wrapper only prints
+    the exception): name its block."""
     if W[-1] != 0.0:
         kb = lay.kernels[int(W[-1]) - 1]
         raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file,
                          kb.spec.line, f"blocks.{kb.name}")
-    return W
 
 
 def clearance_X(lay, mod, t, y, W):
@@ -221,10 +227,7 @@ def clearance_X(lay, mod, t, y, W):
     X, V, H = (np.zeros(max(ncl, 1)) for _ in range(3))
     W = W.copy()
     array_functions(mod)[1](t, np.array(y, dtype=float), lay.p.copy(), W, lay.ix, X, V, H)
-    if W[-1] != 0.0:  # a clearance function raised (numba's C wrapper only prints it)
-        kb = lay.kernels[int(W[-1]) - 1]
-        raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file,
-                         kb.spec.line, f"blocks.{kb.name}")
+    _check_kernels(lay, W)
     return X[:ncl], H[:ncl]
 
 

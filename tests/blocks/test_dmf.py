@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from damper_oracles import stage_oracle
 
 from rattle.blocks.dmf import HEAD, arc_spring_damper_kernel, characteristic
 from rattle.core.errors import ModelError
@@ -46,18 +47,6 @@ blocks:
 def packed(**fields):
     spec = model_from(block_text(fields)).blocks["d"]
     return spec.cls.pack(spec.values)
-
-
-def stage_oracle(phi, ends, ks, k_stop):
-    """sum_j<i k_j (a_j - a_j-1) + k_i (|phi| - a_i-1), the stop beyond the last stage."""
-    r = abs(phi)
-    T, a_prev = 0.0, 0.0
-    for i, (a, k) in enumerate(zip(ends, ks)):
-        if r < a:
-            return math.copysign(T + k * (r - a_prev), phi), i + 1
-        T += k * (a - a_prev)
-        a_prev = a
-    return math.copysign(T + k_stop * (r - a_prev), phi), len(ends) + 1
 
 
 def test_spring_characteristic_closed_form():
