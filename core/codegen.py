@@ -29,7 +29,7 @@ import time
 from . import registry
 from .cachedir import cache_root
 from .ixtable import HEADER, port_offsets
-from .jit import materialize
+from .jit import compile_cached, materialize
 
 CODEGEN_VERSION = "4"
 
@@ -319,14 +319,14 @@ def compile_system(module):
         if helper is not None:
             cocompile.compile_kernels(module, mine)
             helper.wait_kernels()
-        module.rhs.compile(RHS_SIG.args)
+        compile_cached(module.rhs, RHS_SIG.args)
         if helper is not None:
             helper.finish()  # it compiles the clearances: load them from the cache
     except BaseException:
         if helper is not None:
             helper.stop()
         raise
-    module.clearances.compile(CLEARANCES_SIG.args)
+    compile_cached(module.clearances, CLEARANCES_SIG.args)
     for func in (module.rhs, module.clearances):
         hits += sum(func.stats.cache_hits.values())
         misses += sum(func.stats.cache_misses.values())

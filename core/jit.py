@@ -20,6 +20,7 @@ modules that hold it, before anything is compiled (numba resolves a kernel's hel
 its module's globals).
 """
 import sys
+from types import MethodType
 
 _created = []  # every LazyJit, in creation order
 _done = False
@@ -98,3 +99,36 @@ jit = _decorator(cache=True, error_model="numpy", _nrt=False)
 #: for a scalar helper that Python code also calls element-wise on whole arrays (numba then
 #: allocates the result, which needs reference counting); from a kernel it costs the same
 jit_nrt = _decorator(cache=True, error_model="numpy")
+
+
+def compile_cached(dispatcher, signature):
+    """``dispatcher.compile(signature)``, loaded from numba's cache without numba's set-up.
+
+    Before every cache load numba refreshes its target context, and the first refresh
+    imports and registers all its lowering and typing implementations (0.15-0.2 s of a
+    warm run). Only compiling needs them, and numba's compiler refreshes again before it
+    compiles. Linking cached object code needs only the runtime's symbols (NRT). So this
+    dispatcher's cache loads without the refresh; a miss compiles exactly as before. A
+    numba whose cache does not look as expected is left as it is.
+    """
+    cache = getattr(dispatcher, "_cache", None)
+    if _lean_load_applies(cache):
+        cache.load_overload = MethodType(_load_overload_lean, cache)
+    return dispatcher.compile(signature)
+
+
+def _lean_load_applies(cache):
+    from numba.core.caching import Cache
+
+    return (type(cache).load_overload is Cache.load_overload
+            and hasattr(cache, "_load_overload")
+            and hasattr(cache, "_guard_against_spurious_io_errors"))
+
+
+def _load_overload_lean(cache, sig, target_context):
+    """numba's ``Cache.load_overload`` less its ``target_context.refresh()``."""
+    from numba.core.runtime import rtsys
+
+    rtsys.initialize(target_context)  # the NRT symbols cached code may link against
+    with cache._guard_against_spurious_io_errors():
+        return cache._load_overload(sig, target_context)

@@ -27,6 +27,7 @@ from numba import types
 from .abi import CLEARANCES, RHS
 from .cachedir import cache_root
 from .ixtable import HEADER
+from .jit import compile_cached
 
 SOLVER_DIR = Path(__file__).parent / "solvers"
 STEPPERS = {"dopri5": "dopri5.py", "rk4": "rk4.py"}
@@ -91,7 +92,7 @@ def load(method):
     for func, sig in ((module.advance, _ADVANCE), (module.start, _START),
                       (module.init_clearances, _INIT_CLEARANCES),
                       (module._peak_force, _PEAK_FORCE)):
-        func.compile(sig)
+        compile_cached(func, sig)
         func.disable_compile()  # a dispatcher passed in is converted, never specialised on
         hits += sum(func.stats.cache_hits.values())
         misses += sum(func.stats.cache_misses.values())
