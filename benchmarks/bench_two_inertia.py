@@ -15,6 +15,9 @@ since the shared machine's speed drifts):
   rattle's absolute tolerances (how a careful user would call it);
 - a hand-written numba DOPRI5 of the same equations with rattle's error test (no events,
   no output): the floor for any framework.
+The ratio to solve_ivp is given from the medians, from the bests, and as the median of the
+ratios within a round (rattle's run and solve_ivp's run one after the other, so at the same
+speed of the machine, which drifts by up to 1.5x from one minute to the next).
 Figures of bdsim (4.4 s) and PathSim (2.7 s) on this model are from the project's earlier
 measurement; they are quoted, not rerun (neither is a dependency).
 
@@ -183,7 +186,7 @@ def main():
         a4, r4 = atol[:4].copy(), rel[:4].copy()
         f_ivp(0.0, y0)
         dopri5(y0.copy(), 1e-3, 1e-5, 1e-6, a4, r4, model.solver["beta"])
-        runs, t_hand, t_ivp = [], [], []
+        runs, t_hand, t_ivp, paired = [], [], [], []
         for k in range(args.repeat):
             runs.append(simulate(model))
             y = y0.copy()
@@ -194,6 +197,7 @@ def main():
                 t0 = time.perf_counter()
                 sol = solve_ivp(f_ivp, (0.0, 1.0), y0, method="RK45", rtol=1e-6, atol=a4)
                 t_ivp.append(time.perf_counter() - t0)
+                paired.append(t_ivp[-1] / runs[-1].stats["solve_time"])
     i1 = lay.ndof + lay.body_dof[lay.body_index["J1"]]
     st = runs[-1].stats
     solves = [r.stats["solve_time"] for r in runs]
@@ -213,7 +217,8 @@ def main():
     print(f"solve_ivp RK45 (numba rhs, rtol 1e-6, rattle's atol): {sol.t.size - 1} steps, "
           f"omega_1 = {sol.y[2, -1]:.7f} rad/s, median / best {i_med:.3f} / {i_best:.3f} s")
     print(f"rattle vs solve_ivp: {i_med / t_rattle:.0f}x (medians), {i_best / b_rattle:.0f}x "
-          f"(bests); rattle / hand-written loop: {t_rattle / h_med:.2f}x / "
+          f"(bests), {statistics.median(paired):.0f}x (median of the ratios within a round); "
+          f"rattle / hand-written loop: {t_rattle / h_med:.2f}x / "
           f"{b_rattle / h_best:.2f}x; vs bdsim {BDSIM_S / t_rattle:.0f}x, PathSim "
           f"{PATHSIM_S / t_rattle:.0f}x (their earlier figures)")
 
