@@ -21,7 +21,8 @@ speed of the machine, which drifts by up to 1.5x from one minute to the next).
 Figures of bdsim (4.4 s) and PathSim (2.7 s) on this model are from the project's earlier
 measurement; they are quoted, not rerun (neither is a dependency).
 
-Run: ``python benchmarks/bench_two_inertia.py [--repeat 7]``
+Run: ``python benchmarks/bench_two_inertia.py [--repeat 7] [--parts]`` (``--parts``: where
+rattle's time goes against the hand loop, in three steps)
 """
 import argparse
 import math
@@ -88,9 +89,22 @@ def _numba_parts():
         return dy
 
     @njit(cache=True, error_model="numpy")
-    def dopri5(y, t1, h, rtol, atol, rel, beta):
-        """Hand-written DOPRI5 with rattle's error test and PI control; returns steps."""
-        n = 4
+    def hand_call(t, y, dy, p, W, ix):
+        rhs(t, y, dy)
+
+    return rhs, f_ivp, _dopri5(hand_call, generic=False)
+
+
+def _dopri5(call, generic):
+    """A hand-written DOPRI5 with rattle's error test and PI control (no events, no output)
+    calling ``call(t, y, dy, p, W, ix)``; returns the accepted steps. ``generic``: the state
+    count is the array's (as in rattle's loop, which serves every model), else 4, a
+    constant the compiler unrolls. The error norm is over the first 4 states."""
+    from numba import njit
+
+    @njit(error_model="numpy")
+    def dopri5(y, t1, h, rtol, atol, rel, beta, p, W, ix):
+        n = y.size if generic else 4
         k1 = np.empty(n)
         k2 = np.empty(n)
         k3 = np.empty(n)
@@ -101,7 +115,7 @@ def _numba_parts():
         yt = np.empty(n)
         yn = np.empty(n)
         t = 0.0
-        rhs(t, y, k1)
+        call(t, y, k1, p, W, ix)
         steps = 0
         errold = 1e-4
         expo = 0.2 - 0.75 * beta
@@ -110,33 +124,33 @@ def _numba_parts():
             h = min(h, t1 - t)
             for i in range(n):
                 yt[i] = y[i] + h * 0.2 * k1[i]
-            rhs(t + 0.2 * h, yt, k2)
+            call(t + 0.2 * h, yt, k2, p, W, ix)
             for i in range(n):
                 yt[i] = y[i] + h * (3 / 40 * k1[i] + 9 / 40 * k2[i])
-            rhs(t + 0.3 * h, yt, k3)
+            call(t + 0.3 * h, yt, k3, p, W, ix)
             for i in range(n):
                 yt[i] = y[i] + h * (44 / 45 * k1[i] - 56 / 15 * k2[i] + 32 / 9 * k3[i])
-            rhs(t + 0.8 * h, yt, k4)
+            call(t + 0.8 * h, yt, k4, p, W, ix)
             for i in range(n):
                 yt[i] = y[i] + h * (19372 / 6561 * k1[i] - 25360 / 2187 * k2[i]
                                     + 64448 / 6561 * k3[i] - 212 / 729 * k4[i])
-            rhs(t + 8 / 9 * h, yt, k5)
+            call(t + 8 / 9 * h, yt, k5, p, W, ix)
             for i in range(n):
                 yt[i] = y[i] + h * (9017 / 3168 * k1[i] - 355 / 33 * k2[i]
                                     + 46732 / 5247 * k3[i] + 49 / 176 * k4[i]
                                     - 5103 / 18656 * k5[i])
-            rhs(t + h, yt, k6)
+            call(t + h, yt, k6, p, W, ix)
             for i in range(n):
                 yn[i] = y[i] + h * (35 / 384 * k1[i] + 500 / 1113 * k3[i] + 125 / 192 * k4[i]
                                     - 2187 / 6784 * k5[i] + 11 / 84 * k6[i])
-            rhs(t + h, yn, k7)
+            call(t + h, yn, k7, p, W, ix)
             err = 0.0
-            for i in range(n):
+            for i in range(4):
                 e = h * (71 / 57600 * k1[i] - 71 / 16695 * k3[i] + 71 / 1920 * k4[i]
                          - 17253 / 339200 * k5[i] + 22 / 525 * k6[i] - 1 / 40 * k7[i])
                 sc = atol[i] + rtol * rel[i] * max(abs(y[i]), abs(yn[i]))
                 err += (e / sc) ** 2
-            err = math.sqrt(err / n)
+            err = math.sqrt(err / 4)
             if err <= 1.0:
                 t += h
                 for i in range(n):
@@ -155,12 +169,70 @@ def _numba_parts():
                 rejected = True
         return steps
 
-    return rhs, f_ivp, dopri5
+    return dopri5
+
+
+def _parts(model, lay, mod, atol, rel, repeat, t_hand_4, simulate):
+    """Where rattle's time goes against the hand loop: the same hand loop at the state
+    count of the array (6: rattle's two ledger states, zero here), then calling rattle's
+    generated rhs (directly, so that it can be inlined), then rattle's loop (the rhs
+    through a pointer, contact events, samples, peaks)."""
+    from numba import carray, njit
+
+    from rattle.core.abi import address
+    from rattle.core.system import initial_work
+
+    n = lay.n_states
+    rhs_mod = mod.rhs
+
+    @njit(error_model="numpy")
+    def hand_rhs_n(t, y, dy, p, W, ix):
+        X = R * (y[0] - y[1])
+        Xd = R * (y[2] - y[3])
+        if X >= HALF:
+            F = K_M * (X - HALF) + C_M * Xd
+        elif X <= -HALF:
+            F = K_M * (X + HALF) + C_M * Xd
+        else:
+            F = 0.0
+        dy[0] = y[2]
+        dy[1] = y[3]
+        dy[2] = (20.0 + 15.0 * math.sin(2.0 * math.pi * 50.0 * t) - F * R) / J1
+        dy[3] = (F * R - 0.1 * math.tanh(y[3])) / J2
+        for i in range(4, y.size):
+            dy[i] = 0.0
+
+    @njit(error_model="numpy")
+    def generated(t, y, dy, p, W, ix):
+        rhs_mod(t, address(y), address(p), address(dy), address(W), address(ix))
+
+    p, W, ix = lay.p.copy(), initial_work(lay), lay.ix.copy()
+    beta = model.solver["beta"]
+    variants = {"generic-size loop, hand rhs": _dopri5(hand_rhs_n, True),
+                "generic-size loop, rattle's rhs": _dopri5(generated, True)}
+    times = {name: [] for name in variants}
+    for f in variants.values():
+        f(np.zeros(n), 1e-3, 1e-5, 1e-6, atol, rel, beta, p, W, ix)
+    t_rattle = []
+    for _ in range(repeat):
+        for name, f in variants.items():
+            t0 = time.perf_counter()
+            f(np.zeros(n), 1.0, 1e-5, 1e-6, atol, rel, beta, p, W, ix)
+            times[name].append(time.perf_counter() - t0)
+        t_rattle.append(simulate(model).stats["solve_time"])
+    times["rattle"] = t_rattle
+    base = statistics.median(t_hand_4)
+    print(f"where the time goes (medians over {repeat} rounds; hand loop {base * 1e3:.2f} ms):")
+    for name, ts in times.items():
+        med = statistics.median(ts)
+        print(f"  {name:34s} {med * 1e3:.2f} ms ({med / base:.2f}x the hand loop)")
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--parts", action="store_true",
+                    help="also: where rattle's time goes against the hand loop")
     args = ap.parse_args()
     from scipy.integrate import solve_ivp
 
@@ -178,20 +250,22 @@ def main():
         model = load_model(paths["default"])
         tight = simulate(load_model(paths["tight"]))
         simulate(model)  # compiles or loads
-        lay, _ = prepare(model)
+        lay, mod = prepare(model)
         atol, rel = tolerances(lay, model.solver)
         rhs, f_ivp, dopri5 = _numba_parts()
         y0 = np.zeros(4)
         # rattle's state order is (theta1, theta2, omega1, omega2, ledger...): same first four
         a4, r4 = atol[:4].copy(), rel[:4].copy()
         f_ivp(0.0, y0)
-        dopri5(y0.copy(), 1e-3, 1e-5, 1e-6, a4, r4, model.solver["beta"])
+        none = np.zeros(0)
+        hand_args = (a4, r4, model.solver["beta"], none, none, np.zeros(0, np.int64))
+        dopri5(y0.copy(), 1e-3, 1e-5, 1e-6, *hand_args)
         runs, t_hand, t_ivp, paired = [], [], [], []
         for k in range(args.repeat):
             runs.append(simulate(model))
             y = y0.copy()
             t0 = time.perf_counter()
-            steps_hand = dopri5(y, 1.0, 1e-5, 1e-6, a4, r4, model.solver["beta"])
+            steps_hand = dopri5(y, 1.0, 1e-5, 1e-6, *hand_args)
             t_hand.append(time.perf_counter() - t0)
             if k % 3 == 0:
                 t0 = time.perf_counter()
@@ -221,6 +295,8 @@ def main():
           f"rattle / hand-written loop: {t_rattle / h_med:.2f}x / "
           f"{b_rattle / h_best:.2f}x; vs bdsim {BDSIM_S / t_rattle:.0f}x, PathSim "
           f"{PATHSIM_S / t_rattle:.0f}x (their earlier figures)")
+    if args.parts:
+        _parts(model, lay, mod, atol, rel, args.repeat, t_hand, simulate)
 
 
 if __name__ == "__main__":
