@@ -172,12 +172,12 @@ def _dopri5(call, generic):
     return dopri5
 
 
-def _parts(model, lay, mod, atol, rel, repeat, t_hand_4, simulate):
-    """Where rattle's time goes against the hand loop: the same hand loop at the state
-    count of the array (6: rattle's two ledger states, zero here), then calling rattle's
-    generated rhs (directly, so that it can be inlined), then rattle's loop (the rhs
-    through a pointer, contact events, samples, peaks)."""
-    from numba import carray, njit
+def _parts(model, lay, mod, hand_rhs, hand_loop, atol, rel, repeat, simulate):
+    """Where rattle's time goes against the hand loop, in three steps: the same loop at
+    the array's state count (6: rattle's two ledger states, zero here), then that loop
+    calling rattle's generated rhs (directly, so that it can be inlined), then rattle's
+    loop (the rhs through a pointer, contact events, samples, peaks)."""
+    from numba import njit
 
     from rattle.core.abi import address
     from rattle.core.system import initial_work
@@ -187,18 +187,7 @@ def _parts(model, lay, mod, atol, rel, repeat, t_hand_4, simulate):
 
     @njit(error_model="numpy")
     def hand_rhs_n(t, y, dy, p, W, ix):
-        X = R * (y[0] - y[1])
-        Xd = R * (y[2] - y[3])
-        if X >= HALF:
-            F = K_M * (X - HALF) + C_M * Xd
-        elif X <= -HALF:
-            F = K_M * (X + HALF) + C_M * Xd
-        else:
-            F = 0.0
-        dy[0] = y[2]
-        dy[1] = y[3]
-        dy[2] = (20.0 + 15.0 * math.sin(2.0 * math.pi * 50.0 * t) - F * R) / J1
-        dy[3] = (F * R - 0.1 * math.tanh(y[3])) / J2
+        hand_rhs(t, y, dy)
         for i in range(4, y.size):
             dy[i] = 0.0
 
@@ -208,24 +197,25 @@ def _parts(model, lay, mod, atol, rel, repeat, t_hand_4, simulate):
 
     p, W, ix = lay.p.copy(), initial_work(lay), lay.ix.copy()
     beta = model.solver["beta"]
-    variants = {"generic-size loop, hand rhs": _dopri5(hand_rhs_n, True),
-                "generic-size loop, rattle's rhs": _dopri5(generated, True)}
-    times = {name: [] for name in variants}
-    for f in variants.values():
-        f(np.zeros(n), 1e-3, 1e-5, 1e-6, atol, rel, beta, p, W, ix)
-    t_rattle = []
-    for _ in range(repeat):
-        for name, f in variants.items():
+    a4, r4 = atol[:4].copy(), rel[:4].copy()
+    variants = {"hand loop (4 states)": (hand_loop, 4, a4, r4),
+                "generic-size loop, hand rhs": (_dopri5(hand_rhs_n, True), n, atol, rel),
+                "generic-size loop, rattle's rhs": (_dopri5(generated, True), n, atol, rel)}
+    for f, size, a, r in variants.values():
+        f(np.zeros(size), 1e-3, 1e-5, 1e-6, a, r, beta, p, W, ix)
+    times = {name: [] for name in [*variants, "rattle"]}
+    for _ in range(repeat):  # alternated, so that each round sees one speed of the machine
+        for name, (f, size, a, r) in variants.items():
             t0 = time.perf_counter()
-            f(np.zeros(n), 1.0, 1e-5, 1e-6, atol, rel, beta, p, W, ix)
+            f(np.zeros(size), 1.0, 1e-5, 1e-6, a, r, beta, p, W, ix)
             times[name].append(time.perf_counter() - t0)
-        t_rattle.append(simulate(model).stats["solve_time"])
-    times["rattle"] = t_rattle
-    base = statistics.median(t_hand_4)
-    print(f"where the time goes (medians over {repeat} rounds; hand loop {base * 1e3:.2f} ms):")
+        times["rattle"].append(simulate(model).stats["solve_time"])
+    base = np.array(times["hand loop (4 states)"])
+    print(f"where the time goes ({repeat} rounds; median, and median of the ratios to the hand "
+          f"loop within a round):")
     for name, ts in times.items():
-        med = statistics.median(ts)
-        print(f"  {name:34s} {med * 1e3:.2f} ms ({med / base:.2f}x the hand loop)")
+        print(f"  {name:34s} {statistics.median(ts) * 1e3:.2f} ms "
+              f"{np.median(np.array(ts) / base):.2f}x")
 
 
 def main():
@@ -296,7 +286,7 @@ def main():
           f"{b_rattle / h_best:.2f}x; vs bdsim {BDSIM_S / t_rattle:.0f}x, PathSim "
           f"{PATHSIM_S / t_rattle:.0f}x (their earlier figures)")
     if args.parts:
-        _parts(model, lay, mod, atol, rel, args.repeat, t_hand, simulate)
+        _parts(model, lay, mod, rhs, dopri5, atol, rel, args.repeat, simulate)
 
 
 if __name__ == "__main__":
