@@ -118,15 +118,27 @@ def compile_cached(dispatcher, signature):
 
 
 def _lean_load_applies(cache):
-    from numba.core.caching import Cache
+    """Is ``cache`` numba's on-disk cache with the ``load_overload`` this module replaces
+    (a refresh, then ``_load_overload`` in numba's I/O guard)? Anything else keeps numba's
+    own load: a numba that changes that method falls back rather than breaks."""
+    try:
+        from numba.core.caching import Cache
 
-    return (type(cache).load_overload is Cache.load_overload
-            and hasattr(cache, "_load_overload")
-            and hasattr(cache, "_guard_against_spurious_io_errors"))
+        method = Cache.load_overload
+        return (type(cache).load_overload is method
+                and method.__code__.co_names == _LOAD_OVERLOAD_NAMES
+                and callable(getattr(cache, "_load_overload", None)))
+    except (ImportError, AttributeError):
+        return False
+
+
+#: the names numba 0.68's Cache.load_overload uses, and nothing else
+_LOAD_OVERLOAD_NAMES = ("refresh", "_guard_against_spurious_io_errors", "_load_overload")
 
 
 def _load_overload_lean(cache, sig, target_context):
     """numba's ``Cache.load_overload`` less its ``target_context.refresh()``."""
+    import numba.experimental.function_type  # noqa: F401 (typeof of cfuncs, function pointers)
     from numba.core.runtime import rtsys
 
     rtsys.initialize(target_context)  # the NRT symbols cached code may link against
