@@ -101,6 +101,7 @@ def cmd_run(args):
 
         from .post.metrics import store_windowed
 
+        startup_done()
         # the windowed metrics go into the .part before it is renamed (simulate's finalize)
         res = simulate(model, out=out, progress=progress, t_end=t_end, keep=False,
                        compression=args.compression, max_samples=_max_samples(args),
@@ -216,7 +217,9 @@ def cmd_modes(args):
     at = None
     if args.at is not None:
         at = _quantity(args.at, "rad/s", "--at")
-    res = analyse(_load(args), at=at, idle=args.idle)
+    model = _load(args)
+    startup_done()
+    res = analyse(model, at=at, idle=args.idle)
     print(table(res))
     _write_outputs(args, res, write_h5, "modes", plot)
     return 0
@@ -231,7 +234,9 @@ def cmd_response(args):
     orders = _orders(args.orders)
     # Omega = o omega_e > 0: at rest the free driveline's rigid-body modes make it singular
     omega = _speed_grid(args.speed, args.points, low_zero=False)
-    res = forced_response(_load(args), orders, omega, engine=args.engine)
+    model = _load(args)
+    startup_done()
+    res = forced_response(model, orders, omega, engine=args.engine)
     print(table(res))
     _write_outputs(args, res, write_h5, "response", plot)
     return 0
@@ -245,7 +250,9 @@ def cmd_campbell(args):
     _check_outputs(args)
     orders = _orders(args.orders)
     omega = _speed_grid(args.speed, args.points, low_zero=True)  # modes at rest: defined
-    res = campbell(_load(args), omega, orders, idle=args.idle)
+    model = _load(args)
+    startup_done()
+    res = campbell(model, omega, orders, idle=args.idle)
     print(table(res))
     _write_outputs(args, res, write_h5, "campbell", plot)
     return 0
@@ -422,6 +429,7 @@ def cmd_report(args):
             raise ModelError("must be 0 or more", "--impact-energy", None, "impact_energy")
     from .studies.report import is_study_archive, make_study_report
 
+    startup_done()
     if Path(args.result).is_file() and is_study_archive(args.result):
         text, figures = make_study_report(args.result, args.output)
     else:
@@ -575,15 +583,39 @@ def main(argv=None):
 def console():
     """The ``rattle`` command (and ``python -m rattle``): :func:`main`, then the process ends.
 
-    The objects of numba's compiler and the loaded machine code are hundreds of thousands;
-    the interpreter's last garbage collections at exit took 0.2-0.35 s of a 1.5 s run.
-    Frozen (``gc.freeze``), they are left to the end of the process, as any short-lived
-    process may do. Only here, not in ``main``, which tests and other programs call."""
+    A command's start-up (importing numba, numpy, networkx and h5py, loading the model and
+    the cached machine code) makes about a million objects that live as long as the process;
+    the collector's passes over them cost 0.08-0.1 s of a warm run and freed nothing. So
+    the collector is off until the command says its start-up is done
+    (:func:`startup_done`), then on again with everything made so far frozen
+    (``gc.freeze``: never scanned again). At the end the rest is frozen too: the
+    interpreter's last collections of numba's objects took 0.2-0.35 s. Only here, not in
+    ``main``, which tests and other programs call."""
     import gc
 
-    code = main()
-    gc.freeze()
-    return code
+    global _collector_held
+    gc.disable()
+    _collector_held = True
+    try:
+        return main()
+    finally:
+        startup_done()
+        gc.freeze()
+
+
+_collector_held = False  # console() turned the collector off for the start-up
+
+
+def startup_done():
+    """The command's start-up is over: freeze what it made and turn the garbage collector
+    back on, if :func:`console` turned it off (a no-op otherwise)."""
+    global _collector_held
+    if _collector_held:
+        import gc
+
+        gc.freeze()
+        gc.enable()
+        _collector_held = False
 
 
 def _stdout_broken():

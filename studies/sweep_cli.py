@@ -5,8 +5,10 @@ from .study import MAX_RUNS
 
 
 def _run_sweep(args):
+    from ..cli import startup_done
     from .sweep import cmd_sweep
 
+    startup_done()
     return cmd_sweep(args)
 
 

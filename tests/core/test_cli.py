@@ -67,3 +67,75 @@ def test_a_shipped_model_runs_by_its_name(tmp_path, monkeypatch, capsys):
     (tmp_path / "creep_1st.yaml").write_text("rattle: 1\nname: mine\nblocks: {}\n")
     assert main(["validate", "creep_1st.yaml"]) == 2  # the local file, which is no model
     assert main(["validate", "no_such_model"]) == 2
+
+
+def test_the_collector_is_off_for_the_start_up_only(monkeypatch):
+    """``console`` (the ``rattle`` command) turns the garbage collector off until the command
+    says its start-up is done, then on with what exists frozen; ``main``, which programs
+    and these tests call, leaves the collector alone."""
+    import gc
+
+    from rattle import cli
+
+    seen = []
+
+    def fake_main():
+        seen.append(gc.isenabled())
+        cli.startup_done()
+        seen.append(gc.isenabled())
+        return 0
+
+    monkeypatch.setattr(cli, "main", fake_main)
+    frozen = gc.get_freeze_count()
+    try:
+        assert cli.console() == 0
+        assert seen == [False, True]
+        assert gc.isenabled() and gc.get_freeze_count() > frozen
+    finally:
+        gc.unfreeze()
+        gc.enable()
+    frozen = gc.get_freeze_count()
+    assert main(["blocks"]) == 0 and gc.isenabled()
+    cli.startup_done()  # outside console: a no-op
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+
+
+def test_every_long_command_ends_its_start_up(monkeypatch, tmp_path):
+    """A command that goes on to compute turns the collector back on before it does:
+    ``rattle run`` before its simulation (a run's writer and chunks are garbage to collect)."""
+    import gc
+
+    from rattle import cli
+    from rattle.core import run as run_module
+
+    state = []
+    real = run_module.simulate
+
+    def watched(*a, **k):
+        state.append(gc.isenabled())
+        return real(*a, **k)
+
+    monkeypatch.setattr(run_module, "simulate", watched)
+    model = tmp_path / "m.yaml"
+    model.write_text(SMALL_MODEL)
+    monkeypatch.setattr(cli, "main", lambda: real_main(["run", str(model), "-q",
+                                                        "-o", str(tmp_path / "m.h5")]))
+    try:
+        assert cli.console() == 0
+    finally:
+        gc.unfreeze()
+        gc.enable()
+    assert state == [True]
+
+
+real_main = main
+SMALL_MODEL = """\
+rattle: 1
+name: small
+blocks:
+  a: {type: inertia, J: 0.1}
+  b: {type: inertia, J: 0.2}
+  s: {type: spring_damper, k: 1000, c: 0.1, connect: {a: a, b: b}}
+  drive: {type: torque_source, torque: 5, connect: {flange: a}}
+scenario: {t_end: 0.01}
+"""
