@@ -13,6 +13,9 @@
 Plugin blocks should use it too (``from rattle.core.jit import jit``); a kernel compiled
 with plain ``njit`` works, only slower.
 
+:func:`compile_cached` loads a dispatcher's machine code from numba's cache without
+numba's set-up for compiling (the system's rhs and the loop: 0.15-0.6 s of a warm run).
+
 numba itself is imported only when compiled code is first needed: ``rattle validate``,
 ``graph`` and ``blocks`` never pay its import (0.15 s). Until then a decorated function is
 a :class:`LazyJit`; :func:`materialize` turns every one into its numba dispatcher, in the
@@ -106,10 +109,12 @@ def compile_cached(dispatcher, signature):
 
     Before every cache load numba refreshes its target context, and the first refresh
     imports and registers all its lowering and typing implementations (0.15-0.2 s of a
-    warm run). Only compiling needs them, and numba's compiler refreshes again before it
-    compiles. Linking cached object code needs only the runtime's symbols (NRT). So this
-    dispatcher's cache loads without the refresh; a miss compiles exactly as before. A
-    numba whose cache does not look as expected is left as it is.
+    warm run; 0.6 s where scipy is installed, which it then imports). Only compiling needs
+    them, and numba's compiler refreshes again before it compiles. Linking cached object
+    code needs only the runtime's symbols (NRT), and calling it with a function pointer
+    needs numba's first-class function types. So this dispatcher's cache loads without the
+    refresh; a miss compiles exactly as before. A numba whose ``Cache.load_overload`` is
+    not the one replaced here keeps its own.
     """
     cache = getattr(dispatcher, "_cache", None)
     if _lean_load_applies(cache):
