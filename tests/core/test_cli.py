@@ -100,7 +100,7 @@ def test_the_collector_is_off_for_the_start_up_only(monkeypatch):
     assert gc.isenabled() and gc.get_freeze_count() == frozen
 
 
-def test_every_long_command_ends_its_start_up(monkeypatch, tmp_path):
+def test_rattle_run_ends_its_start_up_before_the_simulation(monkeypatch, tmp_path):
     """A command that goes on to compute turns the collector back on before it does:
     ``rattle run`` before its simulation (a run's writer and chunks are garbage to collect)."""
     import gc
@@ -116,10 +116,8 @@ def test_every_long_command_ends_its_start_up(monkeypatch, tmp_path):
         return real(*a, **k)
 
     monkeypatch.setattr(run_module, "simulate", watched)
-    model = tmp_path / "m.yaml"
-    model.write_text(SMALL_MODEL)
-    monkeypatch.setattr(cli, "main", lambda: real_main(["run", str(model), "-q",
-                                                        "-o", str(tmp_path / "m.h5")]))
+    run_demo = ["run", "demo", "--t-end", "0.01", "-q", "-o", str(tmp_path / "d.h5")]
+    monkeypatch.setattr(cli, "main", lambda: main(run_demo))  # this module's: the real one
     try:
         assert cli.console() == 0
     finally:
@@ -127,15 +125,3 @@ def test_every_long_command_ends_its_start_up(monkeypatch, tmp_path):
         gc.enable()
     assert state == [True]
 
-
-real_main = main
-SMALL_MODEL = """\
-rattle: 1
-name: small
-blocks:
-  a: {type: inertia, J: 0.1}
-  b: {type: inertia, J: 0.2}
-  s: {type: spring_damper, k: 1000, c: 0.1, connect: {a: a, b: b}}
-  drive: {type: torque_source, torque: 5, connect: {flange: a}}
-scenario: {t_end: 0.01}
-"""
