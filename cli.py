@@ -583,12 +583,11 @@ def main(argv=None):
 def console():
     """The ``rattle`` command (and ``python -m rattle``): :func:`main`, then the process ends.
 
-    A command's start-up (importing numba, numpy, networkx and h5py, loading the model and
-    the cached machine code) makes about a million objects that live as long as the process;
-    the collector's passes over them cost 0.08-0.1 s of a warm run and freed nothing. So
-    the collector is off until the command says its start-up is done
-    (:func:`startup_done`), then on again with everything made so far frozen
-    (``gc.freeze``: never scanned again). At the end the rest is frozen too: the
+    A command's start-up (importing numba, numpy and networkx, reading the model) makes
+    over a hundred thousand objects that the collector tracks and that live as long as the
+    process; its passes over them cost 0.08 s of a warm run and freed nothing. So the
+    collector is off until the command says its start-up is done (:func:`startup_done`),
+    then on again with everything made so far frozen (``gc.freeze``: never scanned again). At the end the rest is frozen too: the
     interpreter's last collections of numba's objects took 0.2-0.35 s. Only here, not in
     ``main``, which tests and other programs call."""
     import gc
@@ -642,5 +641,7 @@ def _silence_stdout():
         pass
 
 
-if __name__ == "__main__":
-    sys.exit(console())
+if __name__ == "__main__":  # python -m rattle.cli: the package's module, not a second copy
+    from rattle import cli
+
+    sys.exit(cli.console())

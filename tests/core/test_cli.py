@@ -1,6 +1,8 @@
 """The other commands: blocks, graph, the built-in model."""
 from pathlib import Path
 
+import pytest
+
 from rattle.cli import main
 
 
@@ -125,3 +127,40 @@ def test_rattle_run_ends_its_start_up_before_the_simulation(monkeypatch, tmp_pat
         gc.enable()
     assert state == [True]
 
+
+
+class _Computing(Exception):
+    """Raised by a command's stand-in computation: the test has seen what it needed."""
+
+
+@pytest.mark.parametrize("argv, module, name", [
+    (["modes", "demo"], "rattle.post.modes", "analyse"),
+    (["response", "demo", "--orders", "2", "--speed", "100..200"], "rattle.post.response",
+     "forced_response"),
+    (["campbell", "demo", "--speed", "100..200"], "rattle.post.campbell", "campbell"),
+    (["report", "missing.h5"], "rattle.post.report", "make_report"),
+    (["sweep", "study.yaml"], "rattle.studies.sweep", "cmd_sweep"),
+])
+def test_every_computing_command_ends_its_start_up(monkeypatch, argv, module, name):
+    """modes, response, campbell, report and sweep turn the collector back on before they
+    compute (here: before the function that computes, replaced by a stand-in)."""
+    import gc
+    import importlib
+
+    from rattle import cli
+
+    state = []
+
+    def computing(*a, **k):
+        state.append(gc.isenabled())
+        raise _Computing
+
+    monkeypatch.setattr(importlib.import_module(module), name, computing)
+    monkeypatch.setattr(cli, "main", lambda: main(argv))
+    try:
+        with pytest.raises(_Computing):
+            cli.console()
+    finally:
+        gc.unfreeze()
+        gc.enable()
+    assert state == [True]
