@@ -587,9 +587,10 @@ def console():
     over a hundred thousand objects that the collector tracks and that live as long as the
     process; its passes over them cost 0.08 s of a warm run and freed nothing. So the
     collector is off until the command says its start-up is done (:func:`startup_done`),
-    then on again with everything made so far frozen (``gc.freeze``: never scanned again). At the end the rest is frozen too: the
-    interpreter's last collections of numba's objects took 0.2-0.35 s. Only here, not in
-    ``main``, which tests and other programs call."""
+    then on again with everything made so far frozen (``gc.freeze``: never scanned again).
+    At the end the rest is frozen too: the interpreter's last collections of numba's
+    objects took 0.2-0.35 s. Only here, not in ``main``, which tests and other programs
+    call."""
     import gc
 
     global _collector_held

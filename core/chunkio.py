@@ -14,12 +14,10 @@ import numpy as np
 
 try:
     from isal import isal_zlib as _deflate  # zlib-format streams, as HDF5's filter writes
-
-    LEVEL = 1  # ISA-L's levels are 0-3
 except ImportError:  # pragma: no cover - python-isal is a dependency where it has wheels
     import zlib as _deflate
 
-    LEVEL = 1
+LEVEL = 1  # the deflate level (ISA-L's are 0-3, zlib's 0-9)
 
 
 def shuffle(values):

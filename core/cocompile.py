@@ -63,7 +63,6 @@ def callees(func, seen=None):
     seen = {} if seen is None else seen
     py = getattr(func, "py_func", None)
     seen[id(func)] = len(py.__code__.co_code) if py is not None else 0
-    py = getattr(func, "py_func", None)
     if py is None:
         return seen
     names = py.__code__.co_names

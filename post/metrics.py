@@ -372,7 +372,8 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
     and ``/metrics/PAIR/METRIC`` (:data:`STORED`), each with ``units`` and ``long_name``,
     for ``windows`` equal windows; the engine speed is the mean speed of
     :func:`engine_body`. A long run's time and signals are read a block at a time, so the
-    memory needed does not grow with the run. Returns {pair: {metric: array}} and ``"_window"``, or None (no pair)."""
+    memory needed does not grow with the run. Returns {pair: {metric: array}} and
+    ``"_window"``, or None (no pair)."""
     import h5py
 
     # a small chunk cache: the samples are read once, in order (the default cache grew the

@@ -372,7 +372,7 @@ def _loop(study, runner, archive, todo, executed, progress, guard, say):
 # the command line
 # ---------------------------------------------------------------------------------------
 
-from .sweep_cli import EXIT_CODES, _max_runs, add_parser  # noqa: E402,F401 (re-exported)
+from .sweep_cli import add_parser  # noqa: E402,F401 (re-exported: rattle.studies.sweep's API)
 
 
 def cmd_sweep(args):
