@@ -309,6 +309,8 @@ def compile_system(module):
     the signatures the loop calls them with; a system new to the machine is compiled with
     a helper process (:mod:`rattle.core.cocompile`) and marked compiled
     (``sys_<hash>.ok``). Returns (seconds, loaded_from_cache)."""
+    if compiled_here(module):
+        return 0.0, True  # compiled or loaded by an earlier run of this process
     from . import cocompile
     from .abi import CLEARANCES_SIG, RHS_SIG
 
@@ -333,7 +335,13 @@ def compile_system(module):
     cached = misses == 0 and hits > 0
     if not cached or not cocompile.done_marker(module).exists():
         cocompile.mark_compiled(module)
+    module._compiled_here = True
     return time.perf_counter() - t0, cached
+
+
+def compiled_here(module):
+    """Has this process compiled (or loaded) the system module already?"""
+    return bool(module.__dict__.get("_compiled_here"))
 
 
 def plugin_kernel_failure(lay, exc):

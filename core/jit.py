@@ -149,3 +149,17 @@ def _load_overload_lean(cache, sig, target_context):
     rtsys.initialize(target_context)  # the NRT symbols cached code may link against
     with cache._guard_against_spurious_io_errors():
         return cache._load_overload(sig, target_context)
+
+
+def entry_point(dispatcher, args):
+    """The compiled function that ``dispatcher(*args)`` would call, to call it again and again
+    with arguments of these types without numba's dispatch.
+
+    A dispatcher types every argument at every call to choose its overload: about 20 us for
+    the loop's 25 arguments, two function pointers among them (typing those builds a new
+    function type each time), against 5 us for the call itself. The overload is looked up
+    once here, from the types of ``args``; without one of exactly those types the dispatcher
+    itself is returned (it then compiles, or raises numba's TypeError)."""
+    key = tuple(dispatcher.typeof_pyval(a) for a in args)
+    cres = dispatcher.overloads.get(key)
+    return dispatcher if cres is None else cres.entry_point

@@ -69,6 +69,11 @@ def _paths(method):
 _loaded = {}
 
 
+def loaded():
+    """The methods whose loop this process has loaded."""
+    return set(_loaded)
+
+
 def load(method):
     """The compiled loop module of ``method`` (compiled, or loaded from numba's cache).
 

@@ -18,9 +18,10 @@ import time
 import numpy as np
 
 from . import abi, loops
-from .codegen import compile_system, plugin_kernel_failure, system_module
+from .codegen import compile_system, compiled_here, plugin_kernel_failure, system_module
 from .errors import ModelError, SolverError
 from .graph import build_graph
+from .jit import entry_point
 from .model import MAX_SAMPLES, check_samples
 from .solvers import loop as L
 from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
@@ -96,6 +97,8 @@ def compile_model(module, method):
     Returns (loop module, seconds, everything loaded from the caches).
     """
     t0 = time.perf_counter()
+    if compiled_here(module) and method in loops.loaded():
+        return loops.load(method)[0], time.perf_counter() - t0, True  # a later run
     background = loops.start_background(method)
     # a cache hit takes well under a second; say what the wait is when it is a compile
     notice = threading.Timer(1.0, log.info, (
@@ -193,13 +196,16 @@ class Integration:
         cfg[L.CFG_PEAKS] = 1.0 if sv["peaks"] == "on" else 0.0
         self.ctx, self.cfg = ctx, cfg
         self.istat = np.zeros(L.NSTAT, dtype=np.int64)
-        self.out_t = np.zeros(nbuf)
-        self.out_y = np.zeros((nbuf, n))
-        self.out_sig = np.zeros((nbuf, len(recorded)))
+        # the sample and record buffers are only read up to the rows the loop wrote
+        # (istat[ST_NSAMP], istat[ST_NEV]): left unset, they cost no memset per run (the
+        # record buffer alone is 3 MB)
+        self.out_t = np.empty(nbuf)
+        self.out_y = np.empty((nbuf, n))
+        self.out_sig = np.empty((nbuf, len(recorded)))
         rec_idx = np.array([s.w_index for s in recorded], dtype=np.int64)
         nev = max(sv["max_events"], 3 * ncl + 2)
-        self.ev = np.zeros((nev, L.NEVC))  # contact records (loop.EV_*)
-        self.ev_pair = np.zeros(nev, dtype=np.int64)
+        self.ev = np.empty((nev, L.NEVC))  # contact records (loop.EV_*)
+        self.ev_pair = np.empty(nev, dtype=np.int64)
         self.cl = np.zeros((max(ncl, 1), L.NCLC))
         self.cls = np.zeros((max(ncl, 1), 2))  # time in contact, drive and coast flank
         self.peak_max = np.full(lay.nY, -np.inf)
@@ -212,6 +218,8 @@ class Integration:
         self.args = (rhs, clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
                      self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
                      self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls, self.peak_max, self.peak_min)
+        # the loop is called every chunk with these same arrays: its overload is chosen once
+        self._advance = entry_point(loop.advance, self.args)
         loop.start(rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
         self.istat[L.ST_RHS] += 1
         if ncl:
@@ -223,7 +231,7 @@ class Integration:
 
     def advance(self):
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
-        return self.loop.advance(*self.args)
+        return self._advance(*self.args)
 
     def check_progress(self, yielded):
         """A SolverError if the run has taken more than ``solver.max_steps`` steps, or (at

@@ -4,6 +4,8 @@ Only YAML's plain data types are constructed (``yaml.SafeLoader``): a model file
 create Python objects. Mappings come back as :class:`LineDict`, sequences as
 :class:`LineList`; both know the 1-based line of each entry.
 """
+import pickle
+
 import yaml
 
 from .errors import ModelError
@@ -156,8 +158,31 @@ def read_text(path, what="model"):
                          f"{exc.start}); save the file as UTF-8", str(path), line) from None
 
 
+#: pickles of the last texts parsed, by (file name, text): a sweep's worker loads the same
+#: model text for every run, and unpickling its tree takes 0.03 ms where parsing takes 0.5
+_parsed = {}
+_PARSED_KEPT = 8
+_PARSED_MAX_CHARS = 1 << 20  # a text's tree is kept only up to 1 MiB of text
+
+
 def load_text(text, filename="<string>"):
-    """Parse YAML text; syntax errors become a :class:`ModelError` with file and line."""
+    """Parse YAML text; syntax errors become a :class:`ModelError` with file and line.
+
+    Each call returns a tree of its own (the caller may change it), also for a text parsed
+    before."""
+    key = (filename, text)
+    blob = _parsed.get(key)
+    if blob is not None:
+        return pickle.loads(blob)
+    data = _parse(text, filename)
+    if len(text) <= _PARSED_MAX_CHARS:
+        if len(_parsed) >= _PARSED_KEPT:
+            _parsed.clear()
+        _parsed[key] = pickle.dumps(data, pickle.HIGHEST_PROTOCOL)
+    return data
+
+
+def _parse(text, filename):
     loader = _Loader(text)
     loader.name = filename
     try:

@@ -152,3 +152,22 @@ def _disk_cached():
     from rattle.core.jit import materialize
 
     return materialize(dead_zone)
+
+
+def test_entry_point_is_the_compiled_overload_for_those_types_else_the_dispatcher():
+    """entry_point skips numba's dispatch only for arguments of a compiled signature: the
+    same result as the dispatcher; other types get the dispatcher (which then types them)."""
+    from numba import njit
+
+    from rattle.core.jit import entry_point
+
+    @njit
+    def scaled(x, a):
+        return a * x.sum()
+
+    x = np.arange(4.0)
+    assert scaled(x, 2.0) == 12.0  # compiles (float64[::1], float64)
+    fast = entry_point(scaled, (x, 2.0))
+    assert fast is not scaled and fast(x, 3.0) == scaled(x, 3.0) == 18.0
+    assert entry_point(scaled, (np.arange(4), 2.0)) is scaled  # int64 array: not compiled
+    assert entry_point(scaled, (x[::2], 2.0)) is scaled  # a strided view: another layout

@@ -115,3 +115,23 @@ def test_unit_strings_are_read_from_the_cache_without_pint(tmp_path):
     third = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                            text=True, check=True).stdout.split()
     assert third[:2] == ["0.00065", "-0.08"]
+
+
+def test_a_later_run_of_a_system_in_the_process_skips_the_compile_step(monkeypatch):
+    """A system this process has compiled or loaded runs again without asking the caches
+    (the sweep worker's case); its results equal the first run's."""
+    from rattle.core import codegen, cocompile
+    from rattle.core.model import load_model
+    from rattle.core.run import simulate
+
+    first = simulate(load_model(text=GROUPED))
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("the compile step ran again")
+
+    monkeypatch.setattr(cocompile, "start", no_compile)
+    monkeypatch.setattr(codegen, "compile_cached", no_compile)
+    again = simulate(load_model(text=GROUPED))
+    assert again.stats["cache"] == "hit" and again.stats["compile_time"] < 0.01
+    np.testing.assert_array_equal(again.final_state, first.final_state)
+    np.testing.assert_array_equal(again.signals["J.omega"], first.signals["J.omega"])
