@@ -6,7 +6,10 @@ one (4 of 8.5 s for the reference model); the other half is LLVM compiling the r
 are inlined into. numba caches each kernel on disk, so a second process compiles some of
 them while this one compiles the others; the rhs then finds the helper's kernels in the
 cache. The helper also takes the clearance functions and, once its kernels are done, the
-system's ``clearances``, while this process compiles the rhs.
+system's ``clearances``, while this process compiles the rhs. A helper needs a core of its
+own: while the integration loop compiles in another process (a machine's first run), a
+2-core machine has none to spare, and a helper there only took turns with this process
+(the reference model's first run took 2 s longer with it than without).
 
 No function is compiled by both processes: kernels that call a common jit helper (say
 ``mesh_response``) go to the same process. numba's cache index is not locked: two
@@ -183,15 +186,24 @@ class Helper:
         self.marker.unlink(missing_ok=True)
 
 
-def start(module):
+def cpus():
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def start(module, busy=0):
     """Start a helper for a system not compiled here before; None when there is nothing
-    to share (every kernel compiled here before, or too few), the cache is not writable,
-    or no process can be started. Returns (helper or None, the kernel aliases this process
-    compiles first)."""
+    to share (every kernel compiled here before, or too few), no core is free for it
+    (``busy``: the cores that other compiles take meanwhile, such as the loop's), the
+    cache is not writable, or no process can be started. Returns (helper or None, the
+    kernel aliases this process compiles first)."""
     names = kernel_names(module)
     folder = Path(module.__file__).parent
     if (os.environ.get("RATTLE_NO_BACKGROUND_COMPILE") or done_marker(module).exists()
-            or not os.access(folder, os.W_OK)):
+            or not os.access(folder, os.W_OK) or cpus() - busy < 2):
         return None, names
     new = [n for n in uncompiled(module)
            if getattr(getattr(module, n), "_can_compile", True)]

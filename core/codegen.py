@@ -304,11 +304,12 @@ def import_system_file(path):
     return module
 
 
-def compile_system(module):
+def compile_system(module, busy=0):
     """Compile (or load from numba's cache) the rhs and clearances of a system module with
     the signatures the loop calls them with; a system new to the machine is compiled with
-    a helper process (:mod:`rattle.core.cocompile`) and marked compiled
-    (``sys_<hash>.ok``). Returns (seconds, loaded_from_cache)."""
+    a helper process where a core is free for it (``busy``: cores that other compiles
+    take meanwhile; :mod:`rattle.core.cocompile`) and marked compiled (``sys_<hash>.ok``).
+    Returns (seconds, loaded_from_cache)."""
     if compiled_here(module):
         return 0.0, True  # compiled or loaded by an earlier run of this process
     from . import cocompile
@@ -316,7 +317,7 @@ def compile_system(module):
 
     t0 = time.perf_counter()
     hits = misses = 0
-    helper, mine = cocompile.start(module)  # a new system: kernels in a second process too
+    helper, mine = cocompile.start(module, busy)  # new: kernels in a second process too
     try:
         if helper is not None:
             cocompile.compile_kernels(module, mine)

@@ -107,7 +107,8 @@ def compile_model(module, method):
     notice.daemon = True
     notice.start()
     try:
-        _, system_cached = compile_system(module)
+        # the loop's compile takes a core: the system's then gets a helper only on a third
+        _, system_cached = compile_system(module, busy=0 if background is None else 1)
     finally:
         notice.cancel()
     if background is not None:

@@ -16,6 +16,7 @@ SCRIPT = textwrap.dedent("""
     from rattle.core.run import prepare
     from rattle.models import builtin
 
+    cocompile.cpus = lambda: 2  # a core for the helper, also on a 1-core machine
     lay, mod = prepare(load_model(builtin("demo")))
     print("marker", cocompile.done_marker(mod).exists())
     mine, theirs = cocompile.split(mod)
@@ -119,3 +120,24 @@ def test_a_new_system_of_compiled_kernels_starts_no_helper(tmp_path, monkeypatch
     other._k0, other._k1 = b, a
     helper, mine = cocompile.start(other)
     assert helper is None and mine == ["_k0", "_k1"]
+
+
+def test_no_helper_without_a_core_of_its_own(tmp_path, monkeypatch):
+    """A new system gets a helper only where a core is left beside this process and the
+    other compiles (``busy``: the loop's, on a machine's first run)."""
+    monkeypatch.setenv("RATTLE_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("RATTLE_NO_BACKGROUND_COMPILE", raising=False)
+    (tmp_path / "systems").mkdir()
+    mod = _Module()
+    mod.__file__ = str(tmp_path / "systems" / "sys_z.py")
+    mod._k0, mod._k1 = njit(_helper_a), njit(_helper_b)
+    started = []
+    monkeypatch.setattr(cocompile.subprocess, "Popen", lambda *a, **k: started.append(a))
+    monkeypatch.setattr(cocompile, "cpus", lambda: 2)
+    assert cocompile.start(mod, busy=1) == (None, ["_k0", "_k1"])
+    monkeypatch.setattr(cocompile, "cpus", lambda: 1)
+    assert cocompile.start(mod) == (None, ["_k0", "_k1"])
+    assert not started
+    monkeypatch.setattr(cocompile, "cpus", lambda: 3)
+    helper, mine = cocompile.start(mod, busy=1)
+    assert helper is not None and len(started) == 1 and len(mine) == 1
