@@ -15,7 +15,8 @@ fast as the hand-written one.
 - :data:`CLEARANCES_SIG` ``clearances(t, s, p, W, ix, X, V, H)``: the relative
   displacement, its rate and the half gap of every clearance element;
 - :func:`call_rhs`, :func:`call_clearances`: those calls from compiled code, with arrays;
-- :func:`address` (an array's data pointer), :func:`array_at` (an array at a pointer);
+- :func:`address` (an array's data pointer), :func:`array_at` (an array at a pointer),
+  :func:`view_at` (part of it);
 - :class:`Compiled`: a compiled function handed to the loop by its address;
 - :func:`array_caller`, :func:`array_functions`: the same calls from Python, with NumPy
   arrays (dtype, contiguity, size and writability checked).
@@ -51,6 +52,17 @@ def address(typingctx, arr):
     return types.CPointer(arr.dtype)(arr), codegen
 
 
+def _populate(context, builder, arrty, data, n):
+    """A 1-D array of ``n`` items (an intp) at ``data``, without a memory owner."""
+    from numba.np.arrayobj import populate_array
+
+    ary = context.make_array(arrty)(context, builder)
+    item = context.get_value_type(types.intp)(
+        context.get_abi_sizeof(context.get_data_type(arrty.dtype)))
+    populate_array(ary, data=data, shape=[n], strides=[item], itemsize=item, meminfo=None)
+    return ary._getvalue()
+
+
 @intrinsic
 def array_at(typingctx, ptr, size):
     """The 1-D array of ``size`` items at a data pointer, owned by the caller (numba's own
@@ -60,17 +72,31 @@ def array_at(typingctx, ptr, size):
     arrty = types.Array(ptr.dtype, 1, "C")
 
     def codegen(context, builder, signature, args):
-        from numba.np.arrayobj import populate_array
-
         data, n = args
-        ary = context.make_array(arrty)(context, builder)
-        item = context.get_value_type(types.intp)(
-            context.get_abi_sizeof(context.get_data_type(ptr.dtype)))
         n = context.cast(builder, n, signature.args[1], types.intp)
-        populate_array(ary, data=data, shape=[n], strides=[item], itemsize=item, meminfo=None)
-        return ary._getvalue()
+        return _populate(context, builder, arrty, data, n)
 
     return arrty(ptr, size), codegen
+
+
+@intrinsic
+def view_at(typingctx, ptr, offset, size):
+    """The 1-D array of ``size`` items from item ``offset`` of a data pointer: the slice
+    ``array_at(ptr, n)[offset:offset + size]`` without the slice's bounds arithmetic, which
+    numba lowers at every slice of a text (the kernel arguments of a generated rhs: 40 % of
+    the reference rhs's compile) and LLVM then folds away."""
+    if not (isinstance(ptr, types.CPointer) and isinstance(offset, types.Integer)
+            and isinstance(size, types.Integer)):
+        return None
+    arrty = types.Array(ptr.dtype, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        data, off, n = args
+        off = context.cast(builder, off, signature.args[1], types.intp)
+        n = context.cast(builder, n, signature.args[2], types.intp)
+        return _populate(context, builder, arrty, builder.gep(data, [off]), n)
+
+    return arrty(ptr, offset, size), codegen
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")

@@ -31,7 +31,7 @@ from .cachedir import cache_root
 from .ixtable import HEADER, port_offsets
 from .jit import compile_cached, materialize
 
-CODEGEN_VERSION = "4"
+CODEGEN_VERSION = "5"
 
 
 def cache_dir():
@@ -69,7 +69,7 @@ _JIT = '@njit(cache=True, error_model="numpy", _nrt=False)'
 
 _HEAD = """\
 from numba import njit
-from rattle.core.abi import array_at
+from rattle.core.abi import array_at, view_at
 from rattle.core.registry import load_kernel
 
 {header}
@@ -85,35 +85,102 @@ def _tree_sum(terms):
     return terms[0]
 
 
+def _sum(name, term, count):
+    """Lines that set ``name`` to the sum of the terms k < count, ``term(k, j)`` being term
+    k + j with k a loop variable (a text) or term j (k None). A long sum is a loop with
+    four partial sums (four chains of adds the CPU runs side by side, as in a balanced
+    tree, in a fraction of the text: numba lowers each array access of the text apart);
+    a short one is a balanced tree."""
+    if count < 8:
+        return [f"    {name} = {_tree_sum([term(None, j) for j in range(count)])}"]
+    whole = 4 * (count // 4)
+    lines = [f"    {name}{j} = 0.0" for j in range(4)]
+    lines += [f"    for k in range(0, {whole}, 4):"]
+    lines += [f"        {name}{j} += {term('k', j)}" for j in range(4)]
+    tail = [term(None, j) for j in range(whole, count)]
+    lines.append(f"    {name} = {_tree_sum([f'{name}{j}' for j in range(4)] + tail)}")
+    return lines
+
+
+def _index(k, offset, stride=1):
+    """Index text ``stride * k + offset`` (k a text, or None: the constant ``offset``)."""
+    if k is None:
+        return f"{offset}"
+    lead = f"{stride} * {k}" if stride != 1 else k
+    return f"{lead} + {offset}" if offset else lead
+
+
 def _ledger(lay):
     """Energy ledger: work supplied and energy dissipated are states (their derivatives
-    are the blocks' powers); kinetic and stored energy are outputs."""
+    are the blocks' powers, E[3 k + 2] and E[3 k + 1] of block k); kinetic and stored
+    energy are outputs."""
     ne = len(lay.kernels)
-    ws, led = lay.w_sys, lay.ledger
-    kinetic = _tree_sum([f"p[{lay.p_mass + d}] * s[{lay.ndof + d}] * s[{lay.ndof + d}]"
-                         for d in range(lay.ndof)])
-    return [f"    ds[{led}] = {_tree_sum([f'E[{3 * k + 2}]' for k in range(ne)])}",
-            f"    ds[{led + 1}] = {_tree_sum([f'E[{3 * k + 1}]' for k in range(ne)])}",
-            f"    W[{ws}] = 0.5 * {kinetic}",
-            f"    W[{ws + 1}] = {_tree_sum([f'E[{3 * k}]' for k in range(ne)])}",
+    ws, led, pm, nd = lay.w_sys, lay.ledger, lay.p_mass, lay.ndof
+
+    def power(column):
+        return lambda k, j: f"E[{_index(k, 3 * j + column, 3)}]"
+
+    def kinetic(k, j):
+        v = f"s[{_index(k, nd + j)}]"
+        return f"p[{_index(k, pm + j)}] * {v} * {v}"
+
+    return [*_sum("supplied", power(2), ne), *_sum("dissipated", power(1), ne),
+            *_sum("stored", power(0), ne), *_sum("kinetic", kinetic, nd),
+            f"    ds[{led}] = supplied",
+            f"    ds[{led + 1}] = dissipated",
+            f"    W[{ws}] = 0.5 * kinetic",
+            f"    W[{ws + 1}] = stored",
             f"    W[{ws + 2}] = s[{led}]",
             f"    W[{ws + 3}] = s[{led + 1}]"]
 
 
+def _runs(pairs):
+    """Runs of (a, b) pairs that both step by 1: [(a0, b0, length), ...], in order."""
+    runs = []
+    for a, b in pairs:
+        if runs and a == runs[-1][0] + runs[-1][2] and b == runs[-1][1] + runs[-1][2]:
+            runs[-1][2] += 1
+        else:
+            runs.append([a, b, 1])
+    return [tuple(r) for r in runs]
+
+
+#: a run of at least this many equal statements is written as a loop: numba lowers each
+#: array access of the text separately (the reference rhs spent a third of its compile on
+#: them), where LLVM unrolls a short loop of constant bounds into the same machine code
+MIN_LOOP = 3
+
+
+def _run_lines(pairs, body):
+    """Statements ``body(a, b)`` for each (a, b) pair: a loop over i for each run of
+    MIN_LOOP or more (``body`` then gets the texts ``i`` and ``i + offset``), the
+    statements written out for the rest."""
+    lines = []
+    for a, b, n in _runs(pairs):
+        if n >= MIN_LOOP:
+            off = b - a
+            shifted = f"i + {off}" if off > 0 else f"i - {-off}" if off else "i"
+            lines += [f"    for i in range({a}, {a + n}):",
+                      *("    " + ln for ln in body("i", shifted))]
+        else:
+            for k in range(n):
+                lines += body(a + k, b + k)
+    return lines
+
+
 def _bodies(lay, movable):
     """Positions and speeds of the bodies from the DOFs: theta = ratio * q (p[i] is body
-    i's ratio). Written out for every body whose DOF never changes; read from the index
-    table for the movable ones (see graph.movable_bodies)."""
-    lines = [f"    nb = {len(lay.bodies)}", f"    nd = {lay.ndof}", "    theta = W[0:nb]",
+    i's ratio). Written out for every body whose DOF never changes (as loops over runs of
+    bodies on consecutive DOFs); read from the index table for the movable ones (see
+    graph.movable_bodies)."""
+    nd = lay.ndof
+    lines = [f"    nb = {len(lay.bodies)}", f"    nd = {nd}", "    theta = W[0:nb]",
              "    omega = W[nb:2 * nb]"]
-    for i, d in enumerate(lay.body_dof):
-        if i in movable:
-            continue
-        if d < 0:
-            lines += [f"    theta[{i}] = 0.0", f"    omega[{i}] = 0.0"]
-        else:
-            lines += [f"    theta[{i}] = p[{i}] * s[{d}]",
-                      f"    omega[{i}] = p[{i}] * s[{lay.ndof + d}]"]
+    fixed = [(i, d) for i, d in enumerate(lay.body_dof) if i not in movable]
+    lines += [ln for i, d in fixed if d < 0
+              for ln in (f"    theta[{i}] = 0.0", f"    omega[{i}] = 0.0")]
+    lines += _run_lines([(i, d) for i, d in fixed if d >= 0], lambda i, d: [
+        f"    theta[{i}] = p[{i}] * s[{d}]", f"    omega[{i}] = p[{i}] * s[nd + {d}]"])
     if movable:
         lines += ["    bd = ix[IX_BDOF]",
                   "    for k in range(ix[IX_MOVABLE], ix[IX_MOVABLE] + ix[IX_NMOVABLE]):",
@@ -125,18 +192,22 @@ def _bodies(lay, movable):
 
 def _motion(lay, movable):
     """dq/dt = v; M dv/dt = sum of ratio * tau over the DOF's bodies (the movable bodies'
-    share added from the index table)."""
+    share added from the index table). A DOF of one fixed body is one of a run (a loop)."""
     nd, nb = lay.ndof, len(lay.bodies)
-    lines = ["    # equations of motion"]
+    lines = ["    # equations of motion", "    for d in range(nd):", "        ds[d] = s[nd + d]"]
+    on = {d: [i for i, bd in enumerate(lay.body_dof) if bd == d and i not in movable]
+          for d in range(nd)}
+    single = [(d, on[d][0]) for d in range(nd) if len(on[d]) == 1]
+    lines += _run_lines(single, lambda d, i: [f"    ds[nd + {d}] = p[{i}] * tau[{i}]"])
     for d in range(nd):
-        force = " + ".join(f"p[{i}] * tau[{i}]" for i, bd in enumerate(lay.body_dof)
-                           if bd == d and i not in movable) or "0.0"
-        lines += [f"    ds[{d}] = s[{nd + d}]", f"    ds[{nd + d}] = {force}"]
+        if len(on[d]) != 1:
+            force = " + ".join(f"p[{i}] * tau[{i}]" for i in on[d]) or "0.0"
+            lines.append(f"    ds[nd + {d}] = {force}")
     if movable:
         lines += ["    for k in range(ix[IX_MOVABLE], ix[IX_MOVABLE] + ix[IX_NMOVABLE]):",
                   "        i = ix[k]",
                   "        ds[nd + ix[bd + i]] += p[i] * tau[i]"]
-    lines += [f"    ds[{nd + d}] *= p[{nb + d}]" for d in range(nd)]
+    lines += ["    for d in range(nd):", f"        ds[nd + d] *= p[{nb} + d]"]
     return "\n".join(lines)
 
 
@@ -145,23 +216,27 @@ def _at(start, step):
     return f"{start} + {step} * j" if step else f"{start}"
 
 
-def _span(start, step, length):
-    """Slice text of ``length`` items from ``_at(start, step)``."""
-    if step:
-        return f"{_at(start, step)}:{_at(start, step)} + {length}"
-    return f"{start}:{start + length}"
+def _view(ptr, start, step, length):
+    """Text of the ``length`` items of array ``ptr`` (a data pointer) from
+    ``_at(start, step)``: a kernel's part of it (see abi.view_at)."""
+    return f"view_at({ptr}, {_at(start, step)}, {length})"
 
 
-def _call(alias, kb, port, steps=None):
+def _call(alias, kb, port, lay, steps=None):
     """The kernel call of block ``kb`` (ports from ``port`` in the index table); in a loop
-    over a group when ``steps`` gives the stride of each offset."""
+    over a group when ``steps`` gives the stride of each offset. Inputs, outputs and powers
+    are parts of W, from its offsets of U, Y and E."""
     st = steps or {}
-    x = _span(kb.x_off, st.get("x_off"), kb.x_len)
-    return (f"{alias}(t, theta, omega, ix[{_span(port, st.get('ports'), len(kb.ports))}], "
-            f"p[{_span(kb.p_off, st.get('p_off'), kb.p_len)}], s[{x}], ds[{x}], "
-            f"U[{_span(kb.u_off, st.get('u_off'), kb.u_len)}], "
-            f"Y[{_span(kb.y_off, st.get('y_off'), kb.y_len)}], tau, "
-            f"E[{_span(kb.e_off, st.get('e_off'), 3)}])")
+
+    def part(ptr, base, key, length):
+        return _view(ptr, base + getattr(kb, key), st.get(key), length)
+
+    x = ("x_off", kb.x_len)
+    return (f"{alias}(t, theta, omega, {_view('ix_at', port, st.get('ports'), len(kb.ports))}, "
+            f"{part('p_at', 0, 'p_off', kb.p_len)}, {part('s_at', 0, *x)}, "
+            f"{part('ds_at', 0, *x)}, {part('W_at', lay.w_U, 'u_off', kb.u_len)}, "
+            f"{part('W_at', lay.w_Y, 'y_off', kb.y_len)}, tau, "
+            f"{part('W_at', lay.w_E, 'e_off', 3)})")
 
 
 def _group_steps(lay, members, port_at):
@@ -201,7 +276,7 @@ def _group_loop(alias, lay, members, port_at, steps, err):
     lines = [f"    for j in range({len(members)}):", f"        W[{err}] = {members[0] + 1} + j"]
     for w, (u, y) in enumerate(kb.wires):
         lines.append(f"        U[{_at(u, steps['u_off'])}] = Y[{_at(y, steps[('wire', w)])}]")
-    lines.append(f"        {_call(alias, kb, port_at[members[0]], steps)}")
+    lines.append(f"        {_call(alias, kb, port_at[members[0]], lay, steps)}")
     return lines
 
 
@@ -249,7 +324,7 @@ def generate_source(lay):
             kb = lay.kernels[j]
             lines.append(f"    W[{err}] = {j + 1}")
             lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
-            lines.append(f"    {_call(refs[id(func)], kb, port_at[j])}")
+            lines.append(f"    {_call(refs[id(func)], kb, port_at[j], lay)}")
     lines.append(f"    W[{err}] = 0.0")
     lines += [_motion(lay, movable), *_ledger(lay), "",
               *head("clearances", ("t", "s", "p", "W", "ix", "X", "V", "H"))]
@@ -261,14 +336,14 @@ def generate_source(lay):
                 kb = lay.kernels[j]
                 lines.append(f"    W[{lay.nW - 1}] = {j + 1}")
                 lines.append(f"    X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
-                             f"ix[{_span(port_at[j], 0, len(kb.ports))}], "
-                             f"p[{_span(kb.p_off, 0, kb.p_len)}])")
+                             f"{_view('ix_at', port_at[j], 0, len(kb.ports))}, "
+                             f"{_view('p_at', kb.p_off, 0, kb.p_len)})")
                 c += 1
         lines.append(f"    W[{lay.nW - 1}] = 0.0")
     else:
         lines.append("    return")
     text = "\n".join(lines) + "\n"
-    # array_at is compiled into the text's functions, and numba's cache checks the stamp
+    # array_at and view_at are compiled into the text's functions, and numba's cache checks the stamp
     # of this file only: the calling convention is part of the hash
     abi = (Path(__file__).parent / "abi.py").read_bytes()
     digest = hashlib.sha1("\n".join(kern_hashes).encode() + abi + text.encode()).hexdigest()[:20]
