@@ -50,6 +50,8 @@ def cold_run(exe, loop_cached):
     if out.returncode != 0:
         raise SystemExit(f"{exe} failed:\n{out.stdout}{out.stderr}")
     found = re.search(r"compile/cache ([\d.]+) s \((\w+)\)", out.stdout)
+    if found is None:
+        raise SystemExit(f"{exe}: no compile time in its output:\n{out.stdout}")
     if found.group(2) != "miss":
         raise SystemExit(f"{exe}: the run found a cache ({found.group(2)})")
     return float(found.group(1)), wall, cpu
@@ -63,6 +65,8 @@ def main():
                     help="compile the loop first: time the system's compile alone")
     args = ap.parse_args()
     exes = args.rattle or [shutil.which("rattle")]
+    if None in exes:
+        raise SystemExit("no rattle on PATH: give the executables to compare")
     runs = {exe: [] for exe in exes}
     for _ in range(args.repeat):
         for exe in exes:

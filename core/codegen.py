@@ -192,7 +192,8 @@ def _bodies(lay, movable):
 
 def _motion(lay, movable):
     """dq/dt = v; M dv/dt = sum of ratio * tau over the DOF's bodies (the movable bodies'
-    share added from the index table). A DOF of one fixed body is one of a run (a loop)."""
+    share added from the index table). The DOFs of one fixed body each, on consecutive
+    bodies, are loops (runs of MIN_LOOP or more)."""
     nd, nb = lay.ndof, len(lay.bodies)
     lines = ["    # equations of motion", "    for d in range(nd):", "        ds[d] = s[nd + d]"]
     on = {d: [i for i, bd in enumerate(lay.body_dof) if bd == d and i not in movable]
@@ -216,23 +217,30 @@ def _at(start, step):
     return f"{start} + {step} * j" if step else f"{start}"
 
 
-def _view(ptr, start, step, length):
+def _view(ptr, start, step, length, size=None, count=1):
     """Text of the ``length`` items of array ``ptr`` (a data pointer) from
-    ``_at(start, step)``: a kernel's part of it (see abi.view_at)."""
+    ``_at(start, step)``: a kernel's part of it (see abi.view_at, which checks no bounds:
+    with the array's ``size``, the views of all ``count`` loop indices are checked here)."""
+    last = start + (step or 0) * (count - 1)
+    if size is not None and not (0 <= min(start, last) and max(start, last) + length <= size):
+        raise RuntimeError(f"rattle bug: a view of {length} items from {start} (step {step}, "
+                           f"{count} times) leaves {ptr}'s {size} items")
     return f"view_at({ptr}, {_at(start, step)}, {length})"
 
 
-def _call(alias, kb, port, lay, steps=None):
+def _call(alias, kb, port, lay, steps=None, count=1):
     """The kernel call of block ``kb`` (ports from ``port`` in the index table); in a loop
-    over a group when ``steps`` gives the stride of each offset. Inputs, outputs and powers
-    are parts of W, from its offsets of U, Y and E."""
+    over the ``count`` members of a group when ``steps`` gives the stride of each offset.
+    Inputs, outputs and powers are parts of W, from its offsets of U, Y and E."""
     st = steps or {}
+    sizes = {"s_at": lay.n_states, "ds_at": lay.n_states, "p_at": lay.p.size, "W_at": lay.nW}
 
     def part(ptr, base, key, length):
-        return _view(ptr, base + getattr(kb, key), st.get(key), length)
+        return _view(ptr, base + getattr(kb, key), st.get(key), length, sizes[ptr], count)
 
     x = ("x_off", kb.x_len)
-    return (f"{alias}(t, theta, omega, {_view('ix_at', port, st.get('ports'), len(kb.ports))}, "
+    ports = _view("ix_at", port, st.get("ports"), len(kb.ports), lay.ix.size, count)
+    return (f"{alias}(t, theta, omega, {ports}, "
             f"{part('p_at', 0, 'p_off', kb.p_len)}, {part('s_at', 0, *x)}, "
             f"{part('ds_at', 0, *x)}, {part('W_at', lay.w_U, 'u_off', kb.u_len)}, "
             f"{part('W_at', lay.w_Y, 'y_off', kb.y_len)}, tau, "
@@ -276,7 +284,7 @@ def _group_loop(alias, lay, members, port_at, steps, err):
     lines = [f"    for j in range({len(members)}):", f"        W[{err}] = {members[0] + 1} + j"]
     for w, (u, y) in enumerate(kb.wires):
         lines.append(f"        U[{_at(u, steps['u_off'])}] = Y[{_at(y, steps[('wire', w)])}]")
-    lines.append(f"        {_call(alias, kb, port_at[members[0]], lay, steps)}")
+    lines.append(f"        {_call(alias, kb, port_at[members[0]], lay, steps, len(members))}")
     return lines
 
 
@@ -336,15 +344,15 @@ def generate_source(lay):
                 kb = lay.kernels[j]
                 lines.append(f"    W[{lay.nW - 1}] = {j + 1}")
                 lines.append(f"    X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
-                             f"{_view('ix_at', port_at[j], 0, len(kb.ports))}, "
-                             f"{_view('p_at', kb.p_off, 0, kb.p_len)})")
+                             f"{_view('ix_at', port_at[j], 0, len(kb.ports), lay.ix.size)}, "
+                             f"{_view('p_at', kb.p_off, 0, kb.p_len, lay.p.size)})")
                 c += 1
         lines.append(f"    W[{lay.nW - 1}] = 0.0")
     else:
         lines.append("    return")
     text = "\n".join(lines) + "\n"
-    # array_at and view_at are compiled into the text's functions, and numba's cache checks the stamp
-    # of this file only: the calling convention is part of the hash
+    # array_at and view_at are compiled into the text's functions, and numba's cache checks
+    # the stamp of this file only: the calling convention is part of the hash
     abi = (Path(__file__).parent / "abi.py").read_bytes()
     digest = hashlib.sha1("\n".join(kern_hashes).encode() + abi + text.encode()).hexdigest()[:20]
     return text, digest

@@ -159,7 +159,9 @@ def entry_point(dispatcher, args):
     the loop's 25 arguments, two function pointers among them (typing those builds a new
     function type each time), against 5 us for the call itself. The overload is looked up
     once here, from the types of ``args``; without one of exactly those types the dispatcher
-    itself is returned (it then compiles, or raises numba's TypeError)."""
+    itself is returned (it then compiles, or raises numba's TypeError). The entry point
+    checks little of what it is given later (an array's item size, not its dtype, layout
+    or dimensions): call it only with arguments of the types of ``args``."""
     key = tuple(dispatcher.typeof_pyval(a) for a in args)
     cres = dispatcher.overloads.get(key)
     return dispatcher if cres is None else cres.entry_point

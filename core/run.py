@@ -218,9 +218,11 @@ class Integration:
         clearances = abi.Compiled(mod.clearances, abi.CLEARANCES_SIG)
         self.args = (rhs, clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
                      self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
-                     self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls, self.peak_max, self.peak_min)
-        # the loop is called every chunk with these same arrays: its overload is chosen once
-        self._advance = entry_point(loop.advance, self.args)
+                     self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls,
+                     self.peak_max, self.peak_min)
+        # the loop is called every chunk with these same arrays: its overload is chosen once,
+        # for this tuple (the entry point does not check the types of what it is given)
+        self._entry = (self.args, entry_point(loop.advance, self.args))
         loop.start(rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
         self.istat[L.ST_RHS] += 1
         if ncl:
@@ -232,7 +234,11 @@ class Integration:
 
     def advance(self):
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
-        return self._advance(*self.args)
+        args, entry = self._entry
+        if args is not self.args:  # replaced by a caller: type the new arguments
+            self._entry = (self.args, entry_point(self.loop.advance, self.args))
+            args, entry = self._entry
+        return entry(*args)
 
     def check_progress(self, yielded):
         """A SolverError if the run has taken more than ``solver.max_steps`` steps, or (at

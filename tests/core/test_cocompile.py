@@ -118,6 +118,7 @@ def test_a_new_system_of_compiled_kernels_starts_no_helper(tmp_path, monkeypatch
     other = _Module()
     other.__file__ = str(tmp_path / "systems" / "sys_y.py")  # a new system, same kernels
     other._k0, other._k1 = b, a
+    monkeypatch.setattr(cocompile, "cpus", lambda: 2)  # a core for a helper, were it needed
     helper, mine = cocompile.start(other)
     assert helper is None and mine == ["_k0", "_k1"]
 

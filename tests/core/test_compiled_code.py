@@ -113,3 +113,23 @@ def test_one_process_compiles_a_new_loop(tmp_path, monkeypatch):
     finally:
         owner.kill()
     assert not lock.exists()
+
+
+def test_every_view_of_the_generated_text_lies_inside_its_array():
+    """abi.view_at checks no bounds, so the generator checks each view (all loop indices of a
+    group) against the array's size; the built-in models' views all fit."""
+    import pytest
+
+    from rattle.core import codegen
+    from rattle.core.model import load_model
+    from rattle.core.run import prepare
+    from rattle.models import builtin
+
+    for name in ("reference", "demo"):
+        lay, mod = prepare(load_model(builtin(name)))
+        assert "view_at(p_at, " in open(mod.__file__).read()
+    assert codegen._view("p_at", 10, 3, 3, size=19, count=3) == "view_at(p_at, 10 + 3 * j, 3)"
+    with pytest.raises(RuntimeError, match="leaves p_at"):
+        codegen._view("p_at", 10, 3, 3, size=18, count=3)  # the last member's view ends at 19
+    with pytest.raises(RuntimeError):
+        codegen._view("W_at", -1, None, 2, size=5)

@@ -135,3 +135,22 @@ def test_a_later_run_of_a_system_in_the_process_skips_the_compile_step(monkeypat
     assert again.stats["cache"] == "hit" and again.stats["compile_time"] < 0.01
     np.testing.assert_array_equal(again.final_state, first.final_state)
     np.testing.assert_array_equal(again.signals["J.omega"], first.signals["J.omega"])
+
+
+def test_the_loop_is_called_through_its_compiled_entry_point():
+    """The run's arguments have the types the loop was compiled for, so numba's dispatch is
+    skipped (an entry point, not the dispatcher); arguments replaced later are typed anew."""
+    from rattle.core import run as R
+    from rattle.core.model import load_model
+    from rattle.core.system import recorded_signals
+
+    m = load_model(text=GROUPED)
+    lay, mod = R.prepare(m)
+    loop, _, _ = R.compile_model(mod, m.solver["method"])
+    run = R.Integration(lay, mod, loop, m.solver, 0.0, 0.01, 1e-3,
+                        recorded_signals(lay, m.record))
+    args, entry = run._entry
+    assert args is run.args and entry is not loop.advance
+    run.args = tuple(run.args)  # a new tuple (as bench_overhead builds its variants)
+    assert run.advance() in (0, 1)  # a buffer full, or done
+    assert run._entry[0] is run.args and run._entry[1] is not loop.advance

@@ -24,3 +24,20 @@ def test_a_text_that_fails_fails_every_time_naming_its_file():
         with pytest.raises(ModelError) as err:
             yamlio.load_text("blocks:\n  J1: {type: inertia\n", "bad.yaml")
         assert err.value.file == "bad.yaml" and err.value.line is not None
+
+
+def test_a_text_seen_before_is_not_parsed_again(monkeypatch):
+    """The second load of a text comes from the kept pickle (the parser is not called), and
+    a caller's changes to one load never reach the next."""
+    text = TEXT.replace("name: m", "name: kept")
+    first = yamlio.load_text(text, "k.yaml")
+    assert ("k.yaml", text) in yamlio._parsed
+
+    def no_parse(*args):
+        raise AssertionError("parsed again")
+
+    monkeypatch.setattr(yamlio, "_parse", no_parse)
+    second = yamlio.load_text(text, "k.yaml")
+    assert second == first and second is not first
+    second["blocks"]["J2"]["J"] = -1
+    assert yamlio.load_text(text, "k.yaml")["blocks"]["J2"]["J"] == 2
