@@ -31,7 +31,7 @@ from .jit import compile_cached
 
 SOLVER_DIR = Path(__file__).parent / "solvers"
 STEPPERS = {"dopri5": "dopri5.py", "rk4": "rk4.py"}
-LOOP_VERSION = "4"
+LOOP_VERSION = "5"
 
 _f8 = types.float64
 _a1 = types.Array(types.float64, 1, "C")

@@ -9,8 +9,10 @@ Interface shared by every stepper (see ``loop.py``):
 
 ``ADAPTIVE``, ``NSTAGE_EVALS`` (rhs calls per step), ``LAST`` (row of ``K`` holding
 f(t+h, y_new), reused as the next step's first stage: FSAL),
-``stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr)``,
-``stepper_dense_prep(y, ynew, h, K, D)``, ``stepper_dense(D, s, out)`` with s in [0, 1].
+``stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew)``, ``stepper_error(h, K, i)`` (state
+i's error estimate of the step just taken: computed where the error norm needs it, in the
+same pass over the states), ``stepper_dense_prep(y, ynew, h, K, D)``,
+``stepper_dense(D, s, out)`` with s in [0, 1].
 """
 import numpy as np
 from numba import njit
@@ -42,8 +44,8 @@ D1, D3, D4, D5, D6, D7 = (
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
-def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
-    """One DOPRI5 step from (t, y) with K[0] = f(t, y); fills ynew, yerr and K[1..6]."""
+def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew):
+    """One DOPRI5 step from (t, y) with K[0] = f(t, y); fills ynew and K[1..6]."""
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
@@ -67,11 +69,14 @@ def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
             A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i] + A76 * K[5, i]
         )
     call_rhs(rhs, t + h, ynew, p, K[6], W, ix)
-    for i in range(n):
-        yerr[i] = h * (
-            E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
-            + E7 * K[6, i]
-        )
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def stepper_error(h, K, i):
+    """Error estimate of state i over the step just taken: the 5th-order solution less the
+    embedded 4th-order one."""
+    return h * (E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
+                + E7 * K[6, i])
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")

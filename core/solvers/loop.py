@@ -2,8 +2,8 @@
 
 A template: :mod:`rattle.core.loops` puts it after a stepper and the index table's header
 (``IX_*``, see ``ixtable.py``) into one module per stepper, compiled once for every model.
-It needs the stepper's ``stepper_step``, ``stepper_dense_prep``, ``stepper_dense``,
-``ADAPTIVE``, ``NSTAGE_EVALS``, ``LAST``. The model's compiled ``rhs`` and ``clearances``
+It needs the stepper's ``stepper_step``, ``stepper_error``, ``stepper_dense_prep``,
+``stepper_dense``, ``ADAPTIVE``, ``NSTAGE_EVALS``, ``LAST``. The model's compiled ``rhs`` and ``clearances``
 arrive as first-class function arguments (a call through a pointer), so that no model's
 code is compiled into the loop.
 
@@ -57,9 +57,9 @@ NSTAT = 10
 CFG_SAFETY, CFG_FACMIN, CFG_FACMAX, CFG_XTOL, CFG_BETA, CFG_PEAKS = 0, 1, 2, 3, 4, 5
 NCFG = 6
 # work arrays: wk (NWK x n) rows, wc (NWC x max(ncl, 1)) rows
-WK_YTMP, WK_YNEW, WK_YERR, WK_DTMP, WK_SUB_TMP, WK_SUB_NEW, WK_SUB_ERR = 0, 1, 2, 3, 4, 5, 6
-WK_WORST = 7  # per state: the tried steps whose error it dominated (Python resets it)
-NWK = 8
+WK_YTMP, WK_YNEW, WK_DTMP, WK_SUB_TMP, WK_SUB_NEW = 0, 1, 2, 3, 4
+WK_WORST = 5  # per state: the tried steps whose error it dominated (Python resets it)
+NWK = 6
 # K holds 2 NK rows: the step's stages, then those of the sub-step to an impact
 WC_XN, WC_VN, WC_HN, WC_XC, WC_VC, WC_HC, WC_FN = 0, 1, 2, 3, 4, 5, 6
 NWC = 7
@@ -259,8 +259,7 @@ def _impact_velocity(rhs, clearances, i, flank, s, t, h, y, K, p, W, ix, wk, Xc,
     Ks = K[NK:2 * NK]
     for j in range(y.size):
         Ks[0, j] = K[0, j]  # f(t, y): the step's first stage is the sub-step's too
-    stepper_step(rhs, t, y, s * h, p, W, ix, Ks, wk[WK_SUB_TMP], wk[WK_SUB_NEW],
-                 wk[WK_SUB_ERR])
+    stepper_step(rhs, t, y, s * h, p, W, ix, Ks, wk[WK_SUB_TMP], wk[WK_SUB_NEW])
     istat[ST_RHS] += NSTAGE_EVALS
     call_clearances(clearances, t + s * h, wk[WK_SUB_NEW], p, W, ix, Xc, Vc, Hc)
     return Vc[i]
@@ -341,7 +340,6 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
     ncl = ix[IX_NCL]
     ytmp = wk[WK_YTMP]
     ynew = wk[WK_YNEW]
-    yerr = wk[WK_YERR]
     dtmp = wk[WK_DTMP]
     worst_count = wk[WK_WORST]
     Xn = wc[WC_XN]
@@ -407,18 +405,21 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
             h = hmax
         if t + h > t_end:
             h = t_end - t
-        stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr)
+        stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew)
         istat[ST_RHS] += NSTAGE_EVALS
         if _kernel_failed(W, w_err, istat):
             status = STATUS_KERNEL_ERROR
             break
         err = 0.0
         iworst = 0
+        total = 0.0  # of ynew: a nan or inf anywhere makes it non-finite
         if ADAPTIVE:
+            # one pass over the states: the error estimate, its norm and the sum
             worst = 0.0
             for i in range(n):
+                total += ynew[i]
                 sc = atol[i] + rtol * rel[i] * max(abs(y[i]), abs(ynew[i]))
-                q = yerr[i] / sc
+                q = stepper_error(h, K, i) / sc
                 q2 = q * q
                 err += q2
                 if not (q2 <= worst):  # also catches NaN
@@ -439,10 +440,10 @@ def advance(rhs, clearances, ctx, istat, cfg, y, K, p, W, ix, atol, rel, wk, wc,
                     status = STATUS_STEP_TOO_SMALL
                     break
                 continue
-        total = 0.0
-        for i in range(n):
-            total += ynew[i]
-        if not math.isfinite(total):  # a nan or inf anywhere makes the sum non-finite
+        else:
+            for i in range(n):
+                total += ynew[i]
+        if not math.isfinite(total):
             for i in range(n):
                 if not math.isfinite(ynew[i]):
                     istat[ST_FAIL_STATE] = i

@@ -15,7 +15,7 @@ LAST = 4
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
-def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
+def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew):
     """One RK4 step from (t, y) with K[0] = f(t, y); K[4] = f(t + h, ynew)."""
     n = y.size
     for i in range(n):
@@ -29,8 +29,13 @@ def stepper_step(rhs, t, y, h, p, W, ix, K, ytmp, ynew, yerr):
     call_rhs(rhs, t + h, ytmp, p, K[3], W, ix)
     for i in range(n):
         ynew[i] = y[i] + h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
-        yerr[i] = 0.0
     call_rhs(rhs, t + h, ynew, p, K[4], W, ix)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def stepper_error(h, K, i):
+    """No error estimate: the step is fixed."""
+    return 0.0
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
