@@ -217,12 +217,12 @@ def _at(start, step):
     return f"{start} + {step} * j" if step else f"{start}"
 
 
-def _view(ptr, start, step, length, size=None, count=1):
-    """Text of the ``length`` items of array ``ptr`` (a data pointer) from
-    ``_at(start, step)``: a kernel's part of it (see abi.view_at, which checks no bounds:
-    with the array's ``size``, the views of all ``count`` loop indices are checked here)."""
+def _view(ptr, start, step, length, size, count=1):
+    """Text of the ``length`` items of array ``ptr`` (a data pointer, ``size`` items) from
+    ``_at(start, step)``: a kernel's part of it. abi.view_at checks no bounds, so the views
+    of all ``count`` loop indices are checked here."""
     last = start + (step or 0) * (count - 1)
-    if size is not None and not (0 <= min(start, last) and max(start, last) + length <= size):
+    if not (0 <= min(start, last) and max(start, last) + length <= size):
         raise RuntimeError(f"rattle bug: a view of {length} items from {start} (step {step}, "
                            f"{count} times) leaves {ptr}'s {size} items")
     return f"view_at({ptr}, {_at(start, step)}, {length})"

@@ -14,7 +14,8 @@ Plugin blocks should use it too (``from rattle.core.jit import jit``); a kernel 
 with plain ``njit`` works, only slower.
 
 :func:`compile_cached` loads a dispatcher's machine code from numba's cache without
-numba's set-up for compiling (the system's rhs and the loop: 0.15-0.6 s of a warm run).
+numba's set-up for compiling (the system's rhs and the loop: 0.15-0.6 s of a warm run);
+:func:`entry_point` calls compiled code again and again without numba's dispatch.
 
 numba itself is imported only when compiled code is first needed: ``rattle validate``,
 ``graph`` and ``blocks`` never pay its import (0.15 s). Until then a decorated function is

@@ -3,9 +3,9 @@
 A template: :mod:`rattle.core.loops` puts it after a stepper and the index table's header
 (``IX_*``, see ``ixtable.py``) into one module per stepper, compiled once for every model.
 It needs the stepper's ``stepper_step``, ``stepper_error``, ``stepper_dense_prep``,
-``stepper_dense``, ``ADAPTIVE``, ``NSTAGE_EVALS``, ``LAST``. The model's compiled ``rhs`` and ``clearances``
-arrive as first-class function arguments (a call through a pointer), so that no model's
-code is compiled into the loop.
+``stepper_dense``, ``ADAPTIVE``, ``NSTAGE_EVALS``, ``LAST``. The model's compiled ``rhs``
+and ``clearances`` arrive as first-class function arguments (a call through a pointer), so
+that no model's code is compiled into the loop.
 
 ``advance`` runs until the output buffers are nearly full, the end time is reached or the
 count of tried steps (over all calls) reaches ``ctx[CTX_STEP_BUDGET]``, then returns to
