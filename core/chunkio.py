@@ -38,6 +38,12 @@ def fits(ds, block):
     return filters == [h5z.FILTER_SHUFFLE, h5z.FILTER_DEFLATE]
 
 
+def deflate(shuffled):
+    """The deflate stream HDF5's filter would store for ``shuffled`` (bytes, or a
+    contiguous uint8 array: the shuffled values of one chunk)."""
+    return _deflate.compress(shuffled, LEVEL)
+
+
 def write_chunks(ds, start, values, block):
     """Store ``values`` in ``ds`` from sample ``start`` (a multiple of the chunk length
     ``block``), chunk by chunk, shuffled and deflated here; a last, partial chunk (the end
@@ -50,4 +56,4 @@ def write_chunks(ds, start, values, block):
         part = values[k:k + block]
         if part.size < block:
             part = np.concatenate([part, np.zeros(block - part.size, dtype=part.dtype)])
-        ds.id.write_direct_chunk((start + k,), _deflate.compress(shuffle(part), LEVEL))
+        ds.id.write_direct_chunk((start + k,), deflate(shuffle(part)))

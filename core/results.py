@@ -1,11 +1,12 @@
 """HDF5 result files: written chunk by chunk during a run, read back without rattle too.
 
-A netCDF4 / CF-1.8 file that stays plain HDF5: every dataset carries ``units`` (UDUNITS
-spelling) and ``long_name`` attributes, ``time`` is a dimension scale (the netCDF dimension
-and coordinate) that every signal and state is attached to, each pair's impact times are the
-dimension of its flank and velocity, and no attribute is a boolean (netCDF has none).
-``xarray.open_dataset(path, group="signals/mesh1")`` opens one block's signals; the whole
-file as one Dataset: ``rattle.load(path).to_xarray()``. Layout::
+A netCDF-4 / CF-1.8 file that stays plain HDF5: every dataset carries ``units`` (UDUNITS
+spelling) and ``long_name`` attributes; ``/time`` is the coordinate variable of the
+dimension ``time`` that every signal and state uses; each pair's contact records lie on a
+dimension of their own, ``contact_record``, numbered by its coordinate; no attribute is a
+boolean (netCDF has none). ``xarray.open_datatree(path)`` opens the whole file (each group
+sees ``time``: ``dt["signals/mesh1"].sel(time=slice(a, b))``), with the h5netcdf or the
+netCDF4 engine; ``rattle.load(path)`` reads it into numpy arrays. Layout (format 4)::
 
     /                       attrs: format, Conventions, title, source, rattle_version,
                                    numpy_version, numba_version, h5py_version, created,
@@ -15,8 +16,10 @@ file as one Dataset: ``rattle.load(path).to_xarray()``. Layout::
     /signals/BLOCK/OUTPUT   (n,) recorded outputs; attrs also max / min over solver steps
     /states/NAME/STATE      (n,) the state vector (DOF positions and speeds, internal states,
                                  energy ledger)
-    /events/PAIR/time       (m,) s, one row per contact of a clearance element (backlash
-                                 pair): the time of entry
+    /events/PAIR/contact_record  (m,) the number of each contact (0, 1, ...): the
+                                 coordinate of the pair's dimension contact_record
+    /events/PAIR/entry_time (m,) s, one row per contact of a clearance element (backlash
+                                 pair): the time of entry (``time`` in format 3)
     /events/PAIR/velocity   (m,) m/s (rad/s for a backlash block), Xdot at the entry (NaN:
                                  the contact was closed at the start)
     /events/PAIR/exit_time, exit_velocity   the same at the exit (NaN: closed at the end)
@@ -45,7 +48,6 @@ A full disk (or the file-size limit, ``ulimit -f``) is met before it is hit: bef
 chunk the writer checks that the file system and the limit leave room for it and for closing
 the file, and otherwise stops the run (``DiskFull``) with the file intact.
 """
-from dataclasses import dataclass, field
 import datetime as _dt
 import os
 import queue
@@ -54,16 +56,17 @@ import time
 
 import numpy as np
 
-from .chunkio import fits, write_chunks
+from .chunkio import deflate, fits
 from .impacts import COLUMNS
+from .ncdim import LIBVER, attach, coordinate, index, udunits
+from .reading import Results, load_results  # noqa: F401 (the reader, re-exported)
 
-FORMAT = "rattle-result/3"
+FORMAT = "rattle-result/4"
 
+#: the file's names of the contact-record columns that differ from the loop's (impacts.COLUMNS);
+#: an entry time named ``time`` would shadow the samples' coordinate in every netCDF reader
+FILE_COLUMN = {"time": "entry_time"}
 
-def udunits(unit):
-    """A unit in the UDUNITS spelling CF asks for: ``N*m*s/rad`` -> ``N m s/rad``,
-    ``kg*m^2`` -> ``kg m^2``; dimensionless is ``1``."""
-    return (unit or "1").replace("*", " ")
 
 #: HDF5 filters per compression choice. gzip level 1 with byte shuffling is the default: as
 #: small as level 4 (within 1 %), faster to write than lzf, and every HDF5 reader (MATLAB,
@@ -114,10 +117,9 @@ EVENT_BLOCK = 256
 class _Pending:
     """Rows for datasets of one length, kept until they fill whole HDF5 chunks."""
 
-    def __init__(self, block, datasets, direct=False):
+    def __init__(self, block, datasets):
         self.block = block
         self.datasets = datasets
-        self.direct = direct  # compress the chunks here (chunkio)
         self.parts = []  # lists of columns, one per add
         self.n = 0
 
@@ -138,13 +140,77 @@ class _Pending:
         for ds, col in zip(self.datasets, cols):
             n0 = ds.shape[0]
             ds.resize((n0 + k,))
-            if self.direct and n0 % self.block == 0:
-                write_chunks(ds, n0, col[:k], self.block)
-            else:
-                ds[n0:] = col[:k]
+            ds[n0:] = col[:k]
         rest = [c[k:] for c in cols]
         self.parts = [rest] if len(rest[0]) else []
         self.n -= k
+
+
+class _Samples:
+    """The rows of every sample dataset (time, signals, states), kept until they fill whole
+    HDF5 chunks, then stored all datasets at once.
+
+    The datasets are created as long as the run's samples (``n_alloc``), so storing a chunk
+    resizes nothing (a resize costs as much as the write, per dataset). Compressed here
+    (``direct``), a chunk of every dataset is shuffled in one numpy pass over the block of
+    rows and each dataset's part deflated and stored as HDF5's filters would have
+    (:mod:`.chunkio`)."""
+
+    def __init__(self, block, datasets, direct):
+        self.block = block
+        self.datasets = datasets
+        self.ids = [d.id for d in datasets]
+        self.direct = direct
+        self.parts = []  # (rows, datasets) arrays
+        self.n = 0  # rows kept
+        self.written = 0  # rows stored
+
+    def add(self, t, sigs, states):
+        if len(t):
+            self.parts.append(np.column_stack((t, sigs, states)))
+            self.n += len(t)
+
+    def ready(self, final=False):
+        return self.n if final else self.n - self.n % self.block
+
+    def store(self, final=False):
+        k = self.ready(final)
+        if k == 0:
+            return
+        rows = self.parts[0] if len(self.parts) == 1 else np.concatenate(self.parts)
+        n0 = self.written
+        if n0 + k > self.datasets[0].shape[0]:  # more samples than foreseen: grow them all
+            for ds in self.datasets:
+                ds.resize((n0 + k,))
+        if self.direct:
+            for j0 in range(0, k, self.block):
+                self._store_chunk(n0 + j0, rows[j0:j0 + self.block])
+        else:
+            for j, ds in enumerate(self.datasets):
+                ds[n0:n0 + k] = rows[:k, j]
+        rest = rows[k:]
+        self.parts = [rest] if len(rest) else []
+        self.n -= k
+        self.written += k
+
+    def _store_chunk(self, start, rows):
+        """One HDF5 chunk of every dataset from ``rows`` (at most a chunk of them; a last,
+        short one padded with NaN beyond the samples, which the final resize cuts off)."""
+        if len(rows) < self.block:
+            rows = np.concatenate([rows, np.full((self.block - len(rows), rows.shape[1]),
+                                                 np.nan)])
+        # HDF5's shuffle of every column at once: (dataset, byte of a value, sample)
+        shuffled = np.ascontiguousarray(rows.T).view(np.uint8).reshape(
+            rows.shape[1], self.block, 8).transpose(0, 2, 1).copy()
+        where = (start,)
+        for ds_id, part in zip(self.ids, shuffled):
+            ds_id.write_direct_chunk(where, deflate(part))
+
+    def shrink(self):
+        """Cut every dataset to the samples stored (a run that ended early)."""
+        if self.datasets[0].shape[0] != self.written:
+            for ds in self.datasets:
+                ds.resize((self.written,))
 
 
 def _version(lib):
@@ -161,6 +227,65 @@ def _split(name):
     return head, tail or "value"
 
 
+def _event_column(cls, name):
+    """(dtype, units, long_name) of a contact-record column of a clearance block type."""
+    xdot = udunits(f"{cls.clearance_unit}/s")
+    force = next(iter(cls.outputs), None)
+    return {
+        "time": ("f8", "s", "time of entry into contact (the run's start for a contact "
+                 "closed then)"),
+        "velocity": ("f8", xdot, "Xdot at the entry (signed; NaN: closed at the start)"),
+        "exit_time": ("f8", "s", "time of exit from contact (NaN: still closed at the end)"),
+        "exit_velocity": ("f8", xdot, "Xdot at the exit (signed)"),
+        "peak_force": ("f8", udunits(force.unit) if force else "1",
+                       f"peak |{force.name if force else 'force'}| of the contact"),
+        "flank": ("i1", "1", "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"),
+    }[name]
+
+
+def _write_model(mg, model):
+    """``/model``: the model file's text, what else shaped the run (the overrides, the
+    plugins' code by file and hash) and every resolved parameter in SI."""
+    mg.create_dataset("yaml", data=model.text)
+    mg["yaml"].attrs["long_name"] = "text of the model file as run"
+    mg.attrs["overrides"] = list(model.overrides)
+    mg.attrs["plugins"] = [p[0] for p in model.plugins]
+    mg.attrs["plugin_files"] = [p[1] for p in model.plugins]
+    mg.attrs["plugin_sha1"] = [p[2] for p in model.plugins]
+    pg = mg.require_group("parameters")
+    for name, spec in model.blocks.items():
+        bg = pg.require_group(name)
+        bg.attrs["type"] = spec.cls.name
+        for prm in spec.cls.params:
+            v = spec.values.get(prm.name)
+            if v is None:
+                continue
+            if isinstance(v, str):
+                bg.attrs[prm.name] = v
+                continue
+            try:
+                arr = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                bg.attrs[prm.name] = repr(v)
+                continue
+            ds = bg.create_dataset(prm.name, data=arr)
+            ds.attrs["units"] = udunits(prm.unit)
+            ds.attrs["long_name"] = prm.doc
+            # an array's axes get dimensions of their own (a table's rows and columns), so
+            # that netCDF readers see no anonymous ("phony") dimensions
+            for axis, (dim, what) in enumerate(_axes(prm.name, arr.ndim)):
+                attach(index(bg, dim, arr.shape[axis], f"{what} of {prm.name}"), [ds], axis)
+
+
+def _axes(name, ndim):
+    """(dimension name, what it numbers) of each axis of an array parameter ``name``."""
+    if ndim == 1:
+        return [(f"{name}_index", "entry")]
+    if ndim == 2:
+        return [(f"{name}_row", "row"), (f"{name}_column", "column")]
+    return [(f"{name}_axis{k}", f"index {k}") for k in range(ndim)]
+
+
 class ResultWriter:
     """Writes a result file chunk by chunk; :meth:`submit` hands a chunk to a writer thread.
 
@@ -170,7 +295,7 @@ class ResultWriter:
     """
 
     def __init__(self, path, model, layout, recorded, version, chunk, compression=None,
-                 scenario=None):
+                 scenario=None, n_samples=0):
         import h5py
 
         self.path = path
@@ -179,18 +304,20 @@ class ResultWriter:
         self.error = None
         self._queue = None
         self._thread = None
-        # HDF5 keeps up to 1 MB of chunks per dataset by default, and partly written chunks
-        # of extensible datasets were seen to pile up far beyond it (the RSS grew with the
-        # run's length): a cache of four chunks per dataset keeps the memory flat
         folder = os.path.dirname(os.path.abspath(path))
         header = HEADER_RESERVE + 2 * len(model.text.encode())  # the model's text is in it
         if _room(folder, None) < header + CLOSE_RESERVE:  # before HDF5 sees a byte
             raise DiskFull(f"no room for the file's header ({_room(folder, None) / 1e6:.2f} "
                            f"MB left on the disk or under the file-size limit)")
-        self.f = h5py.File(path, "w", rdcc_nbytes=4 * 8 * max(16, chunk), rdcc_w0=1.0)
+        # HDF5 keeps up to 1 MB of chunks per dataset by default, and partly written chunks
+        # of extensible datasets were seen to pile up far beyond it (the RSS grew with the
+        # run's length): a cache of four chunks per dataset keeps the memory flat
+        self.f = h5py.File(path, "w", libver=LIBVER, rdcc_nbytes=4 * 8 * max(16, chunk),
+                           rdcc_w0=1.0)
         # the header (about 0.2 s of HDF5 calls for the reference model) is written by the
         # writer thread while the solver runs, or at the first chunk without a thread
-        self._header = (model, layout, recorded, version, chunk, compression, scenario)
+        self._header = (model, layout, recorded, version, chunk, compression, scenario,
+                        n_samples)
 
     def _ensure_header(self):
         """Write the header if it is not written yet; a failure is the writer's error (HDF5
@@ -204,10 +331,20 @@ class ResultWriter:
             self.error = exc
             _BROKEN.append(self)
 
-    def _create(self, model, layout, recorded, version, chunk, compression, scenario):
+    def _create(self, model, layout, recorded, version, chunk, compression, scenario,
+                n_samples):
         """The header: attributes, every dataset (empty), the model's text and values."""
+        self._root_attrs(model, version, scenario or model.scenario)  # the effective one
+        self.block = max(16, chunk)  # samples per HDF5 chunk: written only whole
+        opts = dict(maxshape=(None,), chunks=(self.block,),
+                    **COMPRESSION[compression or DEFAULT_COMPRESSION])
+        self._create_samples(layout, recorded, opts, max(n_samples, 0))
+        self._create_events(layout, dict(opts, chunks=(EVENT_BLOCK,)))
+        _write_model(self.f.require_group("model"), model)
+        self.f.flush()
+
+    def _root_attrs(self, model, version, scenario):
         f = self.f
-        self.samples_written = 0
         f.attrs["format"] = FORMAT
         f.attrs["rattle_version"] = version
         f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
@@ -219,104 +356,63 @@ class ResultWriter:
         f.attrs["status"] = "running"
         for lib in ("numpy", "numba", "h5py"):
             f.attrs[f"{lib}_version"] = _version(lib)
-        scenario = scenario or model.scenario  # the effective one (--t-end)
         f.attrs["t_start"] = scenario["t_start"]
         f.attrs["t_end"] = scenario["t_end"]
-        self.block = max(16, chunk)  # samples per HDF5 chunk: written only whole
-        opts = dict(maxshape=(None,), chunks=(self.block,),
-                    **COMPRESSION[compression or DEFAULT_COMPRESSION])
-        ev_opts = dict(opts, chunks=(EVENT_BLOCK,))
         f.attrs["samples_written"] = np.int64(0)
-        self.time = f.create_dataset("time", shape=(0,), dtype="f8", **opts)
-        self.time.make_scale("time")  # the netCDF dimension and coordinate of every sample
+
+    def _create_samples(self, layout, recorded, opts, n_alloc):
+        """``/time`` (the coordinate of the dimension ``time``), every signal and state: as
+        long as the run's samples already (filled with NaN until written), so that storing a
+        chunk resizes nothing; a run that ends early cuts them (:meth:`finish`)."""
+        f = self.f
+        opts = dict(opts, shape=(n_alloc,), dtype="f8", fillvalue=np.nan)
+        self.time = coordinate(f, "time", None, udunits("s"), "time axis of the samples",
+                               **opts)
         self.time.attrs["axis"] = "T"
         self.time.attrs["standard_name"] = "time"
-        self.time.attrs["units"] = udunits("s")
-        self.time.attrs["long_name"] = "time axis of the samples"
-        self.sig = []
-        for s in recorded:
-            g, n = _split(s.name)
-            ds = f.require_group("signals").require_group(g).create_dataset(
-                n, shape=(0,), dtype="f8", **opts)
-            ds.attrs["units"] = udunits(s.unit)
-            ds.attrs["long_name"] = s.description
-            ds.dims[0].attach_scale(self.time)
-            self.sig.append(ds)
-        self.states = []
-        for name, unit in zip(layout.state_names, layout.state_units):
-            g, n = _split(name)
-            ds = f.require_group("states").require_group(g).create_dataset(
-                n, shape=(0,), dtype="f8", **opts)
-            ds.attrs["units"] = udunits(unit)
-            ds.attrs["long_name"] = f"state {name}"
-            ds.dims[0].attach_scale(self.time)
-            self.states.append(ds)
+        self.sig = [self._sample(f.require_group("signals"), s.name, s.unit, s.description,
+                                 opts) for s in recorded]
+        self.states = [self._sample(f.require_group("states"), name, unit, f"state {name}",
+                                    opts)
+                       for name, unit in zip(layout.state_names, layout.state_units)]
+        attach(self.time, self.sig + self.states)
+        # every sample dataset is float64 with the same creation options: one check serves
+        self._samples = _Samples(self.block, [self.time, *self.sig, *self.states],
+                                 direct=fits(self.time, self.block))
+
+    @staticmethod
+    def _sample(parent, name, unit, long_name, opts):
+        g, n = _split(name)
+        ds = parent.require_group(g).create_dataset(n, **opts)
+        ds.attrs["units"] = udunits(unit)
+        ds.attrs["long_name"] = long_name
+        return ds
+
+    def _create_events(self, layout, opts):
+        """``/events/PAIR``: one row per contact on the pair's dimension ``contact_record``,
+        numbered by its coordinate; the columns of :data:`COLUMNS`."""
         self.events = []
-        ev = f.require_group("events")
+        ev = self.f.require_group("events")
         for i in layout.clearances:
             kb = layout.kernels[i]
             g = ev.require_group(kb.name)
             g.attrs["long_name"] = (f"contacts of clearance element {kb.name} "
                                     f"({kb.spec.cls.name}), one row per contact")
-            xdot = udunits(f"{kb.spec.cls.clearance_unit}/s")
-            force = next(iter(kb.spec.cls.outputs), None)
-            dsets = []
-            spec = {
-                "time": ("f8", "s", "time of entry into contact (the run's start for a "
-                         "contact closed then)"),
-                "velocity": ("f8", xdot, "Xdot at the entry (signed; NaN: closed at the "
-                             "start)"),
-                "exit_time": ("f8", "s", "time of exit from contact (NaN: still closed at "
-                              "the end)"),
-                "exit_velocity": ("f8", xdot, "Xdot at the exit (signed)"),
-                "peak_force": ("f8", udunits(force.unit) if force else "1",
-                               f"peak |{force.name if force else 'force'}| of the contact"),
-                "flank": ("i1", "1", "+1 drive flank (X = +b/2), -1 coast flank (X = -b/2)"),
-            }
+            number = index(g, "contact_record", 0, "number of the contact (0: the first)",
+                           **opts)
+            dsets = [number]
             for name in COLUMNS:  # the order of the loop's record columns
-                dtype, unit, long_name = spec[name]
-                ds = g.create_dataset(name, shape=(0,), dtype=dtype, **ev_opts)
-                ds.attrs["units"] = udunits(unit)
+                dtype, unit, long_name = _event_column(kb.spec.cls, name)
+                ds = g.create_dataset(FILE_COLUMN.get(name, name), shape=(0,), dtype=dtype,
+                                      **opts)
+                ds.attrs["units"] = unit
                 ds.attrs["long_name"] = long_name
                 dsets.append(ds)
-            dsets[0].make_scale("time")  # each pair's contacts on a dimension of their own
-            for ds in dsets[1:]:
-                ds.dims[0].attach_scale(dsets[0])
-            self.events.append((g, dsets))
-        for g, _ in self.events:
+            attach(number, dsets[1:])
             g.attrs["written"] = np.int64(0)
-        # every sample dataset is float64 with the same creation options: one check serves
-        self._samples = _Pending(self.block, [self.time, *self.sig, *self.states],
-                                 direct=fits(self.time, self.block))
+            self.events.append((g, dsets))
         self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
-        mg = f.require_group("model")
-        mg.create_dataset("yaml", data=model.text)
-        mg["yaml"].attrs["long_name"] = "text of the model file as run"
-        mg.attrs["overrides"] = list(model.overrides)
-        # what else shaped the run: the plugins' code, by file and hash
-        mg.attrs["plugins"] = [p[0] for p in model.plugins]
-        mg.attrs["plugin_files"] = [p[1] for p in model.plugins]
-        mg.attrs["plugin_sha1"] = [p[2] for p in model.plugins]
-        pg = mg.require_group("parameters")
-        for name, spec in model.blocks.items():
-            bg = pg.require_group(name)
-            bg.attrs["type"] = spec.cls.name
-            for prm in spec.cls.params:
-                v = spec.values.get(prm.name)
-                if v is None:
-                    continue
-                if isinstance(v, str):
-                    bg.attrs[prm.name] = v
-                    continue
-                try:
-                    arr = np.asarray(v, dtype=float)
-                except (TypeError, ValueError):
-                    bg.attrs[prm.name] = repr(v)
-                    continue
-                ds = bg.create_dataset(prm.name, data=arr)
-                ds.attrs["units"] = udunits(prm.unit)
-                ds.attrs["long_name"] = prm.doc
-        f.flush()
+        self._ev_count = [0] * len(self.events)  # contacts handed over, per pair
 
     # ---- the writer thread -----------------------------------------------------------
     def start(self, depth=4):
@@ -375,7 +471,7 @@ class ResultWriter:
                 + CLOSE_RESERVE)
         room = _room(os.path.dirname(os.path.abspath(self.path)), self.path)
         if room < need:
-            n = self.time.shape[0]
+            n = self._samples.written
             held = (f"the file holds the samples up to t = {self.time[n - 1]:.6g} s" if n
                     else "the file holds no sample yet")
             raise DiskFull(f"no room for the next chunk ({need / 1e6:.2f} MB needed, "
@@ -389,24 +485,29 @@ class ResultWriter:
         grows and reuses its old place, so a crash between the move and the next flush would
         leave the flushed index pointing at overwritten data."""
         t, states, sigs = samples
-        self._samples.add([t, *sigs.T, *states.T])
+        self._samples.add(t, sigs, states)
         rows, pair = events
         for c, pend in enumerate(self._ev):
             m = pair == c
             if m.any():
-                pend.add([rows[m, j] for j in range(len(COLUMNS))])
+                k0, k = self._ev_count[c], int(np.count_nonzero(m))
+                pend.add([np.arange(k0, k0 + k, dtype=np.int64),
+                          *(rows[m, j] for j in range(len(COLUMNS)))])
+                self._ev_count[c] = k0 + k
         n_ev = sum(p.ready(final) for p in self._ev)
         n = self._samples.ready(final)
-        if n == 0 and n_ev == 0:
+        if n == 0 and n_ev == 0 and not final:
             return
         self._check_room(n, n_ev)
         self._samples.store(final)
         for pend in self._ev:
             pend.store(final)
+        if final:
+            self._samples.shrink()
         self.f.flush()
         # modify: rewritten in place, never deleted and created again (a crash between the
         # two would lose the watermark)
-        self.f.attrs.modify("samples_written", self.time.shape[0])
+        self.f.attrs.modify("samples_written", self._samples.written)
         for g, dsets in self.events:
             g.attrs.modify("written", dsets[0].shape[0])
         if not final:  # the last chunk: the file is closed (and flushed) right after
@@ -466,124 +567,3 @@ class ResultWriter:
                     self.f.close()
                 except Exception:  # a file the disk left unwritable: nothing to save
                     pass
-
-
-@dataclass
-class Results:
-    """A result file read into numpy arrays."""
-
-    path: str
-    attrs: dict
-    time: np.ndarray
-    signals: dict
-    units: dict
-    states: dict
-    events: dict
-    solver: dict
-    model_yaml: str
-    parameters: dict = field(default_factory=dict)
-    long_names: dict = field(default_factory=dict)
-    peaks: dict = field(default_factory=dict)  # signal -> (max, min) over the solver's steps
-
-    def __getitem__(self, name):
-        if name in self.signals:
-            return self.signals[name]
-        return self.states[name]
-
-    def to_xarray(self, states=False):
-        """One ``xarray.Dataset``: every signal (and, with ``states=True``, every state) as
-        a variable named ``BLOCK.OUTPUT`` on the ``time`` coordinate, with ``units`` and
-        ``long_name``; each pair's contact records as ``PAIR.contact_time`` (entry),
-        ``PAIR.flank``, ``PAIR.velocity``, ``PAIR.exit_time``, ``PAIR.exit_velocity``,
-        ``PAIR.peak_force`` on a dimension ``PAIR.contact``; the file's attributes. Needs
-        xarray (``pip install xarray``)."""
-        try:
-            import xarray as xr
-        except ImportError:  # pragma: no cover
-            raise ImportError("to_xarray needs xarray: pip install xarray") from None
-        data = {}
-        series = {**self.signals, **(self.states if states else {})}
-        for name, values in series.items():
-            data[name] = ("time", values, {"units": udunits(self.units.get(name, "")),
-                                           "long_name": self.long_names.get(name, name)})
-        for pair, ev in self.events.items():
-            dim = f"{pair}.contact"
-            data[f"{pair}.contact_time"] = (dim, ev["time"], {"units": "s"})
-            xdot = {"units": ev.get("velocity_units", "m/s")}
-            for key, attrs in (("flank", {"units": "1"}), ("velocity", xdot),
-                               ("exit_time", {"units": "s"}), ("exit_velocity", xdot),
-                               ("peak_force", {"units": ev.get("peak_force_units", "")})):
-                if key in ev:
-                    data[f"{pair}.{key}"] = (dim, ev[key], attrs)
-        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
-        return xr.Dataset(data, coords={"time": ("time", self.time,
-                                                 {"units": "s", "standard_name": "time"})},
-                          attrs=attrs)
-
-    def to_dataframe(self, states=False):
-        """A ``pandas.DataFrame`` of the signals (and states) indexed by time (s); the units
-        are in ``df.attrs["units"]``. Needs pandas."""
-        import pandas as pd
-
-        series = {**self.signals, **(self.states if states else {})}
-        df = pd.DataFrame(series, index=pd.Index(self.time, name="time"))
-        df.attrs["units"] = {n: self.units.get(n, "") for n in series}
-        return df
-
-
-def _units_of(ds):
-    """The unit of a dataset: ``units`` (format 2), ``unit`` (format 1)."""
-    u = ds.attrs.get("units", ds.attrs.get("unit", ""))
-    return u.decode() if isinstance(u, bytes) else str(u)
-
-
-def load_results(path):
-    """Read a result file (or the ``.part`` of an unfinished run) into numpy arrays.
-
-    Returns :class:`Results`: ``time`` (s), ``signals`` and ``states`` (name -> array),
-    ``units``, ``events`` (pair -> time, flank, velocity and counts), ``solver``, ``attrs``,
-    ``parameters``, ``model_yaml``; ``.to_xarray()`` and ``.to_dataframe()`` convert it.
-    An incomplete file is read as far as it was safely flushed (``samples_written``)."""
-    import h5py
-
-    def walk(group):
-        out = {}
-        for g in group:
-            for n in group[g]:
-                out[f"{g}.{n}"] = group[g][n]
-        return out
-
-    with h5py.File(path, "r") as f:
-        attrs = dict(f.attrs)
-        # an incomplete file (a .part) is read as far as it was flushed
-        n = None if attrs.get("complete", True) else (
-            attrs.get("samples_written", 0) if "Conventions" in attrs  # format 2
-            else attrs.get("samples_written"))
-        sig = walk(f["signals"]) if "signals" in f else {}
-        sts = walk(f["states"]) if "states" in f else {}
-        units = {k: _units_of(v) for k, v in {**sts, **sig}.items()}
-        long_names = {k: str(v.attrs.get("long_name", v.attrs.get("description", k)))
-                      for k, v in {**sts, **sig}.items()}
-        signals = {k: v[:n] for k, v in sig.items()}
-        peaks = {k: (float(v.attrs["max"]), float(v.attrs["min"])) for k, v in sig.items()
-                 if "max" in v.attrs and "min" in v.attrs}
-        states = {k: v[:n] for k, v in sts.items()}
-        events = {}
-        for name, g in f.get("events", {}).items():
-            m = None if n is None else g.attrs.get("written")
-            events[name] = {k: g[k][:m] for k in g}
-            for key in ("velocity", "peak_force"):
-                if key in g:
-                    events[name][f"{key}_units"] = _units_of(g[key])
-            events[name].update({k: g.attrs[k] for k in g.attrs
-                                  if k not in ("description", "long_name", "written")})
-        solver = dict(f["solver"].attrs) if "solver" in f else {}
-        params = {}
-        for name, g in f["model/parameters"].items():
-            params[name] = {k: g[k][()] for k in g}
-            params[name].update({k: g.attrs[k] for k in g.attrs})
-        return Results(path=str(path), attrs=attrs, time=f["time"][:n], signals=signals,
-                       units=units, states=states, events=events, solver=solver,
-                       model_yaml=f["model/yaml"][()].decode()
-                       if isinstance(f["model/yaml"][()], bytes) else f["model/yaml"][()],
-                       parameters=params, long_names=long_names, peaks=peaks)

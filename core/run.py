@@ -126,6 +126,19 @@ def compile_model(module, method):
 #: steps the compiled loop takes before it returns to Python to have its progress checked
 STEP_BUDGET = 200_000
 
+#: bytes of one chunk of samples (time, signals, states) at most: a model of many
+#: recorded series gets shorter chunks, so that the loop's buffers, the copies handed to the
+#: writer and the writer's queue stay a few of these whatever the model's size (4096
+#: samples of the reference model's 172 series are 5.6 MB)
+CHUNK_BYTES = 32 << 20
+
+#: samples per chunk at least (HDF5 stores and compresses a chunk of each dataset per call:
+#: shorter ones cost more per sample than they save in memory)
+MIN_CHUNK = 256
+
+#: bytes of chunks waiting in the writer's queue at most (and never more than 4 chunks)
+QUEUE_BYTES = 64 << 20
+
 
 def _acting_on(lay, state_name):
     """' (body c; acted on by m, s)': the blocks connected to the body of a DOF state."""
@@ -169,7 +182,10 @@ class Integration:
         hmax = min(hmax, t1 - t0)
         per_step = int(min(hmax, h0) / dt) + 2 if math.isfinite(hmax) else 2
         total = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
-        nbuf = min(max(sv["chunk"], 4 * per_step), total + 2)
+        self.n_samples = total
+        width = 8 * (1 + n + len(recorded))  # bytes of one sample
+        chunk = min(sv["chunk"], max(MIN_CHUNK, CHUNK_BYTES // width))
+        nbuf = min(max(chunk, 4 * per_step), total + 2)
         self.hmax = hmax
         ctx = np.zeros(L.NCTX)
         ctx[L.CTX_T] = t0
@@ -580,11 +596,12 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             part = str(out) + ".part"
             try:
                 writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
-                                      compression, scenario=sc)
+                                      compression, scenario=sc, n_samples=run.n_samples)
             except OSError as exc:  # DiskFull before the header, or the file refused
                 raise (_write_failure(part, exc, run) if isinstance(exc, DiskFull) else
                        SolverError(f"cannot create {part}: {exc}")) from None
-            writer.start()
+            chunk_bytes = run.out_t.size * 8 * (1 + lay.n_states + len(recorded))
+            writer.start(depth=max(1, min(4, QUEUE_BYTES // chunk_bytes)))
         for w in run.warnings:
             log.warning(f"warning: {w}")
         t_solve, failure = _integrate(run, model, t0, t1, progress, keep_signals,

@@ -376,6 +376,8 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
     ``"_window"``, or None (no pair)."""
     import h5py
 
+    from ..core.reading import read_events
+
     # a small chunk cache: the samples are read once, in order (the default cache grew the
     # memory by tens of MB on a long run)
     with h5py.File(path, "r+", rdcc_nbytes=1 << 18) as f:
@@ -384,8 +386,7 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
         t = f["time"]  # read a window at a time, as the signals (a long run's is large)
         ends = np.array([t[0], t[t.size - 1]])
         edges = window_edges(ends, (ends[1] - ends[0]) / windows)
-        pairs = {name: {k: g[k][()] for k in g} | dict(g.attrs.items())
-                 for name, g in f["events"].items()}
+        pairs = {name: read_events(g) for name, g in f["events"].items()}
         cuts = _cuts(t, edges)
         rows = {name: [] for name in pairs}
         sources = _window_sources(f, pairs)
@@ -419,24 +420,30 @@ def store_windowed(path, layout, windows=DEFAULT_WINDOWS):
 
 
 def _write_windows(f, w, layout, body):
-    from ..core.results import udunits
+    """``/metrics``: the coordinate ``window`` (the windows' numbers), each window's
+    ``t_start``, ``t_mid``, ``t_end`` and ``engine_speed`` beside it, and a group per pair
+    of its metrics, all on the dimension ``window``."""
+    from ..core.ncdim import attach, index, udunits
 
     if "metrics" in f:
         del f["metrics"]
     g = f.create_group("metrics")
     g.attrs["long_name"] = "rattle metrics per time window (rattle.post.metrics)"
-    wg = g.create_group("window")
+    n = len(w["_window"]["t_start"])
+    window = index(g, "window", n, "number of the time window (0: the first)")
+    columns = []
     for key, unit, text in (("t_start", "s", "start of the window"),
                             ("t_end", "s", "end of the window"),
                             ("t_mid", "s", "middle of the window"),
                             ("speed", "rad/s", f"mean speed of {body} (the engine)")):
         if key in w["_window"]:
-            ds = wg.create_dataset("engine_speed" if key == "speed" else key,
-                                   data=w["_window"][key])
+            ds = g.create_dataset("engine_speed" if key == "speed" else key,
+                                  data=w["_window"][key])
             ds.attrs["units"] = udunits(unit)
             ds.attrs["long_name"] = text
             if key == "speed":
                 ds.attrs["body"] = body
+            columns.append(ds)
     angular = {layout.kernels[i].name for i in layout.clearances
                if layout.kernels[i].spec.cls.clearance_unit == "rad"}
     for pair, stats in w.items():
@@ -449,3 +456,5 @@ def _write_windows(f, w, layout, body):
                 ds = pg.create_dataset(key, data=stats[key])
                 ds.attrs["units"] = udunits(units[key])
                 ds.attrs["long_name"] = f"{key.replace('_', ' ')} of {pair} per window"
+                columns.append(ds)
+    attach(window, columns)

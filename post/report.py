@@ -99,8 +99,9 @@ class Topology:
 
 def _h5_extras(path):
     """What a loaded result does not carry: the model's overrides, and the body whose speed
-    ``rattle run`` stored as the engine speed of its windows (``/metrics/window/
-    engine_speed``, attribute ``body``; None without one)."""
+    ``rattle run`` stored as the engine speed of its windows (``/metrics/engine_speed``,
+    ``/metrics/window/engine_speed`` before format 4; attribute ``body``; None without
+    one)."""
     overrides, engine = [], None
     try:
         import h5py
@@ -109,9 +110,11 @@ def _h5_extras(path):
             if "model" in f:
                 overrides = [o.decode() if isinstance(o, bytes) else str(o)
                              for o in f["model"].attrs.get("overrides", [])]
-            if "metrics/window/engine_speed" in f:
-                engine = f["metrics/window/engine_speed"].attrs.get("body")
-                engine = engine.decode() if isinstance(engine, bytes) else engine
+            for where in ("metrics/engine_speed", "metrics/window/engine_speed"):
+                if where in f:
+                    engine = f[where].attrs.get("body")
+                    engine = engine.decode() if isinstance(engine, bytes) else engine
+                    break
     except (OSError, KeyError):
         pass
     return overrides, engine

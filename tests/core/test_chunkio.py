@@ -68,7 +68,7 @@ def test_the_results_do_not_depend_on_the_chunk_length(tmp_path):
         with h5py.File(path, "r") as f:
             data[chunk] = {name: f[name][()] for name in
                            ["time", "signals/rattle2/force", "states/idler/omega",
-                            "events/rattle2/time", "events/rattle2/velocity"]}
+                            "events/rattle2/entry_time", "events/rattle2/velocity"]}
     for name, a in data[512].items():
         np.testing.assert_array_equal(a, data[4096][name], err_msg=name)
 

@@ -158,21 +158,24 @@ def test_rattle_run_stores_the_windowed_metrics(tmp_path, monkeypatch, whole_rea
     back = load(out)
     with h5py.File(out, "r") as f:
         g = f["metrics"]
-        t_start, t_end = g["window/t_start"][()], g["window/t_end"][()]
+        t_start, t_end = g["t_start"][()], g["t_end"][()]
         assert len(t_start) == 20 and t_end[-1] == pytest.approx(back.time[-1])
-        assert g["window/engine_speed"].attrs["units"] == "rad/s"
+        assert g["engine_speed"].attrs["units"] == "rad/s"
+        np.testing.assert_array_equal(g["window"][()], np.arange(20))  # the coordinate
+        np.testing.assert_array_equal(back.metrics["window"]["t_end"], t_end)
         for pair in back.events:
             assert g[pair]["impact_rate"].attrs["units"] == "1/s"
             want = windowed_metrics(back, window=t_end[0] - t_start[0])[pair]
             for key in ("impacts", "entries", "force_rms", "force_peak", "rattle_power"):
                 np.testing.assert_allclose(g[pair][key][()], want[key], rtol=1e-12)
+                np.testing.assert_array_equal(back.metrics[pair][key], g[pair][key][()])
             assert g[pair]["impacts"][()].sum() == back.events[pair]["impacts_drive"] + \
                 back.events[pair]["impacts_coast"]
         # the mean speed of the flywheel (the demo's engine body) over each window
-        assert g["window/engine_speed"].attrs["body"] == "flywheel"
+        assert g["engine_speed"].attrs["body"] == "flywheel"
         theta = back.states["flywheel.theta"]
         want = np.diff(np.interp(np.r_[t_start, t_end[-1]], back.time, theta)) / (t_end - t_start)
-        np.testing.assert_allclose(g["window/engine_speed"][()], want, rtol=1e-12)
+        np.testing.assert_allclose(g["engine_speed"][()], want, rtol=1e-12)
 
 
 def test_a_report_of_a_run_that_starts_in_contact(tmp_path):

@@ -66,9 +66,12 @@ def test_xarray_opens_the_file_as_it_is(result, engine):
     assert "mesh force" in mesh["force"].attrs["long_name"]
     assert mesh.sizes["time"] == root.sizes["time"]  # the root's dimension, shared
     events = xr.open_dataset(result, engine=engine, group="events/mesh")
-    assert events["velocity"].dims == ("time",) and events["velocity"].attrs["units"] == "m/s"
+    assert events["velocity"].dims == ("contact_record",)
+    assert events["velocity"].attrs["units"] == "m/s"
     with h5py.File(result, "r") as f:
-        assert events.sizes["time"] == f["events/mesh/time"].shape[0] > 0
+        m = f["events/mesh/entry_time"].shape[0]
+        assert events.sizes["contact_record"] == m > 0
+    np.testing.assert_array_equal(events["contact_record"].values, np.arange(m))
 
 
 def test_units_in_udunits_spelling_and_no_boolean_attribute(result):
@@ -111,7 +114,9 @@ def test_load_to_xarray_and_dataframe(result):
     ds = r.to_xarray()
     np.testing.assert_array_equal(ds["mesh.force"].values, r.signals["mesh.force"])
     assert ds["mesh.force"].attrs["units"] == "N"
-    assert ds["mesh.contact_time"].dims == ("mesh.contact",)
+    assert ds["mesh.entry_time"].dims == ("mesh.contact_record",)
+    np.testing.assert_array_equal(ds["mesh.entry_time"].values, r.events["mesh"]["time"])
+    assert ds["mesh.contact"].dims == ("time",)  # the contact-state signal: no clash
     np.testing.assert_array_equal(ds["mesh.velocity"].values, r.events["mesh"]["velocity"])
     df = r.to_dataframe(states=True)
     assert df.index.name == "time" and len(df) == len(r.time)

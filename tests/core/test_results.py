@@ -46,7 +46,7 @@ def test_hdf5_round_trip(tmp_path):
     np.testing.assert_array_equal(ev["time"], res.events["mesh"]["time"])
     np.testing.assert_array_equal(ev["velocity"], res.events["mesh"]["velocity"])
     assert ev["impacts_drive"] + ev["impacts_coast"] == len(ev["time"]) > 0
-    assert back.attrs["complete"] and back.attrs["format"] == "rattle-result/3"
+    assert back.attrs["complete"] and back.attrs["format"] == "rattle-result/4"
     assert back.units["mesh.force"] == "N" and back.units["idler.omega"] == "rad/s"
     assert back.solver["steps"] == res.stats["steps"]
     assert "gear_mesh" in back.model_yaml

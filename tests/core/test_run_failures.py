@@ -248,7 +248,9 @@ def test_h5py_reads_a_part_without_rattle(tmp_path):
         n = int(f.attrs["samples_written"])
         assert n > 0 and f["time"][:n].shape == (n,)
         for g in f["events"].values():
-            assert g["time"][:g.attrs["written"]].shape[0] == g.attrs["written"]
+            m = g.attrs["written"]
+            assert g["entry_time"][:m].shape[0] == m
+            assert np.all(np.isfinite(f["time"][:n]))  # what is past the mark: NaN (unwritten)
 
 
 def test_a_chunk_handed_twice_is_written_once(tmp_path):

@@ -1,0 +1,222 @@
+"""Reading a run's result file back: :func:`load_results` and the :class:`Results` it gives.
+
+Every format rattle has written reads: format 4 (netCDF dimensions for the contact records
+and the metric windows), 3 (contact records whose entry time was named ``time``), 2 (impacts
+only) and 1; an unfinished run's ``.part`` reads as far as it was safely flushed
+(``samples_written``, each event group's ``written``). The layout is in
+:mod:`rattle.core.results`.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .ncdim import udunits
+
+#: the names of a contact record's columns in the file that differ from the in-memory ones
+#: (format 4: ``entry_time``; the column keeps the loop's name ``time`` in ``events``)
+_EVENT_NAMES = {"entry_time": "time"}
+
+#: coordinate variables of a file that are not data (contact and window numbers)
+_INDEX = ("contact_record", "window")
+
+
+@dataclass
+class Results:
+    """A result file read into numpy arrays.
+
+    ``time`` (s); ``signals`` and ``states``: {``BLOCK.OUTPUT``: array}; ``units`` and
+    ``long_names`` of both; ``peaks``: {signal: (max, min)} over the solver's steps;
+    ``events``: {pair: {column: array, count: value}} (columns ``time`` (the entry),
+    ``velocity``, ``exit_time``, ``exit_velocity``, ``peak_force``, ``flank``); ``solver``,
+    ``attrs``: the ``/solver`` and root attributes; ``parameters``: {block: {name: value}}
+    in SI; ``metrics``: {``window``: {t_start, t_mid, t_end, engine_speed}, pair: {metric:
+    array}} per time window (``rattle run``'s ``/metrics``); ``orders``: the order map of
+    ``rattle report`` (``/orders``) or None; ``metric_units``: {group.name: unit}."""
+
+    path: str
+    attrs: dict
+    time: np.ndarray
+    signals: dict
+    units: dict
+    states: dict
+    events: dict
+    solver: dict
+    model_yaml: str
+    parameters: dict = field(default_factory=dict)
+    long_names: dict = field(default_factory=dict)
+    peaks: dict = field(default_factory=dict)  # signal -> (max, min) over the solver's steps
+    metrics: dict = field(default_factory=dict)
+    orders: dict = None
+    metric_units: dict = field(default_factory=dict)
+
+    def __getitem__(self, name):
+        if name in self.signals:
+            return self.signals[name]
+        return self.states[name]
+
+    def __repr__(self):
+        n = len(self.time)
+        span = f"{self.time[0]:g}..{self.time[-1]:g} s" if n else "no sample"
+        status = "complete" if self.attrs.get("complete", 1) else \
+            f"incomplete: {self.attrs.get('status', '?')}"
+        contacts = sum(len(ev.get("velocity", ())) for ev in self.events.values())
+        return (f"<rattle result of model {self.attrs.get('model_name', '?')!r} ({status}): "
+                f"{n} samples, {span}; {len(self.signals)} signals, {len(self.states)} "
+                f"states, {len(self.events)} clearance pairs ({contacts} contacts); "
+                f"{self.path}>")
+
+    def to_xarray(self, states=False):
+        """One ``xarray.Dataset``: every signal (and, with ``states=True``, every state) as
+        a variable named ``BLOCK.OUTPUT`` on the ``time`` coordinate, with ``units`` and
+        ``long_name``; each pair's contact records as ``PAIR.entry_time``, ``PAIR.flank``,
+        ``PAIR.velocity``, ``PAIR.exit_time``, ``PAIR.exit_velocity``, ``PAIR.peak_force``
+        on a dimension ``PAIR.contact_record`` (numbered from 0); the file's attributes.
+        Needs xarray (``pip install 'rattle[xarray]'``). The whole file as it is, group by
+        group: ``xarray.open_datatree(path)``."""
+        try:
+            import xarray as xr
+        except ImportError:  # pragma: no cover
+            raise ImportError("to_xarray needs xarray: pip install 'rattle[xarray]'") \
+                from None
+        data = {}
+        series = {**self.signals, **(self.states if states else {})}
+        for name, values in series.items():
+            data[name] = ("time", values, {"units": udunits(self.units.get(name, "")),
+                                           "long_name": self.long_names.get(name, name)})
+        coords = {"time": ("time", self.time, {"units": "s", "standard_name": "time"})}
+        for pair, ev in self.events.items():
+            dim = f"{pair}.contact_record"
+            coords[dim] = (dim, np.arange(len(ev["time"])), {"units": "1"})
+            xdot = {"units": ev.get("velocity_units", "m/s")}
+            for key, name, attrs in (
+                    ("time", "entry_time", {"units": "s"}), ("flank", "flank", {"units": "1"}),
+                    ("velocity", "velocity", xdot), ("exit_time", "exit_time", {"units": "s"}),
+                    ("exit_velocity", "exit_velocity", xdot),
+                    ("peak_force", "peak_force", {"units": ev.get("peak_force_units", "")})):
+                if key in ev:
+                    data[f"{pair}.{name}"] = (dim, ev[key], attrs)
+        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def to_dataframe(self, states=False):
+        """A ``pandas.DataFrame`` of the signals (and states) indexed by time (s); the units
+        are in ``df.attrs["units"]``. Needs pandas."""
+        import pandas as pd
+
+        series = {**self.signals, **(self.states if states else {})}
+        df = pd.DataFrame(series, index=pd.Index(self.time, name="time"))
+        df.attrs["units"] = {n: self.units.get(n, "") for n in series}
+        return df
+
+
+def units_of(ds):
+    """The unit of a dataset: ``units`` (format 2 on), ``unit`` (format 1)."""
+    u = ds.attrs.get("units", ds.attrs.get("unit", ""))
+    return u.decode() if isinstance(u, bytes) else str(u)
+
+
+def read_events(group, m=None):
+    """One pair's contact records from its group ``/events/PAIR`` (the first ``m`` rows):
+    {column: array} with the in-memory names (``time`` for the entry), the ``*_units`` of
+    velocity and peak force, and the group's counts."""
+    ev = {_EVENT_NAMES.get(k, k): group[k][:m] for k in group if k not in _INDEX}
+    for key in ("velocity", "peak_force"):
+        if key in group:
+            ev[f"{key}_units"] = units_of(group[key])
+    ev.update({k: group.attrs[k] for k in group.attrs
+               if k not in ("description", "long_name", "written")})
+    return ev
+
+
+def read_metrics(f):
+    """``/metrics`` as {``window``: {t_start, t_mid, t_end, engine_speed}, pair: {metric:
+    array}} and {``group.metric``: unit}; format 3 kept the window's times in the group
+    ``/metrics/window``, format 4 has them beside the coordinate ``/metrics/window``."""
+    out, units = {}, {}
+    if "metrics" not in f:
+        return out, units
+    g = f["metrics"]
+    window = {}
+    for name, item in g.items():
+        if name == "window" and not hasattr(item, "shape"):  # format 3: a group
+            for k, ds in item.items():
+                window[k] = ds[()]
+                units[f"window.{k}"] = units_of(ds)
+        elif hasattr(item, "shape"):
+            if name != "window":
+                window[name] = item[()]
+                units[f"window.{name}"] = units_of(item)
+        else:
+            out[name] = {k: ds[()] for k, ds in item.items()}
+            units.update({f"{name}.{k}": units_of(ds) for k, ds in item.items()})
+    out["window"] = window
+    return out, units
+
+
+def read_orders(f):
+    """``/orders`` (``rattle report``'s order map) as {name: array, attribute: value}, or
+    None."""
+    if "orders" not in f:
+        return None
+    g = f["orders"]
+    out = {k: g[k][()] for k in g if k not in _INDEX}
+    out.update(dict(g.attrs))
+    return out
+
+
+def _series(group, n, out_units, out_names):
+    """{``GROUP.NAME``: first ``n`` values} of ``/signals`` or ``/states``."""
+    out = {}
+    for g in group:
+        for name, ds in group[g].items():
+            key = f"{g}.{name}"
+            out[key] = ds[:n]
+            out_units[key] = units_of(ds)
+            out_names[key] = str(ds.attrs.get("long_name", ds.attrs.get("description", key)))
+    return out
+
+
+def load_results(path):
+    """Read a result file (or the ``.part`` of an unfinished run) into numpy arrays.
+
+    Returns :class:`Results`: ``time`` (s), ``signals`` and ``states`` (name -> array),
+    ``units``, ``events`` (pair -> time, flank, velocity and counts), ``solver``, ``attrs``,
+    ``parameters``, ``model_yaml``, ``metrics``, ``orders``; ``.to_xarray()`` and
+    ``.to_dataframe()`` convert it. An incomplete file is read as far as it was safely
+    flushed (``samples_written``)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        attrs = dict(f.attrs)
+        # an incomplete file (a .part) is read as far as it was flushed
+        n = None if attrs.get("complete", True) else (
+            attrs.get("samples_written", 0) if "Conventions" in attrs  # format 2
+            else attrs.get("samples_written"))
+        units, long_names = {}, {}
+        states = _series(f["states"], n, units, long_names) if "states" in f else {}
+        signals = _series(f["signals"], n, units, long_names) if "signals" in f else {}
+        peaks = {}
+        for g in f.get("signals", {}).values():
+            for name, ds in g.items():
+                if "max" in ds.attrs and "min" in ds.attrs:
+                    peaks[f"{g.name.rpartition('/')[2]}.{name}"] = (float(ds.attrs["max"]),
+                                                                    float(ds.attrs["min"]))
+        events = {name: read_events(g, None if n is None else g.attrs.get("written"))
+                  for name, g in f.get("events", {}).items()}
+        params = {}
+        for name, g in f["model/parameters"].items():
+            params[name] = {k: g[k][()] for k in g if not _is_axis(g[k])}
+            params[name].update({k: g.attrs[k] for k in g.attrs})
+        metrics, metric_units = read_metrics(f)
+        text = f["model/yaml"][()]
+        return Results(path=str(path), attrs=attrs, time=f["time"][:n], signals=signals,
+                       units=units, states=states, events=events,
+                       solver=dict(f["solver"].attrs) if "solver" in f else {},
+                       model_yaml=text.decode() if isinstance(text, bytes) else text,
+                       parameters=params, long_names=long_names, peaks=peaks,
+                       metrics=metrics, orders=read_orders(f), metric_units=metric_units)
+
+
+def _is_axis(ds):
+    """A parameter's axis numbering (format 4: ``table_row``, ...), not a parameter."""
+    return bool(getattr(ds, "is_scale", False))
