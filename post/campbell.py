@@ -182,8 +182,10 @@ def table(res):
 
 
 def write_h5(res, path, group="campbell"):
-    """Write the diagram to ``path`` (HDF5), group ``group``, with units attributes."""
-    from .h5out import dataset as ds, group as h5group
+    """Write the diagram to ``path`` (HDF5), group ``group``, with units attributes, on the
+    dimensions ``speed`` (rad/s), ``order`` and ``mode`` (numbered from 1, by increasing
+    f_n), and the group ``crossings`` on its dimension ``crossing``."""
+    from .h5out import axis, dataset as ds, group as h5group, numbered
 
     cr = res.crossings
     with h5group(path, group) as g:
@@ -191,22 +193,30 @@ def write_h5(res, path, group="campbell"):
         g.attrs["engine_body"] = res.body
         g.attrs["mode_tracking"] = "sorted by f_n at each speed"
         g.attrs["idle"] = res.idle
-        ds(g, "speed", res.omega, "rad/s", "engine speed (the steady motion's body)")
-        ds(g, "speed_rpm", res.rpm, "rpm", "engine speed")
-        ds(g, "orders", res.orders, "1", "engine orders per revolution")
-        ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency (speed, mode); NaN: no mode")
-        ds(g, "f_d", res.f_d, "Hz", "damped natural frequency (speed, mode)")
-        ds(g, "zeta", res.zeta, "1", "damping ratio (speed, mode)")
+        axis(g, "speed", res.omega, "rad/s", "engine speed (the steady motion's body)")
+        axis(g, "order", res.orders, "1", "engine order per revolution")
+        numbered(g, "mode", res.f_n.shape[1], "mode number (1-based, by increasing f_n)")
+        ds(g, "speed_rpm", res.rpm, "rpm", "engine speed", ("speed",))
+        sm = ("speed", "mode")
+        ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency (speed, mode); NaN: no mode",
+           sm)
+        ds(g, "f_d", res.f_d, "Hz", "damped natural frequency (speed, mode)", sm)
+        ds(g, "zeta", res.zeta, "1", "damping ratio (speed, mode)", sm)
         c = g.create_group("crossings")
-        ds(c, "order", np.array([x.order for x in cr], float), "1", "order of the line")
-        ds(c, "mode", np.array([x.mode + 1 for x in cr], np.int64), "1",
-           "mode number (1-based, by increasing f_n)")
-        ds(c, "speed", np.array([x.omega for x in cr], float), "rad/s",
-           "engine speed of the crossing (linear interpolation)")
-        ds(c, "speed_rpm", np.array([x.rpm for x in cr], float), "rpm",
-           "engine speed of the crossing")
+        numbered(c, "crossing", len(cr), "number of the crossing")
+        # names of their own: a variable named as a coordinate of /campbell (speed, order,
+        # mode) would shadow it in every netCDF reader
+        dim = ("crossing",)
+        ds(c, "line_order", np.array([x.order for x in cr], float), "1", "order of the line",
+           dim)
+        ds(c, "mode_number", np.array([x.mode + 1 for x in cr], np.int64), "1",
+           "mode number (1-based, by increasing f_n)", dim)
+        ds(c, "crossing_speed", np.array([x.omega for x in cr], float), "rad/s",
+           "engine speed of the crossing (linear interpolation)", dim)
+        ds(c, "crossing_speed_rpm", np.array([x.rpm for x in cr], float), "rpm",
+           "engine speed of the crossing", dim)
         ds(c, "frequency", np.array([x.frequency for x in cr], float), "Hz",
-           "frequency of the crossing, o n / 60")
+           "frequency of the crossing, o n / 60", dim)
 
 
 def plot(res, path):

@@ -433,8 +433,10 @@ def table(res):
 
 
 def write_h5(res, path, group="modes"):
-    """Write the modes to ``path`` (HDF5), group ``group``, with units attributes."""
-    from .h5out import dataset as ds, group as h5group, strings
+    """Write the modes to ``path`` (HDF5), group ``group``, with units attributes, on the
+    dimensions ``mode`` (numbered from 1, as printed), ``dof``, ``block``, ``state`` and
+    ``wrt_state`` (the Jacobian's columns), ``rigid_eigenvalue``, ``real_eigenvalue``."""
+    from .h5out import axis, dataset as ds, group as h5group, names, numbered
 
     with h5group(path, group) as g:
         g.attrs["model"] = str(res.model.name)
@@ -444,27 +446,35 @@ def write_h5(res, path, group="modes"):
         if res.speed:
             g.attrs["steady_body"] = res.speed[0]
             g.attrs["steady_omega"] = res.speed[1]
-        ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency |lambda| / 2 pi")
-        ds(g, "f_d", res.f_d, "Hz", "damped natural frequency |Im lambda| / 2 pi")
-        ds(g, "zeta", res.zeta, "1", "damping ratio -Re lambda / |lambda|")
-        ds(g, "eigenvalue_real", res.lam.real, "1/s", "Re lambda of each mode")
-        ds(g, "eigenvalue_imag", res.lam.imag, "rad/s", "Im lambda of each mode")
+        numbered(g, "mode", len(res.f_n), "mode number, by increasing f_n")
+        names(g, "dof", res.dof_names, "degree of freedom, in the order of the model's bodies")
+        names(g, "block", res.strain_blocks, "block that stores strain energy")
+        names(g, "state", res.state_names, "dynamic state")
+        names(g, "wrt_state", res.state_names, "dynamic state (the Jacobian's columns)")
+        axis(g, "rigid_eigenvalue", np.abs(res.rigid), "1/s",
+             "|lambda| of the eigenvalues counted as zero (rigid-body modes)")
+        axis(g, "real_eigenvalue", np.asarray(res.real), "1/s", "other real eigenvalues")
+        mode = ("mode",)
+        ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency |lambda| / 2 pi", mode)
+        ds(g, "f_d", res.f_d, "Hz", "damped natural frequency |Im lambda| / 2 pi", mode)
+        ds(g, "zeta", res.zeta, "1", "damping ratio -Re lambda / |lambda|", mode)
+        ds(g, "eigenvalue_real", res.lam.real, "1/s", "Re lambda of each mode", mode)
+        ds(g, "eigenvalue_imag", res.lam.imag, "rad/s", "Im lambda of each mode", mode)
         ds(g, "shapes_real", res.shapes.real, "1",
-           "mode shape (mode, dof): position part of the eigenvector, max |.| = 1")
-        ds(g, "shapes_imag", res.shapes.imag, "1", "imaginary part of the mode shapes")
-        ds(g, "kinetic_fraction", res.kinetic, "1", "kinetic energy fraction (mode, dof)")
+           "mode shape (mode, dof): position part of the eigenvector, max |.| = 1",
+           ("mode", "dof"))
+        ds(g, "shapes_imag", res.shapes.imag, "1", "imaginary part of the mode shapes",
+           ("mode", "dof"))
+        ds(g, "kinetic_fraction", res.kinetic, "1", "kinetic energy fraction (mode, dof)",
+           ("mode", "dof"))
         ds(g, "strain_fraction", res.strain, "1",
-           "strain energy fraction (mode, block): each block's share of the mode's strain")
+           "strain energy fraction (mode, block): each block's share of the mode's strain",
+           ("mode", "block"))
         ds(g, "strain_energy", res.strain_energy, "J",
            "modal strain energy (mode, block): quadratic part of the block's stored energy "
-           "for the eigenvector scaled as the shape")
-        ds(g, "rigid_eigenvalues", np.abs(res.rigid), "1/s",
-           "|lambda| of the eigenvalues counted as zero (rigid-body modes)")
-        ds(g, "real_eigenvalues", res.real, "1/s", "other real eigenvalues")
-        ds(g, "jacobian", res.A, "1/s", "A = d(ydot)/dy over the dynamic states")
-        strings(g, "dofs", res.dof_names)
-        strings(g, "blocks", res.strain_blocks)
-        strings(g, "states", res.state_names)
+           "for the eigenvector scaled as the shape", ("mode", "block"))
+        ds(g, "jacobian", res.A, "1/s", "A = d(ydot)/dy over the dynamic states",
+           ("state", "wrt_state"))
         c = g.create_group("contacts")
         for n, s in res.contacts.items():
             c.attrs[n] = s

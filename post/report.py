@@ -642,28 +642,24 @@ def engine_order_map(res, body, topo, orders=MAP_ORDERS, revolutions=MAP_REVOLUT
 
 def write_order_map(path, om):
     """Write the order map into the result file's ``/orders`` group (append mode; nothing
-    else is touched). Returns a note if the file cannot be written, else None."""
-    import h5py
-
-    def ds(g, name, data, unit, doc):
-        d = g.create_dataset(name, data=data)
-        d.attrs["units"] = unit
-        d.attrs["long_name"] = doc
+    else is touched), on the dimensions ``window`` (numbered from 0) and ``order``. Returns
+    a note if the file cannot be written, else None."""
+    from .h5out import axis, dataset as ds, group as h5group, index
 
     try:
-        with h5py.File(path, "a") as f:
-            if "orders" in f:
-                del f["orders"]
-            g = f.create_group("orders")
+        with h5group(path, "orders") as g:
             g.attrs["signal"] = om.signal
             g.attrs["engine_body"] = om.body
             g.attrs["revolutions_per_window"] = om.revolutions
             g.attrs["samples_per_revolution"] = om.samples_per_rev
-            ds(g, "orders", om.orders, "1", f"orders per revolution of {om.body}")
-            ds(g, "speed", om.speed, "rad/s", "mean engine speed of each window")
-            ds(g, "speed_rpm", om.speed * RPM, "rpm", "mean engine speed of each window")
+            index(g, "window", len(om.speed), f"number of the window of {om.revolutions:g} "
+                  f"revolutions (0: the first)")
+            axis(g, "order", om.orders, "1", f"order per revolution of {om.body}")
+            ds(g, "speed", om.speed, "rad/s", "mean engine speed of each window", ("window",))
+            ds(g, "speed_rpm", om.speed * RPM, "rpm", "mean engine speed of each window",
+               ("window",))
             ds(g, "amplitude", om.amplitude, om.unit,
-               f"amplitude of each order of {om.signal} (window, order)")
+               f"amplitude of each order of {om.signal} (window, order)", ("window", "order"))
     except OSError as exc:  # read-only, open elsewhere, not writable
         return f"order map numbers not written into {path}: {exc}"
     return None

@@ -363,35 +363,44 @@ def table(res):
 
 
 def write_h5(res, path, group="response"):
-    """Write the curves to ``path`` (HDF5), group ``group``, with units attributes."""
-    from .h5out import dataset as ds, group as h5group, strings
+    """Write the curves to ``path`` (HDF5), group ``group``, with units attributes, on the
+    dimensions ``order``, ``speed`` (rad/s), ``body``, ``spring``, ``mesh`` and
+    ``idle_gear``."""
+    from .h5out import axis, dataset as ds, group as h5group, names, strings
 
     onset = res.onset()
     with h5group(path, group) as g:
         g.attrs["model"] = str(res.model.name)
         g.attrs["engine"] = res.engine
         g.attrs["combination"] = "sum of the orders' ratios (worst case)"
-        ds(g, "speed", res.omega, "rad/s", "engine speed omega_e")
-        ds(g, "orders", res.orders, "1", "engine orders per crank revolution")
+        axis(g, "speed", res.omega, "rad/s", "engine speed omega_e")
+        axis(g, "order", res.orders, "1", "engine order per crank revolution")
+        names(g, "body", res.bodies, "body (its angular acceleration)")
+        names(g, "spring", res.springs, "spring (its twist)")
+        names(g, "mesh", res.meshes, "gear mesh (its displacement)")
+        names(g, "idle_gear", [i.name for i in res.idle], "idle gear")
+        strings(g, "driver", [i.driver for i in res.idle], "the body that drives each idle "
+                "gear", ("idle_gear",))
+        osb = ("order", "speed")
         ds(g, "torque_amplitude", res.torque_amplitude, "N m",
-           "engine harmonic amplitude |U| (order, speed)")
-        ds(g, "alpha", res.alpha, "rad/s^2", "angular acceleration amplitude (order, speed, body)")
-        ds(g, "twist", res.twist, "rad", "twist amplitude (order, speed, spring)")
+           "engine harmonic amplitude |U| (order, speed)", osb)
+        ds(g, "alpha", res.alpha, "rad/s^2", "angular acceleration amplitude (order, speed, body)",
+           osb + ("body",))
+        ds(g, "twist", res.twist, "rad", "twist amplitude (order, speed, spring)",
+           osb + ("spring",))
         ds(g, "mesh_displacement", res.mesh_X, "m", "mesh displacement amplitude |X| "
-           "(order, speed, mesh)")
-        ds(g, "drag_torque", res.drag, "N m", "drag torque on the idle gear (speed, idle)")
+           "(order, speed, mesh)", osb + ("mesh",))
+        ds(g, "drag_torque", res.drag, "N m", "drag torque on the idle gear (speed, idle)",
+           ("speed", "idle_gear"))
         ds(g, "inertia_torque", res.inertia_torque, "N m",
-           "J_idle (R_drive / R_idle) |alpha_drive| (order, speed, idle)")
-        ds(g, "onset_ratio", res.ratio, "1", "inertia torque / drag torque (order, speed, idle)")
+           "J_idle (R_drive / R_idle) |alpha_drive| (order, speed, idle)", osb + ("idle_gear",))
+        ds(g, "onset_ratio", res.ratio, "1", "inertia torque / drag torque (order, speed, idle)",
+           osb + ("idle_gear",))
         ds(g, "onset_ratio_sum", res.ratio_sum, "1", "onset ratio summed over the orders "
-           "(speed, idle)")
+           "(speed, idle)", ("speed", "idle_gear"))
         ds(g, "onset_speed", np.array([np.nan if w is None else w for w in onset.values()]),
            "rad/s", "engine speed where the summed ratio first reaches 1 (nan: never, "
-           "-inf: at the lowest speed)")
-        for key, items in (("bodies", res.bodies), ("springs", res.springs),
-                           ("meshes", res.meshes), ("idle_gears", [i.name for i in res.idle]),
-                           ("drivers", [i.driver for i in res.idle])):
-            strings(g, key, items)
+           "-inf: at the lowest speed)", ("idle_gear",))
 
 
 def plot(res, path):

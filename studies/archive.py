@@ -3,19 +3,22 @@
 Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
 ``ARCHIVE.h5`` when every run is done)::
 
-    /                      attrs: format (rattle-study/1), rattle_version, created,
+    /                      attrs: format (rattle-study/2), rattle_version, created,
                                   study_name, model_name, n_runs, n_done (rows of
                                   status ok or failed), complete, status
                                   (running, complete, interrupted, or incomplete: every
-                                  run was tried but some were lost)
+                                  run was tried but some were lost); complete is 0/1
     /study                 attrs: fingerprint, design, n_points, n_runs, ensemble_size,
                                   ensemble_seed, perturb_path, perturb_scale, perturb_unit,
                                   metrics, save_series, design_n, design_seed
                                   (lhs, sobol, halton), lhs_n, lhs_seed (lhs)
     /study/yaml            the study file's text; attr file
     /study/model_yaml      the base model file's text; attrs: file, overrides (the fixed ones)
-    /study/points/PATH     (n_points,) the design: each varied parameter in SI, attr unit
-    /summary/COLUMN        (n_runs,) one dataset per column, one row per finished run:
+    /study/points/point    the coordinate of the dimension point: 0, 1, ... n_points - 1
+    /study/points/PATH     (point,) the design: each varied parameter in SI, attr units
+    /summary/run           the coordinate of the dimension run: the row number (the run_id
+                           of the row once the archive is complete and sorted)
+    /summary/COLUMN        (run,) one dataset per column, one row per finished run:
         run_id, point, member           int64
         PATH                            each varied parameter, SI (attr unit); text for
                                         choice / text parameters, JSON for lists / tables
@@ -34,16 +37,23 @@ Archive layout (HDF5, written by the client as ``ARCHIVE.h5.part``, renamed to
         PAIR.METRIC                     rattle metrics (rattle.post.metrics.flat_metrics),
                                         attr unit; NaN where a run failed
         final.DOF.omega                 final speed of every degree of freedom
-    /runs/NNNN/...         only with save_series: time, signals/BLOCK/OUTPUT (attr unit)
-                           and events/PAIR/{time, flank, velocity} of run NNNN
+    /runs/NNNN/...         only with save_series: time (the coordinate of the group's
+                           dimension time), signals/BLOCK/OUTPUT (attr units) and
+                           events/PAIR/{contact_record, entry_time, flank, velocity,
+                           exit_time, exit_velocity, peak_force} of run NNNN
+
+Every dataset has ``units`` and ``long_name`` (format 1: ``unit`` and ``description``) and
+every axis a named netCDF dimension: ``xarray.open_datatree(ARCHIVE)`` opens it with the
+h5netcdf or the netCDF4 engine.
 
 Rows are appended (and flushed) the moment each run ends, in the order the runs finish;
 the complete archive is sorted by run_id. ``--resume`` opens ``ARCHIVE.h5.part``, keeps
 every row of status ok or failed and runs the run_ids that are missing or lost (a lost run's
 row is overwritten in place by its new result). An archive with lost rows stays
 ``ARCHIVE.h5.part`` (status incomplete) until ``--resume`` has run them. Read the
-summary with :func:`load_summary` (numpy arrays; ``.to_frame()`` for pandas), or with
-plain h5py: ``{k: f["summary"][k][()] for k in f["summary"]}``. While a study runs, HDF5
+summary with :func:`load_summary` (numpy arrays; ``.to_frame()`` for pandas), the whole
+archive with :func:`load_study` (``rattle.load``), or with plain h5py:
+``{k: f["summary"][k][()] for k in f["summary"]}``. While a study runs, HDF5
 file locking keeps readers out of the ``.part`` file; ``HDF5_USE_FILE_LOCKING=FALSE`` lets
 you peek.
 """
@@ -51,8 +61,15 @@ import datetime as _dt
 import json
 import math
 
+import numpy as np
+
 from ..core.errors import ModelError
+from ..core.ncdim import LIBVER, attach, coordinate, index, udunits
+from ..core.reading import units_of
 from .study import COLUMN_DOC, FORMAT, INT_COLUMNS, TEXT_COLUMNS, _column_value
+
+#: the archive formats this reader reads: 2 (netCDF dimensions, ``units``), 1
+READ_FORMATS = (FORMAT, "rattle-study/1")
 from .execution import METRIC_UNITS
 
 
@@ -64,10 +81,13 @@ class Archive:
         self.path = str(path)
         self.summary = f["summary"] if f.mode == "r" else f.require_group("summary")
         self.columns = {k: self.summary[k] for k in self.summary}
+        self.row = self.columns.pop("run", None)  # the coordinate (format 2)
         self.n = min((ds.shape[0] for ds in self.columns.values()), default=0)
-        for ds in self.columns.values():  # a row torn by a killed process is dropped
+        for ds in self._datasets():  # a row torn by a killed process is dropped
             if ds.shape[0] != self.n and f.mode != "r":
                 ds.resize((self.n,))
+                if ds is self.row:
+                    ds[:] = np.arange(self.n)
         self._lost_rows = self._find_lost()
         self.n_final = self.n - len(self._lost_rows)  # rows of status ok or failed
         self.width = max(4, len(str(max(int(f.attrs.get("n_runs", 1)) - 1, 1))))
@@ -76,10 +96,9 @@ class Archive:
     def create(cls, path, study, version, metric_units):
         """A new archive for ``study`` with the columns known before the first run."""
         import h5py
-        import numpy as np
 
         try:
-            f = h5py.File(path, "w")
+            f = h5py.File(path, "w", libver=LIBVER)
         except OSError as exc:
             raise ModelError(f"cannot create the archive: {exc}", str(path), None,
                              "--output") from None
@@ -90,11 +109,11 @@ class Archive:
         f.attrs["model_name"] = study.model_name
         f.attrs["n_runs"] = study.n_runs
         f.attrs["n_done"] = 0
-        f.attrs["complete"] = False
+        f.attrs["complete"] = np.int8(0)  # 0/1: netCDF has no boolean
         f.attrs["status"] = "running"
         sg = f.create_group("study")
         y = sg.create_dataset("yaml", data=study.text)
-        y.attrs["description"] = "text of the study file"
+        y.attrs["long_name"] = "text of the study file"
         y.attrs["file"] = study.file
         ens = study.ensemble
         attrs = {"fingerprint": study.fingerprint(), "design": study.design,
@@ -110,17 +129,21 @@ class Archive:
         for k, v in attrs.items():
             sg.attrs[k] = v
         m = sg.create_dataset("model_yaml", data=study.model_text)
-        m.attrs["description"] = "text of the base model file"
+        m.attrs["long_name"] = "text of the base model file"
         m.attrs["file"] = study.model_file
         m.attrs["overrides"] = list(study.fixed)
         pg = sg.create_group("points")
+        point = index(pg, "point", study.n_points, "number of the design point")
         for j, p in enumerate(study.params):
             vals = [_column_value(p, pt[j]) for pt in study.points]
             data = np.asarray(vals, dtype=float) if _numeric(vals) else \
                 np.asarray([str(v) for v in vals], dtype=h5py.string_dtype())
             ds = pg.create_dataset(p.path, data=data)
-            ds.attrs["unit"] = p.unit
-            ds.attrs["description"] = f"design values of {p.path} (SI)"
+            ds.attrs["units"] = udunits(p.unit)
+            ds.attrs["long_name"] = f"design values of {p.path} (SI)"
+            attach(point, [ds])
+        index(f.require_group("summary"), "run", 0, "row number (the run_id once the "
+              "archive is complete)", maxshape=(None,), chunks=(256,))
         self = cls(f, path)
         for name, (unit, doc) in COLUMN_DOC.items():
             self._column(name, unit, doc, "i8" if name in INT_COLUMNS else
@@ -160,6 +183,10 @@ class Archive:
             f.attrs["status"] = "running"
         return self
 
+    def _datasets(self):
+        """Every dataset of the summary: its columns and the coordinate ``run``."""
+        return list(self.columns.values()) + ([self.row] if self.row is not None else [])
+
     def _statuses(self):
         if self.n == 0 or "run_id" not in self.columns or "status" not in self.columns:
             return [], []
@@ -186,7 +213,6 @@ class Archive:
 
     def _column(self, name, unit, doc, dtype):
         import h5py
-        import numpy as np
 
         if name in self.columns:
             return self.columns[name]
@@ -196,8 +222,10 @@ class Archive:
                                          chunks=(256,))
         if self.n:
             ds[:] = np.full(self.n, fill, dtype=object if dtype == "str" else dtype)
-        ds.attrs["unit"] = unit
-        ds.attrs["description"] = doc
+        ds.attrs["units"] = udunits(unit)
+        ds.attrs["long_name"] = doc
+        if self.row is not None:
+            ds.dims[0].attach_scale(self.row)
         self.columns[name] = ds
         return ds
 
@@ -220,6 +248,9 @@ class Archive:
         if new:
             k = self.n
         names = [c for c in self.columns if c != "status"] + ["status"]
+        if new and self.row is not None:
+            self.row.resize((k + 1,))
+            self.row[k] = k
         for name in names:
             ds = self.columns[name]
             v = row.get(name)
@@ -241,7 +272,9 @@ class Archive:
         return f"runs/{run_id:0{self.width}d}"
 
     def _write_series(self, rid, row, series):
-        from ..core.results import _split
+        """``/runs/NNNN``: the run's time (the group's dimension ``time``), signals and
+        contact records (on their dimension ``contact_record``)."""
+        from ..core.results import FILE_COLUMN, _split
 
         name = self.run_group(rid)
         if name in self.f:
@@ -251,18 +284,30 @@ class Archive:
         g.attrs["point"] = int(row["point"])
         g.attrs["member"] = int(row["member"])
         opts = dict(compression="gzip", compression_opts=4, shuffle=True)
-        ds = g.create_dataset("time", data=series["time"], **opts)
-        ds.attrs["unit"] = "s"
+        time = coordinate(g, "time", series["time"], "s", "time axis of the samples", **opts)
+        signals = []
         for sig, arr in series["signals"].items():
             blk, out = _split(sig)
             ds = g.require_group("signals").require_group(blk).create_dataset(out, data=arr,
                                                                                **opts)
-            ds.attrs["unit"] = series["units"].get(sig, "")
+            ds.attrs["units"] = udunits(series["units"].get(sig, ""))
+            ds.attrs["long_name"] = sig
+            signals.append(ds)
+        attach(time, signals)
         for pair, ev in series["events"].items():
             eg = g.require_group("events").require_group(pair)
             units = series.get("event_units", {}).get(pair, {})
-            for k, arr in ev.items():
-                eg.create_dataset(k, data=arr).attrs["unit"] = units.get(k, "")
+            number = index(eg, "contact_record", len(next(iter(ev.values()), ())),
+                           "number of the contact (0: the first)")
+            attach(number, [self._event_column(eg, FILE_COLUMN.get(k, k), arr,
+                                               units.get(k, "")) for k, arr in ev.items()])
+
+    @staticmethod
+    def _event_column(group, name, data, unit):
+        ds = group.create_dataset(name, data=data)
+        ds.attrs["units"] = udunits(unit)
+        ds.attrs["long_name"] = name.replace("_", " ")
+        return ds
 
     def drop_orphan_series(self):
         """Delete /runs groups of runs that have no summary row (killed mid-write)."""
@@ -275,7 +320,6 @@ class Archive:
 
     def sort(self):
         """Reorder every summary column by run_id."""
-        import numpy as np
 
         if self.n < 2:
             return
@@ -290,7 +334,7 @@ class Archive:
         if complete:
             self.sort()
         f.attrs["status"] = status
-        f.attrs["complete"] = bool(complete)
+        f.attrs["complete"] = np.int8(bool(complete))
         f.attrs["n_done"] = self.n_final
         f.close()
 
@@ -319,19 +363,20 @@ def load_summary(path, frame=False):
     """Read an archive's summary table: a :class:`Summary` (dict of numpy arrays, sorted by
     run_id, with ``.units`` and ``.attrs``), or a pandas DataFrame when ``frame=True``."""
     import h5py
-    import numpy as np
 
     with h5py.File(path, "r") as f:
-        if f.attrs.get("format") != FORMAT:
+        if f.attrs.get("format") not in READ_FORMATS:
             raise ModelError("not a rattle study archive", str(path))
         out = Summary()
         out.units = {}
         for k, ds in f["summary"].items():
+            if k == "run":  # the coordinate: the row numbers
+                continue
             if ds.dtype.kind == "O":
                 out[k] = np.array(ds.asstr()[()], dtype=str)
             else:
                 out[k] = ds[()]
-            out.units[k] = str(ds.attrs.get("unit", ""))
+            out.units[k] = units_of(ds)
         out.attrs = dict(f.attrs)
     if "run_id" in out and out["run_id"].size:
         order = np.argsort(out["run_id"], kind="stable")

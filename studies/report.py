@@ -50,11 +50,13 @@ METRICS = (("impacts", "impacts", "1"), ("force_peak", "peak force", "N"),
 def _varied(path):
     import h5py
 
+    from ..core.reading import units_of
+
     with h5py.File(path, "r") as f:
         if "study/points" not in f:
             return {}
         g = f["study/points"]
-        return {name: g[name].attrs.get("unit", "") for name in g}
+        return {name: units_of(g[name]) for name in g if name != "point"}
 
 
 def _pairs(summary):

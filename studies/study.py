@@ -74,7 +74,7 @@ from pathlib import Path
 
 from ..core.errors import ModelError, ModelErrors
 
-FORMAT = "rattle-study/1"
+FORMAT = "rattle-study/2"
 #: most runs a study may have unless allowed more (load_study's max_runs, --max-runs)
 MAX_RUNS = 100_000
 STUDY_KEYS = ("rattle_study", "name", "description", "model", "set", "t_end", "vary",

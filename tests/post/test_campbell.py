@@ -80,14 +80,14 @@ def test_cli_campbell_table_hdf5_and_plot(tmp_path, capsys):
     with h5py.File(out, "r") as f:
         g = f["campbell"]
         for name, unit in (("speed", "rad/s"), ("speed_rpm", "rpm"), ("f_n", "Hz"),
-                           ("zeta", "1"), ("orders", "1"), ("crossings/speed_rpm", "rpm"),
+                           ("zeta", "1"), ("order", "1"), ("crossings/crossing_speed_rpm", "rpm"),
                            ("crossings/frequency", "Hz")):
             assert g[name].attrs["units"] == unit, name
         assert g["f_n"].shape == (5, 1)
         np.testing.assert_allclose(g["f_n"][:, 0], F_N, rtol=1e-14)
-        np.testing.assert_allclose(g["crossings/speed_rpm"][()],
+        np.testing.assert_allclose(g["crossings/crossing_speed_rpm"][()],
                                    [60 * F_N / 4, 60 * F_N / 2], rtol=1e-14)
-        np.testing.assert_array_equal(g["crossings/order"][()], [4.0, 2.0])
+        np.testing.assert_array_equal(g["crossings/line_order"][()], [4.0, 2.0])
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 

@@ -213,7 +213,7 @@ def test_cli_modes_table_and_hdf5(tmp_path, capsys):
         assert g["f_n"][0] == pytest.approx(w / (2 * np.pi), rel=1e-9)
         assert g["zeta"].attrs["units"] == "1"
         assert g["shapes_real"].shape == (1, 2)
-        assert list(g["dofs"].asstr()[()]) == ["p", "w"]
+        assert list(g["dof"].asstr()[()]) == ["p", "w"]
         assert g["contacts"].attrs["m"] == "closed (no backlash)"
     assert main(["modes", str(path), "--at", "fast"]) == 2
 

@@ -309,9 +309,9 @@ def test_order_map_of_a_known_motion_shows_its_order(demo_long, tmp_path):
             np.testing.assert_array_equal(f[k][()], v)
         g = f["orders"]
         units = {k: g[k].attrs["units"] for k in g}
-        assert units == {"orders": "1", "speed": "rad/s", "speed_rpm": "rpm",
-                         "amplitude": "rad/s^2"}
-        orders, A = g["orders"][()], g["amplitude"][()]
+        assert units == {"order": "1", "speed": "rad/s", "speed_rpm": "rpm",
+                         "amplitude": "rad/s^2", "window": "1"}
+        orders, A = g["order"][()], g["amplitude"][()]
         np.testing.assert_allclose(orders, np.arange(1, 17) / 2)
         assert A.shape == (len(g["speed"]), 16) and len(g["speed"]) == 2  # 5 revolutions
         np.testing.assert_allclose(g["speed"][()], w, rtol=1e-6)

@@ -104,7 +104,7 @@ def test_dask_cluster_summary_has_one_row_per_run_matching_the_design(dask_run, 
     assert list(s["member"]) == [0, 0, 0, 0]
     assert np.allclose(s["mesh.backlash"], EXEC_BACKLASH, rtol=1e-12, atol=0)  # SI, from mm
     assert np.array_equal(s["idler.J"], EXEC_J)
-    assert s.units["mesh.backlash"] == "m" and s.units["idler.J"] == "kg*m^2"
+    assert s.units["mesh.backlash"] == "m" and s.units["idler.J"] == "kg m^2"
     assert s.units["mesh.impacts"] == "1" and s.units["mesh.v_impact_max"] == "m/s"
     assert s.units["final.idler.omega"] == "rad/s"
     ok = s["status"] == "ok"
@@ -292,7 +292,7 @@ def test_resume_runs_only_the_missing_runs_and_keeps_the_finished_rows(folder):
         g = f[f"runs/{missing[0]:04d}"]
         assert g["time"].shape == (201,) and g.attrs["run_id"] == missing[0]
         assert g["signals/mesh/force"].shape == (201,)
-        assert g["events/mesh/time"].shape[0] == after["mesh.impacts"][missing[0]]
+        assert g["events/mesh/entry_time"].shape[0] == after["mesh.impacts"][missing[0]]
     # resuming a complete archive runs nothing; a changed study is refused
     assert run_study(load_study(path), out, use_dask=False, resume=True).executed == []
     with h5py.File(out) as f:
