@@ -7,6 +7,7 @@ The public API::
     result = rattle.simulate(model, out="car.h5")                 # runs, writes HDF5
     r = rattle.load("car.h5")                                     # reads it back
     r.to_xarray(), r.to_dataframe()
+    s = rattle.load("sweep.h5")            # a study archive: s.summary (DataFrame), s.failed
 
 The top-level import is light: numba, h5py and pint load only when a model is run; the
 three functions are imported on first use (PEP 562), so ``help(rattle.simulate)`` shows
@@ -19,7 +20,7 @@ __all__ = ["load_model", "simulate", "load", "__version__"]
 _PUBLIC = {
     "load_model": ("rattle.core.model", "load_model"),
     "simulate": ("rattle.core.run", "simulate"),
-    "load": ("rattle.core.results", "load_results"),
+    "load": ("rattle.studies.loaded", "load"),
 }
 
 

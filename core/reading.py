@@ -31,7 +31,9 @@ class Results:
     ``attrs``: the ``/solver`` and root attributes; ``parameters``: {block: {name: value}}
     in SI; ``metrics``: {``window``: {t_start, t_mid, t_end, engine_speed}, pair: {metric:
     array}} per time window (``rattle run``'s ``/metrics``); ``orders``: the order map of
-    ``rattle report`` (``/orders``) or None; ``metric_units``: {group.name: unit}."""
+    ``rattle report`` (``/orders``) or None; ``metric_units``: {group.name: unit};
+    ``analyses``: the groups ``rattle modes``, ``response`` or ``campbell`` wrote into the
+    file (:func:`read_group`)."""
 
     path: str
     attrs: dict
@@ -48,6 +50,7 @@ class Results:
     metrics: dict = field(default_factory=dict)
     orders: dict = None
     metric_units: dict = field(default_factory=dict)
+    analyses: dict = field(default_factory=dict)  # /modes, /response, /campbell: read_group
 
     def __getitem__(self, name):
         if name in self.signals:
@@ -164,6 +167,39 @@ def read_orders(f):
     return out
 
 
+#: the groups of the analysis commands (``-o``): rattle modes, response, campbell
+ANALYSES = ("modes", "response", "campbell")
+
+
+def read_group(g):
+    """A group as {name: array (strings as str), subgroup: {...}, ``attrs``: {...},
+    ``units``: {name: unit}}: the plain reading of an analysis group."""
+    out = {"attrs": dict(g.attrs), "units": {}}
+    for name, item in g.items():
+        if hasattr(item, "shape"):
+            out[name] = item.asstr()[()] if item.dtype.kind == "O" else item[()]
+            if "units" in item.attrs:
+                out["units"][name] = units_of(item)
+        else:
+            out[name] = read_group(item)
+    return out
+
+
+@dataclass(repr=False)
+class Analyses:
+    """A file that holds analysis groups only (``rattle modes -o m.h5``): {group:
+    :func:`read_group`} in ``groups``."""
+
+    path: str
+    groups: dict
+
+    def __getitem__(self, name):
+        return self.groups[name]
+
+    def __repr__(self):
+        return f"<rattle analyses {', '.join(self.groups) or '(none)'}; {self.path}>"
+
+
 def _series(group, n, out_units, out_names):
     """{``GROUP.NAME``: first ``n`` values} of ``/signals`` or ``/states``."""
     out = {}
@@ -214,7 +250,8 @@ def load_results(path):
                        solver=dict(f["solver"].attrs) if "solver" in f else {},
                        model_yaml=text.decode() if isinstance(text, bytes) else text,
                        parameters=params, long_names=long_names, peaks=peaks,
-                       metrics=metrics, orders=read_orders(f), metric_units=metric_units)
+                       metrics=metrics, orders=read_orders(f), metric_units=metric_units,
+                       analyses={k: read_group(f[k]) for k in ANALYSES if k in f})
 
 
 def _is_axis(ds):
