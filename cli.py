@@ -10,6 +10,7 @@
     rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
                     [--plot OUT.png] [--idle locked|free] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
+    rattle export RESULT.h5 --to csv|mdf [--signals NAME|PATTERN ...] [--states] [-o OUT]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
                  [--no-dask] [--max-runs N]
 
@@ -443,6 +444,42 @@ def cmd_report(args):
     return 0
 
 
+def add_export_parser(subparsers):
+    """Add the ``export`` subcommand: a result's signals to CSV or MDF4 (post/export.py)."""
+    p = subparsers.add_parser("export", help="export a result's signals to CSV or ASAM MDF4 "
+                                             "(MDF4 needs asammdf: rattle[mdf])")
+    p.add_argument("result", help="result file (HDF5) written by rattle run, or its .part")
+    p.add_argument("--to", choices=("csv", "mdf"),
+                   help="format: csv (header 'NAME [UNIT]') or mdf (MDF4 4.10); default "
+                        "from -o's suffix (.csv, .mf4)")
+    p.add_argument("--signals", nargs="+", metavar="NAME",
+                   help="signals to export: names or patterns such as 'mesh*.force' "
+                        "(several, or comma separated); default all")
+    p.add_argument("--states", action="store_true", help="also export the state vector")
+    p.add_argument("-o", "--output", metavar="OUT",
+                   help="output file; default RESULT.csv / RESULT.mf4 beside the result")
+    p.set_defaults(func=cmd_export)
+    return p
+
+
+def cmd_export(args):
+    """``rattle export``: write the file, print what it holds."""
+    from .post.export import export
+
+    to = args.to
+    if to is None:
+        suffix = Path(args.output).suffix.lower() if args.output else ""
+        to = {".csv": "csv", ".mf4": "mdf", ".mdf": "mdf"}.get(suffix)
+        if to is None:
+            raise ModelError("give the format (csv or mdf), or an -o ending in .csv or .mf4",
+                             None, None, "--to")
+    patterns = [p.strip() for s in args.signals or [] for p in s.split(",") if p.strip()]
+    startup_done()
+    out, n, samples = export(args.result, to, args.output, patterns or None, args.states)
+    print(f"exported: {out} ({n} signals, {samples} samples)")
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="rattle", description=__doc__.split("\n")[0])
     ap.add_argument("--version", action="version", version=f"rattle {__version__}")
@@ -520,6 +557,7 @@ def build_parser():
 
     add_campbell_parser(sub)
     add_report_parser(sub)
+    add_export_parser(sub)
     add_sweep_parser(sub)
     return ap
 

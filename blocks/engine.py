@@ -161,8 +161,9 @@ class Engine(Block):
         Param("torque", "N*m", "full-load mean torque, speed independent (mode constant)",
               default=0.0),
         Param("full_load", "", "full-load curve, rows [omega, T]: omega in rad/s (or "
-              "\"2000 rpm\"), T in N m (mode full_load; linear, held at the ends)",
-              default=None, kind="table"),
+              "\"2000 rpm\"), T in N m (mode full_load; linear, held at the ends); or a "
+              "measured curve {file: ..., x: COLUMN, y: COLUMN}", default=None,
+              kind="table"),
         Param("cylinders", "1", "number of cylinders z of the four-stroke engine (z/2 "
               "firings per revolution)", default=4, low=1, kind="int"),
         Param("orders", "1", "crank-angle orders of the harmonics (default n z/2, "
@@ -188,6 +189,7 @@ class Engine(Block):
         Output("speed", "rad/s", "crank speed omega_e"),
     )
     kernel = engine_kernel
+    measured_tables = ("full_load",)
 
     @classmethod
     def resolve(cls, values):
@@ -331,7 +333,8 @@ class SpeedSource(Block):
               choices=SPEED_MODES),
         Param("omega", "rad/s", "constant reference speed (mode constant)", default=0.0),
         Param("table", "", "rows [t, omega]: t in s, omega in rad/s or \"rpm\" (mode "
-              "time_table; linear, held at the ends)", default=None, kind="table"),
+              "time_table; linear, held at the ends); or a measured trace {file: ..., x: COLUMN, "
+              "y: COLUMN}", default=None, kind="table"),
         Param("omega0", "rad/s", "ramp start speed (mode ramp)", default=0.0),
         Param("omega1", "rad/s", "ramp end speed (mode ramp)", default=0.0),
         Param("t0", "s", "ramp start time (mode ramp)", default=0.0),
@@ -354,6 +357,7 @@ class SpeedSource(Block):
     )
     kernel = speed_source_kernel
     port_inertia = True
+    measured_tables = ("table",)
 
     @classmethod
     def resolve(cls, values):

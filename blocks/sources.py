@@ -53,11 +53,21 @@ def torque_source_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
 
 
 def parse_table(value, x_unit, y_unit, field):
-    """Read a table given as a list of [x, y] rows (numbers or quantity strings)."""
+    """Read a table given as a list of [x, y] rows (numbers or quantity strings), or read
+    from a measured file (a :class:`~rattle.core.tablefile.MeasuredTable`, for the
+    parameters in the block's ``measured_tables``); (x, y) in the SI units ``x_unit`` and
+    ``y_unit``, x strictly increasing."""
+    from ..core.tablefile import MeasuredTable, TableFileError
     from ..core.units import to_si
 
+    if isinstance(value, MeasuredTable):
+        try:
+            return value.in_si(x_unit, y_unit)
+        except TableFileError as exc:
+            raise ParamError(f"{field}.{exc.key}", str(exc)) from None
     if not isinstance(value, (list, tuple)) or len(value) < 2:
-        raise ParamError(field, "expected a list of at least two [x, y] rows")
+        raise ParamError(field, "expected a list of at least two [x, y] rows, or a "
+                                "measured file {file: trace.csv, x: COLUMN, y: COLUMN}")
     xs, ys = [], []
     for i, row in enumerate(value):
         if not isinstance(row, (list, tuple)) or len(row) != 2:
@@ -86,11 +96,13 @@ class TorqueSource(Block):
         Param("mode", "1", "how the torque is given", default="constant", kind="choice",
               choices=MODES),
         Param("torque", "N*m", "constant torque (mode constant)", default=0.0),
-        Param("table", "", "rows [x, T]: x in s (time_table) or rad/s (speed_table), T in N m",
-              default=None, kind="table"),
+        Param("table", "", "rows [x, T]: x in s (time_table) or rad/s (speed_table), T in "
+              "N m; or a measured trace {file: bench.csv, x: COLUMN, y: COLUMN} (CSV or "
+              "MDF4, units from the file or x_unit / y_unit)", default=None, kind="table"),
     )
     outputs = (Output("torque", "N*m", "applied torque T"),)
     kernel = torque_source_kernel
+    measured_tables = ("table",)
 
     #: units of the tables' speed column (speed_table) and value column
     speed_unit, value_unit = "rad/s", "N*m"
@@ -129,8 +141,9 @@ class ForceSource(TorqueSource):
         Param("mode", "1", "how the force is given", default="constant", kind="choice",
               choices=MODES),
         Param("force", "N", "constant force (mode constant)", default=0.0),
-        Param("table", "", "rows [x, F]: x in s (time_table) or m/s (speed_table), F in N",
-              default=None, kind="table"),
+        Param("table", "", "rows [x, F]: x in s (time_table) or m/s (speed_table), F in N; "
+              "or a measured trace {file: ..., x: COLUMN, y: COLUMN}", default=None,
+              kind="table"),
     )
     outputs = (Output("force", "N", "applied force F"),)
     kernel = torque_source_kernel  # the same law: +F on the port body, power F v
@@ -242,9 +255,11 @@ class SignalTable(Block):
         "    engine: {type: engine, ..., inputs: {throttle: pedal.value}}"
     )
     params = (Param("table", "1", "rows [t, value]: t in s (increasing), value "
-                    "dimensionless", kind="table"),)
+                    "dimensionless; or a measured trace {file: ..., x: COLUMN, y: COLUMN}",
+                    kind="table"),)
     outputs = (Output("value", "1", "the table's value at t"),)
     kernel = signal_table_kernel
+    measured_tables = ("table",)
     feedthrough = False  # no inputs: its output never closes an algebraic loop
 
     @classmethod

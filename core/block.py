@@ -186,6 +186,10 @@ class Block:
     #: a plugin class that takes over an existing block type sets this to its name
     #: (``replaces = "inertia"``); without it, a second class of the same name is an error
     replaces = None
+    #: table parameters that may name a measured file (``{file: trace.csv, y: torque}``,
+    #: :mod:`rattle.core.tablefile`): :meth:`resolve` then gets a ``MeasuredTable``, which
+    #: ``parse_table`` (blocks/sources.py) reads like inline rows
+    measured_tables = ()
 
     # --- hooks a block may override -------------------------------------------------
     @classmethod

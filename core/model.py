@@ -142,6 +142,9 @@ class _Errors:
 
     def add(self, message, line=None, field=None, file=None):
         key = (field or "").split("[")[0]
+        # a key inside an overridden value (blocks.drive.table.file) came from --set too
+        if key.startswith("blocks."):
+            key = next((k for k in self.overridden if key.startswith(k + ".")), key)
         if key in self.overridden:
             file, line = "--set", None
             message = f"{message} (from --set {self.overridden[key]})"
@@ -242,7 +245,7 @@ def _substitute(value, parameters, errs, line, field):
     return value
 
 
-def _convert(prm, raw, errs, line, field):
+def _convert(prm, raw, errs, line, field, base_dir=None, cls=None):
     """One parameter value from YAML to SI, or None after recording an error."""
     try:
         if prm.kind == "choice":
@@ -254,7 +257,7 @@ def _convert(prm, raw, errs, line, field):
         if prm.kind == "text":
             return str(raw)
         if prm.kind == "table":
-            return raw
+            return _table(prm, raw, errs, line, field, base_dir, cls)
         if prm.kind == "list":
             if not isinstance(raw, (list, tuple)):
                 raw = [raw]
@@ -283,7 +286,30 @@ def _convert(prm, raw, errs, line, field):
     return None
 
 
-def _parse_block(name, raw, parameters, errs, line=None):
+def _table(prm, raw, errs, line, field, base_dir, cls):
+    """A table parameter as given (the block's resolve reads it), or, for ``{file: ...}``,
+    the :class:`~rattle.core.tablefile.MeasuredTable` it names (None after an error)."""
+    from . import tablefile
+
+    if not tablefile.is_file_table(raw):
+        return raw
+    if prm.name not in getattr(cls, "measured_tables", ()):
+        errs.add(f"a table from a file is not supported for this parameter; give its rows "
+                 f"inline", line, field)
+        return None
+    try:
+        return tablefile.load(raw, base_dir)
+    except tablefile.TableFileError as exc:
+        errs.add(str(exc), _line_in(raw, exc.key, line), f"{field}.{exc.key}")
+    return None
+
+
+def _line_in(raw, key, line):
+    """The line of ``key`` in the mapping ``raw`` (a LineDict), else ``line``."""
+    return raw.line_of(key) if isinstance(raw, LineDict) and key in raw else line
+
+
+def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
     field0 = f"blocks.{name}"
     line = raw.line if isinstance(raw, LineDict) else line
     if not isinstance(raw, dict):
@@ -323,7 +349,8 @@ def _parse_block(name, raw, parameters, errs, line=None):
                     f"write a value, or leave the key out for the default {prm.default!r}"),
                     pline, f)
                 continue
-            values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f)
+            values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f,
+                                                               base_dir, cls)
         elif prm.default is REQUIRED:
             errs.add(f"missing required parameter {prm.name!r} [{prm.unit}]: {prm.doc}", line, f)
         else:
@@ -401,8 +428,9 @@ def _parse_block(name, raw, parameters, errs, line=None):
     try:
         values = cls.resolve(dict(values))
     except ParamError as exc:
-        key = exc.field.split("[")[0]
-        errs.add(str(exc), raw.line_of(key), f"{field0}.{exc.field}")
+        key, _, sub = exc.field.split("[")[0].partition(".")  # table.x: inside table
+        pline = _line_in(raw.get(key), sub, raw.line_of(key)) if sub else raw.line_of(key)
+        errs.add(str(exc), pline, f"{field0}.{exc.field}")
         return None
     initial = {}
     states = {s.name: s for s in cls.internal_states(values)}
@@ -591,7 +619,7 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
                      f"letters, digits, '_' and '-'", raw_blocks.line_of(name),
                      f"blocks.{name}")
             continue
-        spec = _parse_block(name, raw, parameters, errs, raw_blocks.line_of(name))
+        spec = _parse_block(name, raw, parameters, errs, raw_blocks.line_of(name), base_dir)
         if spec is not None:
             blocks[str(name)] = spec
     bodies = {n: b for n, b in blocks.items() if issubclass(b.cls, Body)}
