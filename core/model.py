@@ -17,6 +17,8 @@ Layout of a model file::
     solver: {method: dopri5, rtol: 1e-7}
     record: all                                    # or a list of block.output names
 
+A table of a source may be read from a measured CSV or MDF4 file relative to the model
+file (``table: {file: bench.csv, x: time, y: torque}``, :mod:`rattle.core.tablefile`).
 Every error names the file, the line and the field.
 """
 from dataclasses import dataclass, field
@@ -294,8 +296,8 @@ def _table(prm, raw, errs, line, field, base_dir, cls):
     if not tablefile.is_file_table(raw):
         return raw
     if prm.name not in getattr(cls, "measured_tables", ()):
-        errs.add(f"a table from a file is not supported for this parameter; give its rows "
-                 f"inline", line, field)
+        errs.add("a table from a file is not supported for this parameter; give its rows "
+                 "inline", line, field)
         return None
     try:
         return tablefile.load(raw, base_dir)

@@ -25,8 +25,8 @@ the same group, on the same time stamps. Units come from the channels.
 
 Units are read as in the model file (``core/units.py``), with the spellings of bench
 tools: ``Nm`` is N m, ``U/min`` and ``1/min`` are rpm (a speed in revolutions per minute),
-``-`` and ``1`` are dimensionless. A unit is required: from the file, or the model's
-``x_unit`` / ``y_unit``. The values are converted to the block's SI units
+``1`` is dimensionless, ``-`` (or nothing) is no unit. A unit is required: from the file,
+or the model's ``x_unit`` / ``y_unit``. The values are converted to the block's SI units
 (:meth:`MeasuredTable.in_si`); x must increase strictly. The file's SHA-256 is part of the
 table's text form, which the result file keeps under ``/model/parameters/BLOCK``.
 """
@@ -47,7 +47,7 @@ MAX_FILE_BYTES = 2**30
 MAX_ROWS = 10_000_000
 
 #: unit spellings of test-bench tools, and what they mean
-ALIASES = {"Nm": "N m", "U/min": "rpm", "1/min": "rpm", "-": "1", "": None}
+ALIASES = {"Nm": "N m", "U/min": "rpm", "1/min": "rpm", "-": None, "": None}
 
 
 class TableFileError(ValueError):
@@ -108,7 +108,10 @@ def _convert(table, key, name, values, unit, target):
         raise TableFileError(key, f"{table.file}: {name!r} has no unit; give it in the file "
                                   f"(a CSV header '{name} [UNIT]') or with {key}_unit")
     if unit == "1":
-        hi, lo = to_si(1.0, target or "1"), 0.0
+        if target not in ("", "1"):
+            raise TableFileError(key, f"{table.file}: {name!r} is dimensionless [1], "
+                                      f"expected [{target}]")
+        hi, lo = 1.0, 0.0
     else:
         try:
             hi = to_si(f"1 {unit}", target)
@@ -251,6 +254,10 @@ def _read_csv(data, file, names):
     delim = max(",;\t", key=lines[h].count)
     cells = [_header_cell(c) for c in next(csv.reader([lines[h]], delimiter=delim))]
     columns = [c[0] for c in cells]
+    if all(_is_number(c) for c in columns):
+        raise TableFileError("file", f"{file}:{h + 1}: the first row holds numbers; a CSV "
+                                     f"table starts with a header row of names with units, "
+                                     f"e.g. 'time [s],torque [N m]'")
     dup = next((c for i, c in enumerate(columns) if c in columns[:i]), None)
     if dup is not None:
         raise TableFileError("file", f"{file}:{h + 1}: column {dup!r} appears twice")
@@ -272,6 +279,14 @@ def _read_csv(data, file, names):
                                      f"least two")
     return ((columns[ix], columns[iy]), (np.array(xs), np.array(ys)),
             (cells[ix][1], cells[iy][1]), _Lines(file, np.array(rows)))
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 class _Lines:

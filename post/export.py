@@ -141,6 +141,9 @@ def export(result, to, out=None, patterns=None, states=False):
                          "--to")
     out = Path(out) if out is not None else default_output(result, to)
     check_output(out, "-o")
+    if out.exists() and Path(result).exists() and out.samefile(result):
+        raise ModelError(f"{str(out)!r} is the result itself; name another file", None,
+                         None, "-o")
     if to == "mdf":
         try:
             import asammdf  # noqa: F401 (an optional extra): before any work

@@ -275,3 +275,40 @@ def test_an_mdf_file_without_asammdf_is_a_clear_error(tmp_path, monkeypatch):
         load_model(write_model(tmp_path, "{file: trace.mf4, y: Torque}"))
     assert "pip install 'rattle[mdf]'" in str(exc.value)
     assert exc.value.field == "blocks.drive.table.file"
+
+
+def test_an_engine_full_load_curve_from_a_file(tmp_path):
+    table = [[1000, 90.0], [2000, 130.0], [4000, 150.0], [6000, 120.0]]  # rpm, N m
+    write_csv(tmp_path / "full_load.csv", ["n [U/min]", "T [Nm]"], table)
+    text = """\
+rattle: 1
+blocks:
+  flywheel: {{type: inertia, J: 0.12}}
+  engine: {{type: engine, mode: full_load, connect: {{flange: flywheel}}, full_load: {t}}}
+"""
+    rows = "[" + ", ".join(f"['{n} rpm', '{T!r} N m']" for n, T in table) + "]"
+    (tmp_path / "a.yaml").write_text(text.format(t=rows))
+    (tmp_path / "b.yaml").write_text(text.format(t="{file: full_load.csv}"))
+    a = load_model(tmp_path / "a.yaml").blocks["engine"]
+    b = load_model(tmp_path / "b.yaml").blocks["engine"]
+    assert np.array_equal(a.cls.pack(a.values), b.cls.pack(b.values))
+    assert np.array_equal(b.values["_full_y"], [r[1] for r in table])
+
+
+def test_a_dimensionless_column_is_no_torque_and_a_header_is_required(tmp_path):
+    write_csv(tmp_path / "bench.csv", ["time [s]", "torque [1]", "pedal [%]"],
+              [(t, T, 50.0) for t, T in zip(TIMES, TORQUES)])
+    with pytest.raises(ModelError) as exc:
+        load_model(write_model(tmp_path, "{file: bench.csv, y: torque}"))
+    assert "'torque' is dimensionless [1], expected [N*m]" in str(exc.value)
+    write_csv(tmp_path / "bare.csv", ["0.0", "1.0"], [(0.1, 2.0)])
+    with pytest.raises(ModelError) as exc:
+        load_model(write_model(tmp_path, "{file: bare.csv}"))
+    assert "bare.csv:1: the first row holds numbers" in str(exc.value)
+    from rattle.blocks.sources import SignalTable
+    from rattle.core.tablefile import load
+
+    pedal = load({"file": "bench.csv", "y": "pedal"}, tmp_path)  # % of a signal_table
+    xs, ys = SignalTable.resolve({"table": pedal})["_x"], \
+        SignalTable.resolve({"table": pedal})["_y"]
+    assert np.array_equal(xs, TIMES) and np.array_equal(ys, [0.5] * len(TIMES))

@@ -171,3 +171,10 @@ def test_the_core_and_the_export_import_no_asammdf():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "False"
+
+
+def test_the_result_itself_is_never_the_output(result, capsys):
+    before = result.read_bytes()
+    assert main(["export", str(result), "--to", "csv", "-o", str(result)]) == 2
+    assert "is the result itself" in capsys.readouterr().err
+    assert result.read_bytes() == before
