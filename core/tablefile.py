@@ -34,7 +34,6 @@ import csv
 import difflib
 import functools
 import hashlib
-import io
 import math
 from pathlib import Path
 
@@ -264,13 +263,14 @@ def _read_csv(data, file, names):
     ix = _pick(file, "x", names[0], columns, 0)
     iy = _pick(file, "y", names[1], columns, 1 if len(columns) == 2 else None)
     xs, ys, rows = [], [], []
-    reader = csv.reader(io.StringIO("\n".join(lines[h + 1:])), delimiter=delim)
-    for cells_ in reader:
-        lineno = h + 1 + reader.line_num
-        if not cells_ or not "".join(cells_).strip() or cells_[0].lstrip().startswith("#"):
+    need = max(ix, iy) + 1  # cells split off each line: the columns read, no more
+    for lineno, line in enumerate(lines[h + 1:], start=h + 2):
+        if not line.strip() or line.lstrip().startswith("#"):
             continue
         if len(rows) >= MAX_ROWS:
             raise TableFileError("file", f"{file}: more than {MAX_ROWS} rows")
+        cells_ = (line.split(delim, need) if '"' not in line
+                  else next(csv.reader([line], delimiter=delim)))
         xs.append(_number(file, lineno, columns[ix], cells_, ix))
         ys.append(_number(file, lineno, columns[iy], cells_, iy))
         rows.append(lineno)
