@@ -63,7 +63,10 @@ def is_file_table(raw):
 
 
 class MeasuredTable:
-    """A two-column trace read from a file, in the file's units (see :meth:`in_si`)."""
+    """A two-column trace read from a file, in the file's units (see :meth:`in_si`).
+
+    Its text form (file, SHA-256, columns, units, rows) is what the result file stores as
+    the table parameter's attribute under ``/model/parameters/BLOCK``."""
 
     __slots__ = ("file", "sha256", "x_name", "y_name", "x", "y", "x_unit", "y_unit",
                  "where")
@@ -121,7 +124,7 @@ def _convert(table, key, name, values, unit, target):
     scale = hi - lo
     if scale == 1.0 and lo == 0.0:
         return np.array(values, dtype=np.float64)  # already SI: the values as written
-    return values * scale + lo
+    return values * scale if lo == 0.0 else values * scale + lo
 
 
 def _unit(text):

@@ -18,7 +18,8 @@ and long name (the channel's comment); the file's comment names the model and th
 MDF viewers (asammdf's GUI, Vector CANape, ETAS MDA) open it; values are float64 as stored.
 
 ``--signals`` takes names and shell patterns (``mesh*.force``, ``'*.omega'``; several, or
-comma separated); a name or pattern that matches nothing is an error listing near matches.
+comma separated; the series keep the result's order); a name or pattern that matches
+nothing is an error listing near matches.
 ``--states`` adds the state vector (a state whose name is also a signal's, a body's
 ``omega``, is exported once). The file is written as ``OUT.part`` and renamed when
 complete, so an earlier ``OUT`` survives a failed export.
