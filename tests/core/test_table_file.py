@@ -120,15 +120,18 @@ def test_units_from_the_model_where_the_file_has_none(tmp_path):
     assert "has no unit" in str(exc.value) and "x_unit" in str(exc.value)
 
 
-def test_a_rattle_export_reads_back_as_a_table(tmp_path):
-    """The CSV that rattle export writes is a measured trace: its drive.torque column
-    drives a second run exactly as the first run's table did."""
+@pytest.mark.parametrize("suffix", [".csv", ".mf4"])
+def test_a_rattle_export_reads_back_as_a_table(tmp_path, suffix):
+    """What rattle export writes is a measured trace: its drive.torque column (channel)
+    reads back as the first run's samples, on its time, exactly."""
+    if suffix == ".mf4":
+        pytest.importorskip("asammdf")
     first = write_model(tmp_path, inline_rows(), "first.yaml")
     simulate(load_model(first), out=tmp_path / "first.h5")
-    assert main(["export", str(tmp_path / "first.h5"), "--to", "csv", "-o",
-                 str(tmp_path / "first.csv")]) == 0
+    assert main(["export", str(tmp_path / "first.h5"), "-o",
+                 str(tmp_path / f"first{suffix}")]) == 0
     res = load_results(tmp_path / "first.h5")
-    model = load_model(write_model(tmp_path, "{file: first.csv, y: drive.torque}"))
+    model = load_model(write_model(tmp_path, f"{{file: first{suffix}, y: drive.torque}}"))
     v = model.blocks["drive"].values
     assert np.array_equal(v["_x"], res.time)
     assert np.array_equal(v["_y"], res.signals["drive.torque"])
