@@ -223,3 +223,30 @@ def test_a_generated_driveline_of_hundreds_of_dofs_writes_and_reads(tmp_path):
     assert _anonymous(out) == []
     dt = open_tree(out, "netcdf4")
     assert dt["states/idler127"].sizes["time"] == len(res.time)
+
+
+def test_a_file_of_format_3_still_reads(files, tmp_path):
+    """Format 3 named the entry time ``time`` on a dimension ``time`` of the pair's own, and
+    kept the windows' times in the group ``/metrics/window``: made here from a format-4
+    file by moving its datasets back, it reads to the same arrays."""
+    old = tmp_path / "old.h5"
+    old.write_bytes(files["run"].read_bytes())
+    with h5py.File(old, "a") as f:
+        f.attrs["format"] = "rattle-result/3"
+        for g in f["events"].values():
+            g.move("entry_time", "time")
+            del g["contact_record"]
+        m = f["metrics"]
+        w = m.create_group("window_times")
+        for k in ("t_start", "t_mid", "t_end", "engine_speed"):
+            m.move(k, f"window_times/{k}")
+        del m["window"]
+        m.move("window_times", "window")
+    new, back = rattle.load(files["run"]), rattle.load(old)
+    for pair, ev in new.events.items():
+        for k in ("time", "velocity", "flank", "exit_time"):
+            np.testing.assert_array_equal(back.events[pair][k], ev[k])
+    for k, v in new.metrics["window"].items():
+        np.testing.assert_array_equal(back.metrics["window"][k], v)
+    np.testing.assert_array_equal(back.metrics["rattle2"]["impacts"],
+                                  new.metrics["rattle2"]["impacts"])
