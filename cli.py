@@ -42,10 +42,15 @@ def _model_path(arg):
 
 
 def _load(args, t_end=None):
+    """The model of ``args``; its plausibility warnings on stderr (errors with --strict)."""
     from .core.model import load_model
 
-    return load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [],
-                      max_samples=_max_samples(args), t_end=t_end)
+    model = load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [],
+                       max_samples=_max_samples(args), t_end=t_end,
+                       strict=getattr(args, "strict", False))
+    for w in model.warnings:
+        print(w.warning(), file=sys.stderr)
+    return model
 
 
 def _max_samples(args):
@@ -108,6 +113,13 @@ def cmd_run(args):
                        finalize=store_windowed)
     if not args.quiet:
         print(summary(res))
+    for flag in res.flags or ():
+        print(f"{out}: warning: implausible result: {flag}", file=sys.stderr)
+    if args.strict and res.flags:
+        from .core.errors import SolverError
+
+        raise SolverError(f"the result in {out} is implausible (--strict): "
+                          f"{'; '.join(res.flags)}")
     return 0
 
 
@@ -143,6 +155,11 @@ def summary(res):
         f"time: solve {st['solve_time']:.3f} s, write {st.get('write_time', 0.0):.3f} s "
         f"(in parallel), compile/cache {st['compile_time']:.3f} s ({st['cache']}), wall "
         f"{st['wall_time']:.3f} s")
+    if res.flags:
+        lines.append("implausible result (no driveline does this):")
+        lines += [f"  {flag}" for flag in res.flags]
+    else:
+        lines.append(f"plausibility: {st.get('plausibility', 'ok')}")
     if res.path:
         lines.append(f"written: {res.path}")
     return "\n".join(lines)
@@ -156,8 +173,10 @@ def cmd_validate(args):
     sg = build_graph(model)
     recorded_signals(build_layout(sg), model.record)
     n_bodies = len(model.bodies())
+    n_warn = len(model.warnings)
+    warned = f", {n_warn} warning{'s' if n_warn > 1 else ''}" if n_warn else ""
     print(f"{model.file}: OK ({n_bodies} bodies, {len(model.blocks) - n_bodies} blocks, "
-          f"{len(sg.free_dofs)} degrees of freedom)")
+          f"{len(sg.free_dofs)} degrees of freedom{warned})")
     return 0
 
 
@@ -347,6 +366,12 @@ def _add_set(p):
                    help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
 
 
+def add_strict(p, what="a value outside its parameter's typical range"):
+    """--strict of rattle run, validate and sweep (core/plausible.py)."""
+    p.add_argument("--strict", action="store_true",
+                   help=f"every plausibility warning is an error: {what} (exit 2)")
+
+
 def add_idle_option(p):
     """--idle of rattle modes and rattle campbell (post/contacts.py)."""
     p.add_argument("--idle", choices=("locked", "free"), default="locked",
@@ -466,12 +491,15 @@ def build_parser():
                    "h5py to read; none: 1.7x larger files)")
     _add_set(p)
     add_max_samples(p)
+    add_strict(p, "a value outside its parameter's typical range (exit 2, nothing runs), "
+                  "an implausible result (exit 1, the file is written)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a model file without running it")
     p.add_argument("model")
     _add_set(p)
     add_max_samples(p)
+    add_strict(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("graph", help="print the system graph (bodies, couplings, DOFs)")

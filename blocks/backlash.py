@@ -70,10 +70,10 @@ class Backlash(Block):
     )
     ports = (Flange("a", "first body (driving side)"), Flange("b", "second body (driven side)"))
     params = (
-        Param("c", "N*m/rad", "contact stiffness", low=0.0, low_open=True),
-        Param("d", "N*m*s/rad", "contact damping", default=0.0, low=0.0),
+        Param("c", "N*m/rad", "contact stiffness", low=0.0, low_open=True, typical=(10.0, 1e9)),
+        Param("d", "N*m*s/rad", "contact damping", default=0.0, low=0.0, typical=(1e-4, 1e5)),
         Param("b", "rad", "total backlash angle (b/2 on each side of the centre)",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-6, 0.5)),
         Param("law", "1", "contact law (as gear_mesh): elasto_backlash is Modelica's",
               default="elasto_backlash", kind="choice", choices=LAWS),
     )

@@ -8,7 +8,8 @@ class Inertia(Body):
     equation = "J * d(omega)/dt = sum of the torques of the blocks at its flange"
     kind = ROT
     inertia_param = "J"
-    params = (Param("J", "kg*m^2", "moment of inertia about the axis", low=0.0),)
+    params = (Param("J", "kg*m^2", "moment of inertia about the axis", low=0.0,
+                    typical=(1e-6, 1e4)),)
 
 
 class Mass(Body):
@@ -17,7 +18,7 @@ class Mass(Body):
     equation = "m * dv/dt = sum of the forces of the blocks at its flange"
     kind = TRANS
     inertia_param = "m"
-    params = (Param("m", "kg", "mass", low=0.0),)
+    params = (Param("m", "kg", "mass", low=0.0, typical=(1e-3, 1e5)),)
 
 
 class Ground(Body):

@@ -117,28 +117,29 @@ class FrictionClutch(Block):
                      "pressed / open, 1 released / fully clamped)", default=1.0),)
     params = (
         Param("mu_k", "1", "kinetic friction coefficient (or give mu_table)", default=None,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(0.02, 1.5)),
         Param("mu_table", "", "speed-dependent kinetic friction instead of mu_k, rows "
               "[slip speed |w| (rad/s, or \"rpm\"), mu] from 0 up", default=None,
               kind="table"),
         Param("mu_s", "1", "static friction coefficient (breakaway), >= the kinetic one at "
               "zero slip; default the kinetic one at zero slip", default=None, low=0.0,
-              low_open=True),
+              low_open=True, typical=(0.02, 2.0)),
         Param("v_s", "rad/s", "Stribeck slip speed over which mu falls from mu_s to the "
-              "kinetic level", default=0.1, low=0.0, low_open=True),
+              "kinetic level", default=0.1, low=0.0, low_open=True, typical=(1e-5, 100.0)),
         Param("normal_force", "N", "full clamp force F_max of the pressure plate (diaphragm "
-              "spring), at engagement 1", low=0.0),
+              "spring), at engagement 1", low=0.0, typical=(1.0, 2e5)),
         Param("R_eff", "m", "effective friction radius (uniform wear: (R_o + R_i) / 2)",
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(1e-3, 1.0)),
         Param("n_surfaces", "1", "number of friction surfaces (2 for a single-plate dry "
-              "clutch)", default=2.0, low=1.0),
+              "clutch)", default=2.0, low=1.0, typical=(1.0, 40.0)),
         Param("z_max", "rad", "bristle deflection at the static capacity: the largest "
-              "relative angle of a stuck clutch", default=1e-3, low=0.0, low_open=True),
+              "relative angle of a stuck clutch", default=1e-3, low=0.0, low_open=True,
+              typical=(1e-7, 0.1)),
         Param("breakaway", "1", "z_ba / z_ss: the fraction of the sliding deflection below "
               "which the contact sticks (purely elastic)", default=0.95, low=0.0, high=1.0,
               high_open=True),
         Param("stick_damping", "1", "damping ratio zeta of the stuck mode (bristle against "
-              "the two port inertias)", default=0.7, low=0.0),
+              "the two port inertias)", default=0.7, low=0.0, typical=(0.01, 10.0)),
     )
     outputs = (
         Output("torque", "N*m", "transmitted torque T (positive when a drives b)"),

@@ -23,7 +23,8 @@ class GearRatio(Constraint):
     )
     ports = (Flange("a", "input (driving) body"), Flange("b", "output (driven) body"))
     params = (
-        Param("ratio", "1", "speed ratio omega_a / omega_b (nonzero; negative reverses)"),
+        Param("ratio", "1", "speed ratio omega_a / omega_b (nonzero; negative reverses)",
+              typical=(-100.0, 100.0)),
     )
 
     @classmethod
@@ -50,7 +51,7 @@ class Rolling(Constraint):
     )
     ports = (Flange("wheel", "wheel body (rotational)"),
              Flange("body", "translational body it carries (vehicle mass)", kind=TRANS))
-    params = (Param("r", "m", "rolling radius", low=0.0, low_open=True),)
+    params = (Param("r", "m", "rolling radius", low=0.0, low_open=True, typical=(0.1, 1.5)),)
 
     @classmethod
     def ratio(cls, values):

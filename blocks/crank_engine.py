@@ -132,51 +132,57 @@ class CrankEngine(Block):
                      default=1.0),)
     params = (
         Param("cylinders", "1", "number of cylinders z (four-stroke)", default=4, low=1,
-              kind="int"),
-        Param("bore", "m", "cylinder bore", low=0.0, low_open=True),
-        Param("stroke", "m", "piston stroke = 2 r (crank radius r)", low=0.0, low_open=True),
+              kind="int", typical=(1, 24)),
+        Param("bore", "m", "cylinder bore", low=0.0, low_open=True, typical=(0.02, 1.0)),
+        Param("stroke", "m", "piston stroke = 2 r (crank radius r)", low=0.0, low_open=True,
+              typical=(0.02, 3.0)),
         Param("con_rod", "m", "con-rod length l between pin centres, > stroke / 2", low=0.0,
-              low_open=True),
+              low_open=True, typical=(0.04, 6.0)),
         Param("m_rec", "kg", "reciprocating mass per cylinder at the piston pin (piston, "
-              "rings, pin, small-end share of the con-rod)", low=0.0),
+              "rings, pin, small-end share of the con-rod)", low=0.0, typical=(0.01, 5e3)),
         Param("firing_angles", "rad", "crank angle of each cylinder's firing TDC (default "
               "k 4 pi / z, k = 0..z-1: even firing; in-line four 1-3-4-2: cylinders 1-4 at "
-              "0, 540, 180, 360 deg)", default=None, kind="list"),
+              "0, 540, 180, 360 deg)", default=None, kind="list",
+              typical=(-4 * math.pi, 4 * math.pi)),
         Param("pressure_table", "", "cylinder pressure over the cycle, rows [phi, p]: phi "
               "cycle angle in rad (or \"deg\") from the firing TDC, spanning exactly 720 deg, "
               "the last p equal to the first; p absolute in Pa (or \"bar\"); linear between "
               "rows. Default: the closed-cycle curve below", default=None, kind="table"),
-        Param("p_crankcase", "Pa", "pressure under the piston", default=101325.0, low=0.0),
+        Param("p_crankcase", "Pa", "pressure under the piston", default=101325.0, low=0.0,
+              typical=(5e4, 3e5)),
         Param("compression_ratio", "1", "geometric compression ratio (default curve)",
-              default=10.5, low=1.0, low_open=True),
+              default=10.5, low=1.0, low_open=True, typical=(4.0, 30.0)),
         Param("imep", "Pa", "net indicated mean effective pressure of the default curve at "
-              "load 1", default=12.0e5, low=0.0, low_open=True),
+              "load 1", default=12.0e5, low=0.0, low_open=True, typical=(5e4, 5e6)),
         Param("p_intake", "Pa", "intake pressure, = pressure at IVC (default curve)",
-              default=1.0e5, low=0.0, low_open=True),
+              default=1.0e5, low=0.0, low_open=True, typical=(2e4, 5e5)),
         Param("p_exhaust", "Pa", "exhaust-stroke pressure (default curve)", default=1.05e5,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(5e4, 6e5)),
         Param("n_poly", "1", "polytropic exponent of compression, burn and expansion "
-              "(default curve)", default=1.3, low=1.0, low_open=True),
+              "(default curve)", default=1.3, low=1.0, low_open=True, typical=(1.05, 1.7)),
         Param("burn_start", "rad", "start of combustion, cycle angle (negative: before the "
-              "firing TDC) (default curve)", default=math.radians(-15.0)),
+              "firing TDC) (default curve)", default=math.radians(-15.0),
+              typical=(-math.pi / 3, math.pi / 3)),
         Param("burn_duration", "rad", "Wiebe burn duration (default curve)",
-              default=math.radians(50.0), low=0.0, low_open=True),
+              default=math.radians(50.0), low=0.0, low_open=True, typical=(0.05, 2.1)),
         Param("wiebe_a", "1", "Wiebe efficiency parameter a (default curve)", default=5.0,
-              low=0.0, low_open=True),
-        Param("wiebe_m", "1", "Wiebe form factor m (default curve)", default=2.0, low=0.0),
+              low=0.0, low_open=True, typical=(1.0, 10.0)),
+        Param("wiebe_m", "1", "Wiebe form factor m (default curve)", default=2.0, low=0.0,
+              typical=(0.1, 5.0)),
         Param("full_load", "", "optional full-load brake torque curve, rows [omega, T]: "
               "omega in rad/s (or \"rpm\"), T in N m; scales the pressure so that the cycle "
               "mean at throttle 1 follows it", default=None, kind="table"),
         Param("fmep_0", "Pa", "friction mean effective pressure, constant part",
-              default=0.6e5, low=0.0),
+              default=0.6e5, low=0.0, typical=(1e4, 5e5)),
         Param("fmep_peak", "1", "FMEP per unit peak cylinder pressure (Chen-Flynn term)",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-4, 0.1)),
         Param("fmep_speed", "Pa*s/m", "FMEP per unit mean piston speed", default=0.05e5,
-              low=0.0),
+              low=0.0, typical=(100.0, 5e4)),
         Param("fmep_speed2", "Pa*s^2/m^2", "FMEP per unit mean piston speed squared",
-              default=0.0008e5, low=0.0),
+              default=0.0008e5, low=0.0, typical=(1.0, 1e3)),
         Param("omega_stick", "rad/s", "below this speed the friction torque falls linearly "
-              "to 0 (so it never drives the crank)", default=10.0, low=0.0, low_open=True),
+              "to 0 (so it never drives the crank)", default=10.0, low=0.0, low_open=True,
+              typical=(0.1, 100.0)),
     )
     outputs = (
         Output("torque", "N*m", "engine torque T_e on the flange"),

@@ -272,17 +272,17 @@ class ClutchDamper(Block):
               "(rad), T (N m)], same end angles as loading_curve", default=None, kind="table"),
         Param("k_stop", "N*m/rad", "end-stop stiffness beyond the last stage (or the ends of "
               "the curves); if not given the last segment's stiffness continues", default=None,
-              low=0.0),
+              low=0.0, typical=(100.0, 1e7)),
         Param("c_stop", "N*m*s/rad", "end-stop damping (needs k_stop), limited by the stop's "
-              "spring torque", default=0.0, low=0.0),
+              "spring torque", default=0.0, low=0.0, typical=(1e-3, 1e4)),
         Param("hysteresis", "1", "friction law of the hysteresis torque", default="elastoplastic",
               kind="choice", choices=MODELS),
         Param("omega_eps", "rad/s", "tanh: relative speed scale of the regularisation; the "
               "friction acts like a viscous damper T_h/omega_eps below it", default=0.01,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(1e-5, 10.0)),
         Param("z_max", "rad", "elastoplastic: bristle deflection at which the largest "
               "hysteresis torque slides (sets k_h = max T_h / z_max)", default=1e-4, low=0.0,
-              low_open=True),
+              low_open=True, typical=(1e-7, 0.1)),
         Param("breakaway", "1", "elastoplastic: z_ba / z_ss, the fraction of the sliding "
               "deflection below which the friction sticks (purely elastic)", default=0.7,
               low=0.0, high=1.0, high_open=True),

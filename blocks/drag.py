@@ -79,11 +79,12 @@ class BearingDrag(Block):
                      "such as '20 cSt')"),)
     params = (
         Param("f0", "1", "lubrication factor (needle roller cage, oil bath: about 2-6; "
-              "Harris gives 12 as an upper value)", low=0.0),
-        Param("d_m", "m", "mean bearing diameter (d + D) / 2", low=0.0, low_open=True),
+              "Harris gives 12 as an upper value)", low=0.0, typical=(0.1, 20.0)),
+        Param("d_m", "m", "mean bearing diameter (d + D) / 2", low=0.0, low_open=True,
+              typical=(3e-3, 0.5)),
         Param("omega_eps", "rad/s", "speed scale of the tanh sign regularisation (keep it "
               "well below the branch speed 2e-3 / nu rpm)", default=0.01, low=0.0,
-              low_open=True),
+              low_open=True, typical=(1e-5, 10.0)),
         Param("low_speed", "1", "low-speed branch: continuous (no step at the limit) or "
               "catalogue (16 f0 d_m^3 as printed)", default="continuous", kind="choice",
               choices=LOW_SPEED),
@@ -154,16 +155,19 @@ class OilShearDrag(Block):
         Param("geometry", "1", "film geometry", default="journal", kind="choice",
               choices=GEOMETRIES),
         Param("films", "1", "number of identical films (the seed's eq. 11 equals 2)",
-              default=1.0, low=0.0),
-        Param("L", "m", "journal: film length (axial)", default=None, low=0.0, low_open=True),
+              default=1.0, low=0.0, typical=(0.5, 20.0)),
+        Param("L", "m", "journal: film length (axial)", default=None, low=0.0, low_open=True,
+              typical=(1e-3, 0.3)),
         Param("R", "m", "journal: film radius (bore of the gear)", default=None, low=0.0,
-              low_open=True),
+              low_open=True, typical=(1e-3, 0.5)),
         Param("j", "m", "journal: radial film thickness (clearance)", default=None, low=0.0,
-              low_open=True),
+              low_open=True, typical=(1e-6, 2e-3)),
         Param("R_o", "m", "disc: outer radius of the annular film", default=None, low=0.0,
-              low_open=True),
-        Param("R_i", "m", "disc: inner radius of the annular film", default=0.0, low=0.0),
-        Param("h", "m", "disc: axial film thickness", default=None, low=0.0, low_open=True),
+              low_open=True, typical=(1e-3, 0.5)),
+        Param("R_i", "m", "disc: inner radius of the annular film", default=0.0, low=0.0,
+              typical=(1e-3, 0.5)),
+        Param("h", "m", "disc: axial film thickness", default=None, low=0.0, low_open=True,
+              typical=(1e-6, 5e-3)),
     )
     outputs = (Output("torque", "N*m", "shear torque T, positive when it brakes a positive "
                       "omega_gear - omega_other"),)
@@ -318,28 +322,30 @@ class ChurningDrag(Block):
         Signal("rho", "kg/m^3", "density of the oil (oil.rho, or a constant)"),
     )
     params = (
-        Param("R", "m", "pitch radius of the gear", low=0.0, low_open=True),
-        Param("B", "m", "face width of the gear", low=0.0, low_open=True),
-        Param("Z", "1", "number of teeth", kind="int", low=0),
-        Param("h_t", "m", "tooth height", low=0.0),
+        Param("R", "m", "pitch radius of the gear", low=0.0, low_open=True, typical=(5e-3, 0.5)),
+        Param("B", "m", "face width of the gear", low=0.0, low_open=True, typical=(1e-3, 0.2)),
+        Param("Z", "1", "number of teeth", kind="int", low=0, typical=(5, 300)),
+        Param("h_t", "m", "tooth height", low=0.0, typical=(1e-4, 0.05)),
         Param("alpha", "rad", "pressure angle (default 20 deg; write e.g. '20 deg')",
-              default=math.radians(20.0), low=0.0, high=math.pi / 2, low_open=True, high_open=True),
+              default=math.radians(20.0), low=0.0, high=math.pi / 2, low_open=True, high_open=True,
+              typical=(0.17, 0.61)),
         Param("h", "m", "immersion depth from the gear's bottom to the oil level, 0 <= h <= 2R "
-              "(the correlations were fitted up to about h = R)", low=0.0),
+              "(the correlations were fitted up to about h = R)", low=0.0, typical=(1e-4, 1.0)),
         Param("V0", "m^3", "oil volume in the housing (in m^3; '1.8 L' converts)", low=0.0,
-              low_open=True),
-        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0, low_open=True),
+              low_open=True, typical=(1e-5, 0.1)),
+        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0, low_open=True,
+              typical=(9.7, 9.9)),
         Param("regime", "1", "C_m correlation: auto (by the regime number, blended), or "
               "always laminar or turbulent", default="auto", kind="choice", choices=REGIMES),
         Param("regime_number", "1", "the number that selects the regime: Re_c = omega R B / nu "
               "(most likely the original's) or the seed's Re = omega R^2 / nu", default="Re_c",
               kind="choice", choices=REGIME_NUMBERS),
         Param("Re_lam", "1", "laminar at and below this regime number", default=6000.0,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(100.0, 1e6)),
         Param("Re_turb", "1", "turbulent at and above this regime number", default=9000.0,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(100.0, 1e6)),
         Param("omega_eps", "rad/s", "below this speed the torque is linear in speed (0: the "
-              "pure power law)", default=0.01, low=0.0),
+              "pure power law)", default=0.01, low=0.0, typical=(1e-5, 10.0)),
     )
     outputs = (
         Output("torque", "N*m", "churning torque T, positive when it brakes a positive "
@@ -400,11 +406,12 @@ class HousingDrag(Block):
     )
     ports = (Flange("flange", "braked body"),)
     params = (
-        Param("c", "N*m*s/rad", "viscous drag coefficient", default=0.0, low=0.0),
+        Param("c", "N*m*s/rad", "viscous drag coefficient", default=0.0, low=0.0,
+              typical=(1e-6, 100.0)),
         Param("T_c", "N*m", "Coulomb drag torque (the magnitude at |omega| >> omega_s)",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-4, 2e3)),
         Param("omega_s", "rad/s", "speed scale of the tanh sign regularisation", default=1.0,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(1e-4, 100.0)),
     )
     outputs = (Output("torque", "N*m", "drag torque T on the body (opposes omega)"),)
     kernel = housing_drag_kernel

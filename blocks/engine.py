@@ -159,16 +159,17 @@ class Engine(Block):
         Param("mode", "1", "how the mean torque is given", default="constant", kind="choice",
               choices=ENGINE_MODES),
         Param("torque", "N*m", "full-load mean torque, speed independent (mode constant)",
-              default=0.0),
+              default=0.0, typical=(-5e4, 5e4)),
         Param("full_load", "", "full-load curve, rows [omega, T]: omega in rad/s (or "
               "\"2000 rpm\"), T in N m (mode full_load; linear, held at the ends)",
               default=None, kind="table"),
         Param("cylinders", "1", "number of cylinders z of the four-stroke engine (z/2 "
-              "firings per revolution)", default=4, low=1, kind="int"),
+              "firings per revolution)", default=4, low=1, kind="int", typical=(1, 24)),
         Param("orders", "1", "crank-angle orders of the harmonics (default n z/2, "
-              "n = 1..N)", default=None, low=0.0, low_open=True, kind="list"),
+              "n = 1..N)", default=None, low=0.0, low_open=True, kind="list",
+              typical=(0.1, 100.0)),
         Param("amplitudes", "N*m", "harmonic amplitudes A_k, one per order", default=None,
-              kind="list"),
+              kind="list", typical=(-1e5, 1e5)),
         Param("phases", "rad", "harmonic phases phi_k, one per order (default 0)",
               default=None, kind="list"),
         Param("amplitude_table", "", "speed-dependent amplitudes, rows [omega, A_1, ..., "
@@ -180,7 +181,7 @@ class Engine(Block):
               "the seed's time form (right only at constant speed omega_ref)",
               default="crank_angle", kind="choice", choices=PHASINGS),
         Param("omega_ref", "rad/s", "constant crank speed omega_e of the time form "
-              "(phasing time)", default=None, low=0.0, low_open=True),
+              "(phasing time)", default=None, low=0.0, low_open=True, typical=(1.0, 1500.0)),
     )
     outputs = (
         Output("torque", "N*m", "engine torque T_e = T_m + T_p"),
@@ -329,11 +330,14 @@ class SpeedSource(Block):
     params = (
         Param("mode", "1", "how omega_ref is given", default="constant", kind="choice",
               choices=SPEED_MODES),
-        Param("omega", "rad/s", "constant reference speed (mode constant)", default=0.0),
+        Param("omega", "rad/s", "constant reference speed (mode constant)", default=0.0,
+              typical=(-1500.0, 1500.0)),
         Param("table", "", "rows [t, omega]: t in s, omega in rad/s or \"rpm\" (mode "
               "time_table; linear, held at the ends)", default=None, kind="table"),
-        Param("omega0", "rad/s", "ramp start speed (mode ramp)", default=0.0),
-        Param("omega1", "rad/s", "ramp end speed (mode ramp)", default=0.0),
+        Param("omega0", "rad/s", "ramp start speed (mode ramp)", default=0.0,
+              typical=(-1500.0, 1500.0)),
+        Param("omega1", "rad/s", "ramp end speed (mode ramp)", default=0.0,
+              typical=(-1500.0, 1500.0)),
         Param("t0", "s", "ramp start time (mode ramp)", default=0.0),
         Param("t1", "s", "ramp end time (mode ramp), > t0", default=None),
         Param("k", "N*m/rad", "tracking stiffness (default J w_n^2 from the flange inertia)",
@@ -341,9 +345,10 @@ class SpeedSource(Block):
         Param("c", "N*m*s/rad", "tracking damping (default 2 zeta sqrt(k J))", default=None,
               low=0.0),
         Param("tracking_frequency", "Hz", "natural frequency w_n / (2 pi) of the tracking "
-              "loop when k is not given", default=200.0, low=0.0, low_open=True),
+              "loop when k is not given", default=200.0, low=0.0, low_open=True,
+              typical=(0.1, 1e4)),
         Param("damping_ratio", "1", "damping ratio zeta of the tracking loop when c is not "
-              "given", default=1.0, low=0.0),
+              "given", default=1.0, low=0.0, typical=(0.05, 10.0)),
     )
     states = (State("twist", "rad", "theta_ref - theta (0 at the start: the drive starts "
                     "relaxed)", scale=1e-3),)

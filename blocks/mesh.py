@@ -206,22 +206,24 @@ class GearMesh(Block):
     )
     ports = (Flange("a", "driving gear (pinion) body"), Flange("b", "driven gear body"))
     params = (
-        Param("base_radius_a", "m", "base-circle radius of gear a", low=0.0, low_open=True),
-        Param("base_radius_b", "m", "base-circle radius of gear b", low=0.0, low_open=True),
-        Param("k", "N/m", "mean mesh stiffness k_m", low=0.0, low_open=True),
-        Param("c", "N*s/m", "mesh damping c_m", default=0.0, low=0.0),
+        Param("base_radius_a", "m", "base-circle radius of gear a", low=0.0, low_open=True,
+              typical=(1e-3, 0.5)),
+        Param("base_radius_b", "m", "base-circle radius of gear b", low=0.0, low_open=True,
+              typical=(1e-3, 0.5)),
+        Param("k", "N/m", "mean mesh stiffness k_m", low=0.0, low_open=True, typical=(1e6, 1e11)),
+        Param("c", "N*s/m", "mesh damping c_m", default=0.0, low=0.0, typical=(0.01, 1e6)),
         Param("backlash", "m", "total backlash b along the line of action (b/2 each side)",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-6, 1e-3)),
         Param("law", "1", "contact law", default="no_pull", kind="choice", choices=LAWS),
         Param("coupling", "1", "full: equal and opposite torques; one_way: the seed's "
               "approximation (section 2), gear a is driven kinematically and feels no "
               "reaction", default="full", kind="choice", choices=COUPLINGS),
         Param("gap_damping", "N*s/m", "viscous coupling c_gap of the flanks while the gap "
               "is open (oil squeeze); equal to c with the seed law: damping at all times",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-3, 1e5)),
         Param("teeth_a", "1", "number of teeth z_a of gear a: the mesh (tooth-passing) "
               "angle is 2 pi / z_a of theta_a; needed by stiffness_harmonics and "
-              "te_amplitude", default=None, low=1, kind="int"),
+              "te_amplitude", default=None, low=1, kind="int", typical=(3, 500)),
         Param("stiffness_harmonics", "1", "relative amplitudes eps_n of the first n <= 3 "
               "harmonics of the mesh stiffness, k = k_m (1 + sum eps_n cos(n z_a theta_a + "
               "phi_n)); sum |eps_n| < 1 (default: constant k_m)", default=None, kind="list"),
@@ -229,7 +231,7 @@ class GearMesh(Block):
               "harmonic (default 0)", default=None, kind="list"),
         Param("te_amplitude", "m", "amplitude e_0 of the static transmission error at the "
               "mesh frequency, e = e_0 cos(z_a theta_a + phi_e) along the line of action",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-8, 1e-3)),
         Param("te_phase", "rad", "phase phi_e of the static transmission error",
               default=0.0),
     )

@@ -76,16 +76,16 @@ class Oil(Block):
     )
     params = (
         Param("nu_40", "m^2/s", "kinematic viscosity at 40 degC (data sheet; write e.g. "
-              "'100 cSt')", low=0.3e-6, low_open=True),
+              "'100 cSt')", low=0.3e-6, low_open=True, typical=(2e-6, 2e-3)),
         Param("nu_100", "m^2/s", "kinematic viscosity at 100 degC (data sheet; e.g. '15 cSt')",
-              low=0.3e-6, low_open=True),
+              low=0.3e-6, low_open=True, typical=(5e-7, 2e-4)),
         Param("rho_ref", "kg/m^3", "density at T_rho_ref (data sheets give it at 15 degC)",
-              default=870.0, low=0.0, low_open=True),
+              default=870.0, low=0.0, low_open=True, typical=(600.0, 1200.0)),
         Param("T_rho_ref", "K", "temperature of rho_ref, in kelvin (288.15 K = 15 degC)",
-              default=288.15, low=0.0, low_open=True),
+              default=288.15, low=0.0, low_open=True, typical=(250.0, 400.0)),
         Param("expansion", "1/K", "volumetric thermal expansion coefficient (about 6.5e-4 for "
               "mineral gear oils; 0 for a constant density)", default=6.5e-4, low=0.0,
-              high=0.01),
+              high=0.01, typical=(1e-4, 2e-3)),
     )
     outputs = (
         Output("nu", "m^2/s", "kinematic viscosity"),

@@ -85,7 +85,8 @@ class TorqueSource(Block):
     params = (
         Param("mode", "1", "how the torque is given", default="constant", kind="choice",
               choices=MODES),
-        Param("torque", "N*m", "constant torque (mode constant)", default=0.0),
+        Param("torque", "N*m", "constant torque (mode constant)", default=0.0,
+              typical=(-1e5, 1e5)),
         Param("table", "", "rows [x, T]: x in s (time_table) or rad/s (speed_table), T in N m",
               default=None, kind="table"),
     )
@@ -128,7 +129,7 @@ class ForceSource(TorqueSource):
     params = (
         Param("mode", "1", "how the force is given", default="constant", kind="choice",
               choices=MODES),
-        Param("force", "N", "constant force (mode constant)", default=0.0),
+        Param("force", "N", "constant force (mode constant)", default=0.0, typical=(-1e6, 1e6)),
         Param("table", "", "rows [x, F]: x in s (time_table) or m/s (speed_table), F in N",
               default=None, kind="table"),
     )
@@ -175,16 +176,18 @@ class HarmonicTorque(Block):
     )
     ports = (Flange("flange", "excited body"),)
     params = (
-        Param("mean", "N*m", "mean torque", default=0.0),
-        Param("amplitudes", "N*m", "amplitudes A_k, one per order", kind="list"),
+        Param("mean", "N*m", "mean torque", default=0.0, typical=(-5e4, 5e4)),
+        Param("amplitudes", "N*m", "amplitudes A_k, one per order", kind="list",
+              typical=(-1e5, 1e5)),
         Param("orders", "1", "orders n_k: multiples of the angle (by angle) or of the "
-              "frequency (by time); default 1, 2, ..., N", default=None, kind="list"),
+              "frequency (by time); default 1, 2, ..., N", default=None, kind="list",
+              typical=(0.01, 100.0)),
         Param("phases", "rad", "phases phase_k, one per order (default 0)", default=None,
               kind="list"),
         Param("by", "1", "what the orders are of: the flange body's angle or time",
               default="angle", kind="choice", choices=PHASE_BY),
         Param("frequency", "Hz", "base frequency f of the time form (by time; '3000 rpm' "
-              "converts to 50 Hz)", default=None, low=0.0),
+              "converts to 50 Hz)", default=None, low=0.0, typical=(0.01, 1e4)),
     )
     outputs = (
         Output("torque", "N*m", "applied torque T"),

@@ -52,14 +52,15 @@ class SpringDamper(Block):
     ports = (Flange("a", "driving side"), Flange("b", "driven side"))
     params = (
         Param("k", "N*m/rad", "torsional stiffness (or give sections); 0 gives a pure "
-              "damper", default=None, low=0.0),
-        Param("c", "N*m*s/rad", "viscous damping coefficient", default=0.0, low=0.0),
+              "damper", default=None, low=0.0, typical=(1.0, 1e8)),
+        Param("c", "N*m*s/rad", "viscous damping coefficient", default=0.0, low=0.0,
+              typical=(1e-4, 1e4)),
         Param("sections", "m", "shaft sections in series, each [D, d, l]: outer and inner "
               "diameter and length (used when k is not given)", default=None, kind="table"),
         Param("E", "Pa", "Young's modulus of the shaft material", default=210e9, low=0.0,
-              low_open=True),
+              low_open=True, typical=(1e8, 1e12)),
         Param("poisson", "1", "Poisson's ratio of the shaft material", default=0.3, low=0.0,
-              high=0.5, high_open=True),
+              high=0.5, high_open=True, typical=(0.05, 0.5)),
     )
     outputs = (
         Output("torque", "N*m", "transmitted torque T (positive when a drives b)"),

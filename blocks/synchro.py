@@ -99,19 +99,19 @@ class Synchronizer(Block):
         Param("mode", "1", "engaged behaviour: rigid constraint or spline spring-damper",
               default="rigid", kind="choice", choices=MODES),
         Param("k_spline", "N*m/rad", "torsional stiffness of the engaged splines/dogs "
-              "(mode spline)", default=None, low=0.0, low_open=True),
+              "(mode spline)", default=None, low=0.0, low_open=True, typical=(1e3, 1e9)),
         Param("c_spline", "N*m*s/rad", "viscous damping of the engaged splines (mode spline)",
-              default=0.0, low=0.0),
+              default=0.0, low=0.0, typical=(1e-4, 1e4)),
         Param("c_open", "N*m*s/rad", "viscous drag coefficient when open (or give the film "
-              "geometry); neither: no drag", default=None, low=0.0),
+              "geometry); neither: no drag", default=None, low=0.0, typical=(1e-6, 10.0)),
         Param("film_length", "m", "axial length L of the bore film (Petroff drag when open)",
-              default=None, low=0.0, low_open=True),
+              default=None, low=0.0, low_open=True, typical=(1e-3, 0.2)),
         Param("film_radius", "m", "radius R of the bore film (the bore, not the pitch radius)",
-              default=None, low=0.0, low_open=True),
+              default=None, low=0.0, low_open=True, typical=(1e-3, 0.3)),
         Param("film_gap", "m", "radial clearance j of the bore film", default=None, low=0.0,
-              low_open=True),
+              low_open=True, typical=(1e-6, 2e-3)),
         Param("films", "1", "number of such films in parallel (the seed's eq. 11 is 2)",
-              default=1.0, low=0.0, low_open=True),
+              default=1.0, low=0.0, low_open=True, typical=(1.0, 10.0)),
     )
     outputs = (
         Output("torque", "N*m", "torque T of the hub on the gear (transmitted when spline-"

@@ -97,24 +97,28 @@ class Vehicle(Block):
     )
     ports = (Flange("body", "vehicle mass body", kind=TRANS),)
     params = (
-        Param("C_D", "1", "aerodynamic drag coefficient", default=0.3, low=0.0),
-        Param("A", "m^2", "frontal area", default=2.2, low=0.0),
-        Param("rho_a", "kg/m^3", "air density", default=1.2, low=0.0),
+        Param("C_D", "1", "aerodynamic drag coefficient", default=0.3, low=0.0,
+              typical=(0.1, 1.5)),
+        Param("A", "m^2", "frontal area", default=2.2, low=0.0, typical=(0.5, 15.0)),
+        Param("rho_a", "kg/m^3", "air density", default=1.2, low=0.0, typical=(0.5, 1.5)),
         Param("L_a", "m", "distance from the centre of gravity to the front axle",
-              low=0.0),
-        Param("L_b", "m", "distance from the centre of gravity to the rear axle", low=0.0),
+              low=0.0, typical=(0.2, 10.0)),
+        Param("L_b", "m", "distance from the centre of gravity to the rear axle", low=0.0,
+              typical=(0.2, 10.0)),
         Param("H", "m", "height of the centre of gravity above the road", default=0.55,
-              low=0.0),
+              low=0.0, typical=(0.1, 3.0)),
         Param("grade", "rad", "road grade angle, > 0 uphill (e.g. '3 deg')", default=0.0,
-              low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True),
-        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0),
+              low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True,
+              typical=(-0.5, 0.5)),
+        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0,
+              typical=(9.7, 9.9)),
         Param("m", "kg", "vehicle mass that weighs on the axles, transfers load and feels "
               "the grade (default: the mass of the translational bodies of its degree of "
               "freedom, without the J / r^2 of wheels merged into it)", default=None, low=0.0,
-              low_open=True),
+              low_open=True, typical=(50.0, 1e5)),
         Param("tau_pitch", "s", "time constant of the load transfer (pitch and suspension "
               "response); breaks the loop acceleration -> loads -> tyre forces",
-              default=0.1, low=0.0, low_open=True),
+              default=0.1, low=0.0, low_open=True, typical=(1e-3, 2.0)),
     )
     states = (State("v_f", "m/s", "speed passed through the pitch lag (set it to the "
                     "initial speed of a moving car)", scale=1.0),)
@@ -192,13 +196,16 @@ class RoadLoad(Block):
     ports = (Flange("body", "translational body (vehicle mass)", kind=TRANS),)
     params = (
         Param("f_r", "1", "rolling-resistance coefficient (passenger car tyres about "
-              "0.010-0.015)", low=0.0),
-        Param("m", "kg", "mass that weighs on the road", low=0.0, low_open=True),
+              "0.010-0.015)", low=0.0, typical=(1e-3, 0.1)),
+        Param("m", "kg", "mass that weighs on the road", low=0.0, low_open=True,
+              typical=(50.0, 1e5)),
         Param("grade", "rad", "road grade angle, > 0 uphill (e.g. '3 deg')", default=0.0,
-              low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True),
-        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0),
+              low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True,
+              typical=(-0.5, 0.5)),
+        Param("g", "m/s^2", "gravitational acceleration", default=9.81, low=0.0,
+              typical=(9.7, 9.9)),
         Param("v_s", "m/s", "speed scale of the tanh sign regularisation", default=0.01,
-              low=0.0, low_open=True),
+              low=0.0, low_open=True, typical=(1e-4, 1.0)),
     )
     outputs = (
         Output("force", "N", "force F on the body"),

@@ -93,6 +93,10 @@ class Param:
     two-column list; the block's :meth:`Block.resolve` interprets it), ``"int"`` (an
     integer, structural: it may change the number of states), or ``"text"`` (a string).
     ``default=None`` makes a parameter optional; ``REQUIRED`` makes it mandatory.
+
+    ``typical=(lo, hi)`` (SI) is the range where real drivelines live, generous, inside
+    the hard bounds: a value given outside it (0 excepted) is a warning, an error under
+    ``--strict`` (:mod:`rattle.core.plausible`); for a list, each entry. None: not checked.
     """
 
     name: str
@@ -105,6 +109,7 @@ class Param:
     high_open: bool = False
     kind: str = "scalar"
     choices: tuple = ()
+    typical: tuple = None
 
     def bounds_text(self):
         if self.kind == "choice":
@@ -114,6 +119,14 @@ class Param:
         if self.low == -math.inf and self.high == math.inf:
             return "any"
         return f"{lo}{_fmt(self.low)}, {_fmt(self.high)}{hi}"
+
+    def typical_text(self):
+        """``"; typical 0.001..0.5"`` for the documentation, or '' without a range."""
+        if self.typical is None:
+            return ""
+        from .plausible import num
+
+        return f"; typical {num(self.typical[0])}..{num(self.typical[1])}"
 
     def check_bounds(self, value):
         """Return an error text if ``value`` is outside the bounds, else None."""
@@ -276,7 +289,8 @@ class Block:
                 else:
                     d = f"default {p.default}"
                 lines.append(
-                    f"    {p.name:<14} [{unit_label(p.unit)}] {d}; {p.bounds_text()}. {p.doc}"
+                    f"    {p.name:<14} [{unit_label(p.unit)}] {d}; {p.bounds_text()}"
+                    f"{p.typical_text()}. {p.doc}"
                 )
             lines.append("")
         if cls.states:

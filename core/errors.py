@@ -23,15 +23,29 @@ class ModelError(RattleError):
         self.field = field
         super().__init__(self.format())
 
+    def where(self):
+        """``"FILE:LINE: "``, ``"FILE: "`` or ''."""
+        if self.file is None:
+            return ""
+        return f"{self.file}:{self.line}: " if self.line is not None else f"{self.file}: "
+
     def format(self):
-        where = ""
-        if self.file is not None:
-            where = str(self.file)
-            if self.line is not None:
-                where += f":{self.line}"
-            where += ": "
         field = f"{self.field}: " if self.field else ""
-        return f"{where}{field}{self.message}"
+        return f"{self.where()}{field}{self.message}"
+
+
+class ImplausibleValue(ModelError):
+    """A value inside the hard bounds but outside the range where real drivelines live
+    (:mod:`rattle.core.plausible`): a warning, an error (exit 2) under ``--strict``. Its
+    message names the parameter (``mesh.backlash = 0.1 m ...``), so ``format`` leaves the
+    field out."""
+
+    def format(self):
+        return f"{self.where()}{self.message} (--strict)"
+
+    def warning(self):
+        """The warning line: ``FILE:LINE: warning: MESSAGE``."""
+        return f"{self.where()}warning: {self.message}"
 
 
 class ModelErrors(ModelError):

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import yaml
 
-from . import registry
+from . import plausible, registry
 from .block import Body, REQUIRED, ParamError
-from .errors import ModelError, ModelErrors
+from .errors import ImplausibleValue, ModelError, ModelErrors
 from .units import UnitMismatch, to_si
 from .yamlio import LineDict, load_text, read_text
 
@@ -127,6 +127,8 @@ class Model:
     overrides: list = field(default_factory=list)
     lines: dict = field(default_factory=dict)  # "scenario", "record", "record[i]" -> line
     plugins: list = field(default_factory=list)  # (as named, source file, sha1 of the file)
+    #: ImplausibleValue of each given value outside its parameter's typical range
+    warnings: list = field(default_factory=list)
 
     def bodies(self):
         return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
@@ -138,14 +140,26 @@ class _Errors:
     def __init__(self, file):
         self.file = file
         self.items = []
+        self.warnings = []  # ImplausibleValue
         self.overridden = {}  # field -> the --set text that gave its value
+        self.parameter_lines = {}  # model parameter -> its line in 'parameters:'
 
-    def add(self, message, line=None, field=None, file=None):
+    def _where(self, message, line, field, file):
+        """(message, file, line) of a report on ``field``: the --set that gave its value,
+        if one did."""
         key = (field or "").split("[")[0]
         if key in self.overridden:
-            file, line = "--set", None
-            message = f"{message} (from --set {self.overridden[key]})"
-        self.items.append(ModelError(message, file or self.file, line, field))
+            return f"{message} (from --set {self.overridden[key]})", "--set", None
+        return message, file or self.file, line
+
+    def add(self, message, line=None, field=None, file=None):
+        message, file, line = self._where(message, line, field, file)
+        self.items.append(ModelError(message, file, line, field))
+
+    def warn(self, message, line=None, field=None):
+        """A plausibility warning (an error under --strict), placed as ``add`` places one."""
+        message, file, line = self._where(message, line, field, None)
+        self.warnings.append(ImplausibleValue(message, file, line, field))
 
     def raise_if_any(self):
         if len(self.items) == 1:
@@ -200,6 +214,7 @@ def _apply_overrides(data, overrides, errs):
                          f"use BLOCK.PARAM for a block parameter", file="--set", field=path)
                 continue
             params[parts[0]] = value
+            errs.overridden[f"parameters.{parts[0]}"] = text
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
@@ -283,6 +298,29 @@ def _convert(prm, raw, errs, line, field):
     return None
 
 
+def _check_typical(block, prm, value, given, written, errs, line):
+    """Warn (errs.warn) if a given value of ``block.prm`` (SI ``value``, a list's entries
+    each) lies outside ``prm.typical``. ``given``: the text in the block (``"$b"`` for a
+    model parameter, whose line and --set the warning then names), ``written``: the value
+    it stands for, as written."""
+    if prm.typical is None or value is None:
+        return
+    label, field = f"{block}.{prm.name}", f"blocks.{block}.{prm.name}"
+    if isinstance(given, str) and given.startswith("$"):
+        label = f"{label} = {given}"
+        line, field = errs.parameter_lines.get(given[1:], line), f"parameters.{given[1:]}"
+    if prm.kind == "list":
+        texts = written if isinstance(written, (list, tuple)) else [written]
+        items = [(f"{label}[{i}]", v, t) for i, (v, t) in enumerate(zip(value, texts))]
+    else:
+        items = [(label, value, written)]
+    for lab, v, text in items:
+        message = plausible.outside(lab, prm, v, text)
+        if message:
+            errs.warn(message, line, field)
+            return  # one warning per parameter
+
+
 def _parse_block(name, raw, parameters, errs, line=None):
     field0 = f"blocks.{name}"
     line = raw.line if isinstance(raw, LineDict) else line
@@ -324,6 +362,7 @@ def _parse_block(name, raw, parameters, errs, line=None):
                     pline, f)
                 continue
             values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f)
+            _check_typical(name, prm, values[prm.name], raw[prm.name], v, errs, pline)
         elif prm.default is REQUIRED:
             errs.add(f"missing required parameter {prm.name!r} [{prm.unit}]: {prm.doc}", line, f)
         else:
@@ -524,13 +563,18 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
 
 
 def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES,
-               t_end=None):
+               t_end=None, strict=False):
     """Read, check and convert a model file. Raises :class:`ModelError` on bad input.
 
     ``max_samples``: the most samples a run may write (None: no limit), checked with
-    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``)."""
+    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``).
+    A given value outside its parameter's typical range is in the model's ``warnings``
+    (:class:`ImplausibleValue`); ``strict=True`` raises them instead."""
     with registry.LOCK:  # its plugins and block types, consistent against other threads
-        return _load_model(path, text, overrides, filename, max_samples, t_end)
+        model = _load_model(path, text, overrides, filename, max_samples, t_end)
+    if strict and model.warnings:
+        raise model.warnings[0] if len(model.warnings) == 1 else ModelErrors(model.warnings)
+    return model
 
 
 def _load_model(path, text, overrides, filename, max_samples, t_end):
@@ -580,6 +624,8 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
                      raw_params.line_of(key) if isinstance(raw_params, LineDict) else None,
                      f"parameters.{key}")
             del parameters[key]
+    errs.parameter_lines = {k: raw_params.line_of(k) for k in raw_params} \
+        if isinstance(raw_params, LineDict) else {}
     raw_blocks = data.get("blocks")
     if not isinstance(raw_blocks, dict) or not raw_blocks:
         errs.add("the model has no 'blocks' section", data.line_of("blocks"), "blocks")
@@ -689,7 +735,7 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
     return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
                  solver=solver, record=record, overrides=applied, lines=lines,
-                 plugins=loaded)
+                 plugins=loaded, warnings=errs.warnings)
 
 
 def _same_unit(a, b):

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from . import abi, loops
+from . import abi, loops, plausible
 from .codegen import compile_system, compiled_here, plugin_kernel_failure, system_module
 from .errors import ModelError, SolverError
 from .graph import build_graph
@@ -46,6 +46,8 @@ class RunResult:
     peaks: dict  # signal name -> (max, min) over solver steps, for every block output
     path: str = None
     final_state: np.ndarray = None
+    #: what no driveline produces, found after the run (core/plausible.py); [] if nothing
+    flags: list = None
 
     def __getitem__(self, name):
         if name in self.signals:
@@ -231,6 +233,9 @@ class Integration:
         if self.W[-1] != 0.0:
             self.istat[L.ST_FAIL_STATE] = int(self.W[-1]) - 1
             raise self.failure(L.STATUS_KERNEL_ERROR)
+        # for the plausibility of the result: the ledger at the start, the fastest speeds
+        self.energy_start = self.W[lay.w_sys:lay.w_sys + 4].copy()
+        self.peak_speed = np.abs(self.y[lay.ndof:2 * lay.ndof])
 
     def advance(self):
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
@@ -286,6 +291,10 @@ class Integration:
         m = int(self.istat[L.ST_NSAMP])
         k = int(self.istat[L.ST_NEV])
         samples = (self.out_t[:m].copy(), self.out_y[:m].copy(), self.out_sig[:m].copy())
+        nd = self.lay.ndof
+        if m and nd:
+            np.fmax(self.peak_speed, np.max(np.abs(samples[1][:, nd:2 * nd]), axis=0),
+                    out=self.peak_speed)
         events = (self.ev[:k].copy(), self.ev_pair[:k].copy())
         self.istat[L.ST_NSAMP] = 0
         self.istat[L.ST_NEV] = 0
@@ -309,6 +318,18 @@ class Integration:
                            f"{lay.state_names[i]} = {self.y[i]:.6g} {lay.state_units[i]}"
                            f"{_acting_on(lay, lay.state_names[i])}",
                            time=t, state=lay.state_names[i])
+
+    def plausibility_flags(self, rtol):
+        """What no driveline produces in this finished run (core/plausible.py): the fastest
+        speed of every DOF over the samples and the final state, and the energy ledger
+        from the first state to the last (the system's energies by one more evaluation
+        of the right-hand side, at the final state)."""
+        lay = self.lay
+        self.loop.start(self.args[0], self.ctx[L.CTX_T], self.y, self.p, self.W, lay.ix,
+                        self.K)
+        end = self.W[lay.w_sys:lay.w_sys + 4]
+        peak = np.maximum(self.peak_speed, np.abs(self.y[lay.ndof:2 * lay.ndof]))
+        return plausible.result_flags(lay, peak, self.energy_start, end, rtol)
 
     def close_contacts(self):
         """A contact still open at the end counts up to the final time."""
@@ -598,6 +619,9 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             if error is not None and failure is None:
                 failure = _write_failure(part, error, run)
         stats = _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0)
+        flags = run.plausibility_flags(sv["rtol"]) if failure is None else None
+        stats["plausibility"] = ("not checked: the run did not finish" if flags is None
+                                 else "; ".join(flags) or "ok")
         peaks = run.peaks()
         if writer:
             complete = failure is None
@@ -633,4 +657,4 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     tt, signals, states = _series(chunks, out, lay, recorded, keep_signals, keep_states)
     return RunResult(model=model, layout=lay, time=tt, signals=signals, units=units,
                      states=states, events=ev, stats=stats, peaks=peaks,
-                     path=str(out) if out else None, final_state=run.y.copy())
+                     path=str(out) if out else None, final_state=run.y.copy(), flags=flags)

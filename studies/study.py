@@ -159,6 +159,8 @@ class Study:
     options: dict = field(default_factory=dict)  # lhs, sobol, halton: n, seed, ranges
     lines: dict = field(default_factory=dict)  # key -> line in the study file
     scenario: dict = field(default_factory=dict)  # the base model's scenario (SI)
+    #: ImplausibleValue of the base model, its set: and the design's values (typical.py)
+    warnings: list = field(default_factory=list)
 
     @property
     def n_points(self):
@@ -800,12 +802,14 @@ def _names_option(raw, key, file, line):
     raise ModelError(f"expected {want}", file, line, key)
 
 
-def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS):
+def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS, strict=False):
     """Read and check a study file; returns a :class:`Study` (ModelError on bad input).
 
     ``max_runs``: the most runs (design points x ensemble size) the study may have; larger
     studies are refused (ModelError naming the vary / design / ensemble field) before their
-    design is built. None: no limit."""
+    design is built. None: no limit. Values outside their parameters' typical ranges, in
+    the base model, its ``set:`` or the design, are the study's ``warnings``
+    (:mod:`rattle.studies.typical`); ``strict=True`` raises them instead."""
     from ..core.model import load_model
     from ..core.yamlio import load_text, read_text
 
@@ -858,8 +862,14 @@ def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS):
                              isinstance(name, bool)):
         raise ModelError("expected a name (text)", file, data.line_of("name"), "name")
     name = str(name or (Path(file).stem if path is not None else "study"))
+    from .typical import study_warnings
+
+    warnings = study_warnings(model, raw_model, params, points, file, set_lines)
+    if strict and warnings:
+        raise warnings[0] if len(warnings) == 1 else ModelErrors(warnings)
     return Study(file=file, text=text, name=name, model_file=str(model_path),
                  model_text=model.text, model_name=model.name, fixed=fixed, params=params,
                  design=kind, points=points, ensemble=ensemble, metrics=metrics,
                  save_series=series, options=options,
-                 lines={k: data.line_of(k) for k in data}, scenario=dict(model.scenario))
+                 lines={k: data.line_of(k) for k in data}, scenario=dict(model.scenario),
+                 warnings=warnings)

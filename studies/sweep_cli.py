@@ -56,5 +56,9 @@ def add_parser(subparsers):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no messages")
     p.add_argument("--no-dask", action="store_true",
                    help="run on a local process pool instead of dask.distributed")
+    p.add_argument("--strict", action="store_true",
+                   help="every plausibility warning is an error (exit 2, nothing runs): a "
+                        "value outside its parameter's typical range in the base model, "
+                        "its set: or any value of the design")
     p.set_defaults(func=_run_sweep)
     return p

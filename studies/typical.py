@@ -1,0 +1,56 @@
+"""Plausibility of a study's values (core/plausible.py), before anything runs.
+
+Two sources of values, each warned about once per parameter: the base model with the
+study's fixed ``set:`` overrides (their warnings placed on the study's lines), and every
+value the design gives a varied parameter (a grid's list, a list design's rows, the points
+of a space-filling design), checked at once against the parameter's typical range.
+"""
+from ..core import plausible
+from ..core.errors import ImplausibleValue
+
+
+def _uses(model, raw_model, path):
+    """(label, Param) of each block parameter that a varied ``path`` sets: ``BLOCK.PARAM``
+    itself, or every block parameter written ``$path`` for a model parameter."""
+    parts = path.split(".")
+    if len(parts) == 2 and parts[0] in model.blocks:
+        spec = model.blocks[parts[0]]
+        prm = next((p for p in spec.cls.params if p.name == parts[1]), None)
+        return [(path, prm)] if prm is not None else []
+    if len(parts) != 1:
+        return []  # scenario, solver and initial values have no typical range
+    out = []
+    for name, blk in (raw_model.get("blocks") or {}).items():
+        spec = model.blocks.get(str(name))
+        if spec is None or not isinstance(blk, dict):
+            continue
+        for prm in spec.cls.params:
+            if blk.get(prm.name) == f"${path}":
+                out.append((f"{name}.{prm.name} = ${path}", prm))
+    return out
+
+
+def _from_set(w, file, set_lines):
+    """A base-model warning caused by a ``set:`` override, placed on its study line."""
+    if w.file != "--set":
+        return w
+    key = (w.field or "").removeprefix("blocks.").removeprefix("parameters.")
+    message = w.message.split(" (from --set ")[0]
+    return ImplausibleValue(message, file, set_lines.get(key), f"set.{key}")
+
+
+def study_warnings(model, raw_model, params, points, file, set_lines):
+    """Every plausibility warning of a study (ImplausibleValue), in the order of its file:
+    the base model's (with ``set:``), then one per varied parameter whose design values
+    reach outside its typical range."""
+    out = [_from_set(w, file, set_lines) for w in model.warnings]
+    for j, p in enumerate(params):
+        if p.kind != "number":
+            continue
+        values = sorted({pt[j] for pt in points if isinstance(pt[j], (int, float))})
+        for label, prm in _uses(model, raw_model, p.path):
+            message = plausible.outside_values(label, prm, values)
+            if message:
+                out.append(ImplausibleValue(message, file, p.line, f"vary.{p.path}"))
+                break  # one warning per varied parameter
+    return out
