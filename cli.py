@@ -1,7 +1,8 @@
 """The ``rattle`` command line.
 
     rattle run [MODEL] [-o OUT.h5] [--set PATH=VALUE ...] [--t-end T] [--quiet] [--compression C]
-    rattle validate MODEL [--set ...]
+               [--strict]
+    rattle validate MODEL [--set ...] [--strict]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
     rattle modes MODEL [--set ...] [--at SPEED] [--idle locked|free] [-o OUT.h5]
@@ -11,7 +12,7 @@
                     [--plot OUT.png] [--idle locked|free] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
-                 [--no-dask] [--max-runs N]
+                 [--no-dask] [--max-runs N] [--strict]
 
 Exit codes: 0 success, 2 bad input, 1 run-time failure (a sweep: some runs failed or were
 lost), 130 interrupted (Ctrl-C), 143 a sweep stopped by SIGTERM.

@@ -77,27 +77,22 @@ def _quantity(value, unit):
     return f"{num(value)} {u}" if u else num(value)
 
 
-def _written_text(written):
-    """The written value as text, or None for a plain number (YAML reads ``1e5`` as
-    text: a number all the same)."""
-    if not isinstance(written, str):
-        return None
-    try:
-        float(written)
-    except ValueError:
-        return written.strip()
-    return None
-
-
-def written_number(written, value):
-    """The number the user wrote (``25`` of ``"25 m"`` or of ``25``), else the SI value."""
-    if isinstance(written, (int, float)) and not isinstance(written, bool):
-        return float(written)
-    if isinstance(written, str):
-        m = _NUMBER.match(written.strip())
-        if m:
-            return float(m.group(1))
-    return value
+def written(given, value, unit):
+    """(number, its text, the value as shown) of a value as the user wrote it: ``25`` of
+    ``25`` or of ``"25 m"``; a text in another unit is shown with its SI value,
+    ``"25000 mm (25 m)"``. Without a written form (None), the SI value."""
+    if isinstance(given, str):
+        text = given.strip()
+        m = _NUMBER.match(text)
+        if m:  # YAML reads 1e5 as text: a number all the same
+            number, digits = float(m.group(1)), m.group(1).lstrip("+")
+            shown = text if text[m.end():].strip() else _quantity(number, unit)
+            if number != value:
+                shown += f" ({_quantity(value, unit)})"
+            return number, digits, shown
+    if isinstance(given, (int, float)) and not isinstance(given, bool):
+        return float(given), num(float(given)), _quantity(value, unit)
+    return value, num(value), _quantity(value, unit)
 
 
 def inside(typical, value):
@@ -106,15 +101,16 @@ def inside(typical, value):
     return value == 0 or lo <= value <= hi
 
 
-def suggestion(prm, numbers):
+def suggestion(prm, numbers, text=None):
     """``"25 mm"``: the first alternative unit of ``prm.unit`` that brings every written
-    number of ``numbers`` into ``prm.typical`` (a range: ``"0.06..0.12 mm"``), or None."""
+    number of ``numbers`` into ``prm.typical`` (several: ``"0.06..0.12 mm"``), or None.
+    ``text``: the one number as the user wrote it."""
     for name, factor, *offset in ALTERNATIVES.get(prm.unit, ()):
         shift = offset[0] if offset else 0.0
         if all(inside(prm.typical, n * factor + shift) for n in numbers):
             lo, hi = min(numbers), max(numbers)
-            shown = num(lo) if lo == hi else f"{num(lo)}..{num(hi)}"
-            return f"{shown} {name}" if name != "%" else f"{shown} %"
+            shown = text or (num(lo) if lo == hi else f"{num(lo)}..{num(hi)}")
+            return f"{shown} {name}"
     return None
 
 
@@ -123,25 +119,23 @@ def range_text(prm):
     return f"{num(lo)}..{_quantity(hi, prm.unit)}"
 
 
-def outside(label, prm, value, written=None):
+def outside(label, prm, value, given=None):
     """A warning text if ``value`` (SI) of parameter ``prm`` (called ``label``) lies outside
-    ``prm.typical``, else None. ``written``: the value as the user wrote it (number or text),
-    whose number the suggested unit rescales."""
+    ``prm.typical``, else None. ``given``: the value as the user wrote it (number or text),
+    whose number the suggested unit rescales (None: no suggestion)."""
     if prm.typical is None or not isinstance(value, (int, float)) or isinstance(value, bool) \
             or inside(prm.typical, value):
         return None
-    shown = _quantity(value, prm.unit)
-    text = _written_text(written)
-    if text is not None and text != shown:
-        shown = f"{text} ({shown})"
-    hint = suggestion(prm, [written_number(written, value)])
+    number, text, shown = written(given, value, prm.unit)
+    hint = suggestion(prm, [number], text) if given is not None else None
     return (f"{label} = {shown} is outside the typical range {range_text(prm)} of "
             f"{_doc(prm)}" + (f"; did you mean {hint}?" if hint else ""))
 
 
-def outside_values(label, prm, values):
+def outside_values(label, prm, values, bare=True):
     """A warning text if any of ``values`` (SI; a study's values of one parameter) lies
-    outside ``prm.typical``, else None; the suggested unit brings those values in."""
+    outside ``prm.typical``, else None. ``bare``: the values were written as bare numbers
+    (SI), so a unit that brings those outside in is suggested."""
     if prm.typical is None:
         return None
     nums = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
@@ -149,11 +143,11 @@ def outside_values(label, prm, values):
     if not bad:
         return None
     if len(nums) == 1:
-        return outside(label, prm, nums[0])
+        return outside(label, prm, nums[0], nums[0] if bare else None)
     lo, hi = min(bad), max(bad)
     shown = _quantity(lo, prm.unit) if lo == hi else f"{num(lo)}..{_quantity(hi, prm.unit)}"
     verb = "is" if len(bad) == 1 else "are"
-    hint = suggestion(prm, bad)
+    hint = suggestion(prm, bad) if bare else None
     return (f"{label}: {len(bad)} of its {len(nums)} values, {shown}, {verb} outside the "
             f"typical range {range_text(prm)} of {_doc(prm)}"
             + (f"; did you mean {hint}?" if hint else ""))

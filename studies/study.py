@@ -864,7 +864,7 @@ def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS, strict=Fa
     name = str(name or (Path(file).stem if path is not None else "study"))
     from .typical import study_warnings
 
-    warnings = study_warnings(model, raw_model, params, points, file, set_lines)
+    warnings = study_warnings(model, raw_model, data, params, points, file, set_lines)
     if strict and warnings:
         raise warnings[0] if len(warnings) == 1 else ModelErrors(warnings)
     return Study(file=file, text=text, name=name, model_file=str(model_path),

@@ -39,17 +39,47 @@ def _from_set(w, file, set_lines):
     return ImplausibleValue(message, file, set_lines.get(key), f"set.{key}")
 
 
-def study_warnings(model, raw_model, params, points, file, set_lines):
-    """Every plausibility warning of a study (ImplausibleValue), in the order of its file:
-    the base model's (with ``set:``), then one per varied parameter whose design values
-    reach outside its typical range."""
+def _with_units(raw):
+    """True if a value written in ``raw`` (a number, a list, a mapping such as
+    ``{linspace: [lo, hi], num: N}``) is a quantity with a unit: then the design's SI
+    values are not the numbers the user wrote, and no unit is suggested for them."""
+    if isinstance(raw, str):
+        try:
+            float(raw)
+        except ValueError:
+            return True
+        return False
+    if isinstance(raw, dict):
+        return any(_with_units(v) for v in raw.values())
+    if isinstance(raw, list):
+        return any(_with_units(v) for v in raw)
+    return False
+
+
+def _written(data, path, j):
+    """What the study file writes for varied parameter number ``j`` (``path``): its entry
+    under ``vary``, or its column of a list design's rows."""
+    vary = data.get("vary")
+    if isinstance(vary, dict):
+        return vary.get(path)
+    design = data.get("design")
+    rows = design.get("rows") if isinstance(design, dict) else None
+    return [r.get(path) if isinstance(r, dict) else r[j] if isinstance(r, list) and
+            j < len(r) else None for r in rows or ()]
+
+
+def study_warnings(model, raw_model, data, params, points, file, set_lines):
+    """Every plausibility warning of a study (ImplausibleValue), in the order of its file
+    (``data``, its YAML tree): the base model's (with ``set:``), then one per varied
+    parameter whose design values reach outside its typical range."""
     out = [_from_set(w, file, set_lines) for w in model.warnings]
     for j, p in enumerate(params):
         if p.kind != "number":
             continue
         values = sorted({pt[j] for pt in points if isinstance(pt[j], (int, float))})
+        bare = not _with_units(_written(data, p.path, j))
         for label, prm in _uses(model, raw_model, p.path):
-            message = plausible.outside_values(label, prm, values)
+            message = plausible.outside_values(label, prm, values, bare)
             if message:
                 out.append(ImplausibleValue(message, file, p.line, f"vary.{p.path}"))
                 break  # one warning per varied parameter
