@@ -28,7 +28,7 @@ from pathlib import Path
 import yaml
 
 from . import plausible, registry
-from .block import Body, REQUIRED, ParamError
+from .block import Body, Param, REQUIRED, ParamError
 from .errors import ImplausibleValue, ModelError, ModelErrors
 from .units import UnitMismatch, to_si
 from .yamlio import LineDict, load_text, read_text
@@ -514,6 +514,23 @@ def _parse_section(raw, fields, errs, section, file_line):
     return out
 
 
+#: initial speeds have typical ranges as block parameters do (core/plausible.py): 20,000 rpm,
+#: an electric drive's rotor; 100 m/s (360 km/h)
+INITIAL_SPEED = {
+    "rotational": Param("omega", "rad/s", "an initial speed of a rotational body",
+                        typical=(-2100.0, 2100.0)),
+    "translational": Param("v", "m/s", "an initial speed of a translational body",
+                           typical=(-100.0, 100.0)),
+}
+
+
+def _check_initial_speed(kind, value, given, errs, line, field):
+    """Warn (errs.warn) if an initial speed lies outside its typical range."""
+    message = plausible.outside(field, INITIAL_SPEED[kind], value, given)
+    if message:
+        errs.warn(message, line, field)
+
+
 def _parse_initial(raw, bodies, blocks, errs, file_line=None):
     out = {}
     if raw is None:
@@ -531,11 +548,16 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
                 errs.add(f"unknown body {entry['body']!r}{_suggest(entry['body'], list(bodies))}",
                          line, "initial.steady.body")
                 continue
+            kind = bodies[entry["body"]].cls.kind
             try:
-                unit = "m/s" if bodies[entry["body"]].cls.kind != "rotational" else "rad/s"
+                unit = "m/s" if kind != "rotational" else "rad/s"
                 out["steady"] = (entry["body"], to_si(entry["omega"], unit))
             except ValueError as exc:
                 errs.add(str(exc), line, "initial.steady.omega")
+                continue
+            _check_initial_speed(kind, out["steady"][1], entry["omega"], errs,
+                                 entry.line_of("omega") if isinstance(entry, LineDict) else line,
+                                 "initial.steady.omega")
             continue
         if key in blocks and key not in bodies:
             continue  # internal states of a block may also be given here
@@ -558,6 +580,10 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
                 vals["theta" if k2 in ("theta", "x") else "omega"] = to_si(v, names[k2])
             except ValueError as exc:
                 errs.add(str(exc), l2, f"initial.{key}.{k2}")
+                continue
+            if k2 in ("omega", "v"):
+                _check_initial_speed(bodies[key].cls.kind, vals["omega"], v, errs, l2,
+                                     f"initial.{key}.{k2}")
         out[key] = vals
     return out
 

@@ -7,18 +7,25 @@ of a space-filling design), checked at once against the parameter's typical rang
 """
 from ..core import plausible
 from ..core.errors import ImplausibleValue
+from ..core.model import INITIAL_SPEED
 
 
 def _uses(model, raw_model, path):
-    """(label, Param) of each block parameter that a varied ``path`` sets: ``BLOCK.PARAM``
-    itself, or every block parameter written ``$path`` for a model parameter."""
+    """(label, Param) of each parameter with a typical range that a varied ``path`` sets:
+    ``BLOCK.PARAM`` itself, an initial speed, or every block parameter written ``$path``
+    for a model parameter."""
     parts = path.split(".")
     if len(parts) == 2 and parts[0] in model.blocks:
         spec = model.blocks[parts[0]]
         prm = next((p for p in spec.cls.params if p.name == parts[1]), None)
         return [(path, prm)] if prm is not None else []
+    if len(parts) == 3 and parts[0] == "initial" and parts[2] in ("omega", "v"):
+        body = model.initial["steady"][0] if parts[1] == "steady" else parts[1]
+        spec = model.blocks.get(body)
+        kind = getattr(spec.cls, "kind", None) if spec is not None else None
+        return [(path, INITIAL_SPEED[kind])] if kind in INITIAL_SPEED else []
     if len(parts) != 1:
-        return []  # scenario, solver and initial values have no typical range
+        return []  # scenario and solver settings have no typical range
     out = []
     for name, blk in (raw_model.get("blocks") or {}).items():
         spec = model.blocks.get(str(name))

@@ -304,3 +304,20 @@ def test_the_ledger_tolerance_follows_rtol():
     assert plausible.ledger_flag(start, end(0.2), 1e-6) is None  # 1e4 rtol = 1e-2
     assert plausible.ledger_flag(start, end(2.0), 1e-6) is not None
     assert plausible.ledger_flag((0.0,) * 4, (0.0,) * 4, 1e-7) is None  # nothing moved
+
+
+def test_initial_speeds_have_a_typical_range_too(tmp_path):
+    path = write(tmp_path, PAIR.replace("omega: 1000 rpm", "omega: 3000"))
+    (w,) = load_model(path).warnings
+    assert (w.line, w.field) == (18, "initial.steady.omega")
+    assert w.message == ("initial.steady.omega = 3000 rad/s is outside the typical range "
+                         "-2100..2100 rad/s of an initial speed of a rotational body; did you "
+                         "mean 3000 rpm?")
+    (w,) = load_model(write(tmp_path, PAIR), overrides=["initial.idler.omega=2500"]).warnings
+    assert w.file == "--set" and w.message.startswith("initial.idler.omega = 2500 rad/s")
+    write(tmp_path, PAIR, "pair.yaml")
+    study = write(tmp_path, "model: pair.yaml\nvary:\n  initial.steady.omega: [1000, 3000]\n",
+                  "st.yaml")
+    (w,) = load_study(study).warnings
+    assert w.message.startswith("initial.steady.omega: 1 of its 2 values, 3000 rad/s, is "
+                                "outside") and w.message.endswith("did you mean 3000 rpm?")
