@@ -163,17 +163,19 @@ def _doc(prm):
 
 def speed_flags(lay, peak):
     """Flags for the bodies whose speed exceeded :data:`MAX_SPEED`; ``peak`` is the largest
-    |speed| of each free degree of freedom over the run's samples (rad/s or m/s)."""
+    |speed| of each free degree of freedom over the run's samples (rad/s or m/s). Of the
+    bodies of one degree of freedom, the fastest of each kind is named."""
     flags = []
     for d in lay.dofs:
         if d.index < 0:
             continue
+        fastest = {}  # kind -> (body, speed)
         for b in d.bodies:
-            kind = lay.body_kind[b]
-            w = abs(d.ratios[b]) * float(peak[d.index])
-            if not w <= MAX_SPEED[kind]:  # NaN too
-                flags.append(_speed_text(b, kind, w))
-                break  # its fastest body said enough about this degree of freedom
+            kind, w = lay.body_kind[b], abs(d.ratios[b]) * float(peak[d.index])
+            if kind not in fastest or not w <= fastest[kind][1]:  # NaN wins too
+                fastest[kind] = (b, w)
+        flags += [_speed_text(b, kind, w) for kind, (b, w) in fastest.items()
+                  if not w <= MAX_SPEED[kind]]
     return flags
 
 
@@ -201,7 +203,7 @@ def ledger_flag(start, end, rtol):
     return (f"the energy ledger does not close: kinetic + stored - work in + dissipated "
             f"changed by {change:.4g} J, {abs(change) / scale:.3g} of the energy scale "
             f"{scale:.4g} J (tolerance {tol:g}): a block's energy entries are wrong (a plugin "
-            f"kernel's e[0..2]), or the error control is too loose for this model")
+            f"kernel's e[0..2]), or the integration is too coarse for this model")
 
 
 def result_flags(lay, peak_speed, energy_start, energy_end, rtol):

@@ -321,3 +321,17 @@ def test_initial_speeds_have_a_typical_range_too(tmp_path):
     (w,) = load_study(study).warnings
     assert w.message.startswith("initial.steady.omega: 1 of its 2 values, 3000 rad/s, is "
                                 "outside") and w.message.endswith("did you mean 3000 rpm?")
+
+
+def test_the_fastest_body_of_each_kind_of_a_degree_of_freedom_is_named():
+    from types import SimpleNamespace
+
+    dof = SimpleNamespace(index=0, bodies=["slow", "fast", "car"],
+                          ratios={"slow": 1.0, "fast": -40.0, "car": 0.3})
+    lay = SimpleNamespace(dofs=[dof], body_kind={"slow": "rotational", "fast": "rotational",
+                                                 "car": "translational"})
+    (flag,) = plausible.speed_flags(lay, [200.0])  # fast: 8000 rad/s; car: 60 m/s
+    assert flag.startswith("body 'fast' reached 76,394 rpm, beyond any driveline (50,000 rpm)")
+    flags = plausible.speed_flags(lay, [600.0])  # car: 180 m/s
+    assert len(flags) == 2 and flags[1].startswith("body 'car' reached 180.0 m/s (648 km/h)")
+    assert plausible.speed_flags(lay, [100.0]) == []
