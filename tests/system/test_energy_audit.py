@@ -76,3 +76,4 @@ def test_whole_driveline_energy_audit():
     assert s["system.dissipated"][-1] > 0.0
     assert np.all(np.diff(s["system.dissipated"]) >= -1e-12 * scale)
     assert len(res.events["rattle"]["time"]) > 0  # the idle gear rattled meanwhile
+    assert res.flags == []  # the run's own ledger check (core/plausible.py) agrees

@@ -54,6 +54,11 @@ def test_launch_accelerates_engine_and_car(launch):
     assert v[-1] > v[0] + 3.0
 
 
+def test_the_launch_is_plausible(launch):
+    """No body past any driveline's speed, the energy ledger closed (core/plausible.py)."""
+    assert launch.flags == [] and launch.stats["plausibility"] == "ok"
+
+
 def test_finding_1_all_unloaded_pairs_rattle(launch):
     w = windowed_metrics(launch, window=0.2)
     for pair in ("mesh2", "mesh3", "mesh4", "mesh5"):
