@@ -29,9 +29,9 @@ from pathlib import Path
 
 import yaml
 
-from . import registry
-from .block import Body, REQUIRED, ParamError
-from .errors import ModelError, ModelErrors
+from . import plausible, registry
+from .block import Body, Param, REQUIRED, ParamError
+from .errors import ImplausibleValue, ModelError, ModelErrors
 from .units import UnitMismatch, to_si
 from .yamlio import LineDict, load_text, read_text
 
@@ -129,6 +129,8 @@ class Model:
     overrides: list = field(default_factory=list)
     lines: dict = field(default_factory=dict)  # "scenario", "record", "record[i]" -> line
     plugins: list = field(default_factory=list)  # (as named, source file, sha1 of the file)
+    #: ImplausibleValue of each given value outside its parameter's typical range
+    warnings: list = field(default_factory=list)
 
     def bodies(self):
         return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
@@ -140,17 +142,29 @@ class _Errors:
     def __init__(self, file):
         self.file = file
         self.items = []
+        self.warnings = []  # ImplausibleValue
         self.overridden = {}  # field -> the --set text that gave its value
+        self.parameter_lines = {}  # model parameter -> its line in 'parameters:'
 
-    def add(self, message, line=None, field=None, file=None):
+    def _where(self, message, line, field, file):
+        """(message, file, line) of a report on ``field``: the --set that gave its value,
+        if one did."""
         key = (field or "").split("[")[0]
         # a key inside an overridden value (blocks.drive.table.file) came from --set too
         if key.startswith("blocks."):
             key = next((k for k in self.overridden if key.startswith(k + ".")), key)
         if key in self.overridden:
-            file, line = "--set", None
-            message = f"{message} (from --set {self.overridden[key]})"
-        self.items.append(ModelError(message, file or self.file, line, field))
+            return f"{message} (from --set {self.overridden[key]})", "--set", None
+        return message, file or self.file, line
+
+    def add(self, message, line=None, field=None, file=None):
+        message, file, line = self._where(message, line, field, file)
+        self.items.append(ModelError(message, file, line, field))
+
+    def warn(self, message, line=None, field=None):
+        """A plausibility warning (an error under --strict), placed as ``add`` places one."""
+        message, file, line = self._where(message, line, field, None)
+        self.warnings.append(ImplausibleValue(message, file, line, field))
 
     def raise_if_any(self):
         if len(self.items) == 1:
@@ -205,6 +219,7 @@ def _apply_overrides(data, overrides, errs):
                          f"use BLOCK.PARAM for a block parameter", file="--set", field=path)
                 continue
             params[parts[0]] = value
+            errs.overridden[f"parameters.{parts[0]}"] = text
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
@@ -311,6 +326,29 @@ def _line_in(raw, key, line):
     return raw.line_of(key) if isinstance(raw, LineDict) and key in raw else line
 
 
+def _check_typical(block, prm, value, given, written, errs, line):
+    """Warn (errs.warn) if a given value of ``block.prm`` (SI ``value``, a list's entries
+    each) lies outside ``prm.typical``. ``given``: the text in the block (``"$b"`` for a
+    model parameter, whose line and --set the warning then names), ``written``: the value
+    it stands for, as written."""
+    if prm.typical is None or value is None:
+        return
+    label, field = f"{block}.{prm.name}", f"blocks.{block}.{prm.name}"
+    if isinstance(given, str) and given.startswith("$"):
+        label = f"{label} = {given}"
+        line, field = errs.parameter_lines.get(given[1:], line), f"parameters.{given[1:]}"
+    if prm.kind == "list":
+        texts = written if isinstance(written, (list, tuple)) else [written]
+        items = [(f"{label}[{i}]", v, t) for i, (v, t) in enumerate(zip(value, texts))]
+    else:
+        items = [(label, value, written)]
+    for lab, v, text in items:
+        message = plausible.outside(lab, prm, v, text)
+        if message:
+            errs.warn(message, line, field)
+            return  # one warning per parameter
+
+
 def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
     field0 = f"blocks.{name}"
     line = raw.line if isinstance(raw, LineDict) else line
@@ -353,6 +391,7 @@ def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
                 continue
             values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f,
                                                                base_dir, cls)
+            _check_typical(name, prm, values[prm.name], raw[prm.name], v, errs, pline)
         elif prm.default is REQUIRED:
             errs.add(f"missing required parameter {prm.name!r} [{prm.unit}]: {prm.doc}", line, f)
         else:
@@ -505,6 +544,23 @@ def _parse_section(raw, fields, errs, section, file_line):
     return out
 
 
+#: initial speeds have typical ranges as block parameters do (core/plausible.py): 20,000 rpm,
+#: an electric drive's rotor; 100 m/s (360 km/h)
+INITIAL_SPEED = {
+    "rotational": Param("omega", "rad/s", "an initial speed of a rotational body",
+                        typical=(-2100.0, 2100.0)),
+    "translational": Param("v", "m/s", "an initial speed of a translational body",
+                           typical=(-100.0, 100.0)),
+}
+
+
+def _check_initial_speed(kind, value, given, errs, line, field):
+    """Warn (errs.warn) if an initial speed lies outside its typical range."""
+    message = plausible.outside(field, INITIAL_SPEED[kind], value, given)
+    if message:
+        errs.warn(message, line, field)
+
+
 def _parse_initial(raw, bodies, blocks, errs, file_line=None):
     out = {}
     if raw is None:
@@ -522,11 +578,16 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
                 errs.add(f"unknown body {entry['body']!r}{_suggest(entry['body'], list(bodies))}",
                          line, "initial.steady.body")
                 continue
+            kind = bodies[entry["body"]].cls.kind
             try:
-                unit = "m/s" if bodies[entry["body"]].cls.kind != "rotational" else "rad/s"
+                unit = "m/s" if kind != "rotational" else "rad/s"
                 out["steady"] = (entry["body"], to_si(entry["omega"], unit))
             except ValueError as exc:
                 errs.add(str(exc), line, "initial.steady.omega")
+                continue
+            _check_initial_speed(kind, out["steady"][1], entry["omega"], errs,
+                                 entry.line_of("omega") if isinstance(entry, LineDict) else line,
+                                 "initial.steady.omega")
             continue
         if key in blocks and key not in bodies:
             continue  # internal states of a block may also be given here
@@ -549,18 +610,27 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
                 vals["theta" if k2 in ("theta", "x") else "omega"] = to_si(v, names[k2])
             except ValueError as exc:
                 errs.add(str(exc), l2, f"initial.{key}.{k2}")
+                continue
+            if k2 in ("omega", "v"):
+                _check_initial_speed(bodies[key].cls.kind, vals["omega"], v, errs, l2,
+                                     f"initial.{key}.{k2}")
         out[key] = vals
     return out
 
 
 def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES,
-               t_end=None):
+               t_end=None, strict=False):
     """Read, check and convert a model file. Raises :class:`ModelError` on bad input.
 
     ``max_samples``: the most samples a run may write (None: no limit), checked with
-    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``)."""
+    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``).
+    A given value outside its parameter's typical range is in the model's ``warnings``
+    (:class:`ImplausibleValue`); ``strict=True`` raises them instead."""
     with registry.LOCK:  # its plugins and block types, consistent against other threads
-        return _load_model(path, text, overrides, filename, max_samples, t_end)
+        model = _load_model(path, text, overrides, filename, max_samples, t_end)
+    if strict and model.warnings:
+        raise model.warnings[0] if len(model.warnings) == 1 else ModelErrors(model.warnings)
+    return model
 
 
 def _load_model(path, text, overrides, filename, max_samples, t_end):
@@ -610,6 +680,8 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
                      raw_params.line_of(key) if isinstance(raw_params, LineDict) else None,
                      f"parameters.{key}")
             del parameters[key]
+    errs.parameter_lines = {k: raw_params.line_of(k) for k in raw_params} \
+        if isinstance(raw_params, LineDict) else {}
     raw_blocks = data.get("blocks")
     if not isinstance(raw_blocks, dict) or not raw_blocks:
         errs.add("the model has no 'blocks' section", data.line_of("blocks"), "blocks")
@@ -719,7 +791,7 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
     return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
                  solver=solver, record=record, overrides=applied, lines=lines,
-                 plugins=loaded)
+                 plugins=loaded, warnings=errs.warnings)
 
 
 def _same_unit(a, b):
