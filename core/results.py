@@ -227,6 +227,39 @@ def _split(name):
     return head, tail or "value"
 
 
+def _like(group, name, like, units, long_name):
+    """A dataset ``group/name`` created as ``like`` is (type, shape, chunks, filters, fill
+    value) with the text attributes ``units`` and ``long_name``, through HDF5's own calls:
+    a third of h5py's create_dataset and attrs (which check and convert every argument
+    again), which tells on a model of thousands of series."""
+    import h5py
+    from h5py import h5a, h5d
+
+    did = h5d.create(group.id, name.encode(), like.id.get_type(), like.id.get_space(),
+                     dcpl=like.id.get_create_plist())
+    for key, text in ((b"units", units), (b"long_name", long_name)):
+        attr = h5a.create(did, key, _VSTR[0], _VSTR[1])
+        attr.write(np.array(text, dtype=h5py.string_dtype()))
+    return h5py.Dataset(did)
+
+
+class _VlenString:
+    """HDF5's variable-length UTF-8 string type and a scalar space: what h5py gives a
+    ``str`` attribute (made once, on first use)."""
+
+    def __getitem__(self, k):
+        if not hasattr(self, "made"):
+            import h5py
+            from h5py import h5s, h5t
+
+            self.made = (h5t.py_create(h5py.string_dtype(), logical=True),
+                         h5s.create(h5s.SCALAR))
+        return self.made[k]
+
+
+_VSTR = _VlenString()
+
+
 def _event_column(cls, name):
     """(dtype, units, long_name) of a contact-record column of a clearance block type."""
     xdot = udunits(f"{cls.clearance_unit}/s")
@@ -380,13 +413,9 @@ class ResultWriter:
         self._samples = _Samples(self.block, [self.time, *self.sig, *self.states],
                                  direct=fits(self.time, self.block))
 
-    @staticmethod
-    def _sample(parent, name, unit, long_name, opts):
+    def _sample(self, parent, name, unit, long_name, opts):
         g, n = _split(name)
-        ds = parent.require_group(g).create_dataset(n, **opts)
-        ds.attrs["units"] = udunits(unit)
-        ds.attrs["long_name"] = long_name
-        return ds
+        return _like(parent.require_group(g), n, self.time, udunits(unit), long_name)
 
     def _create_events(self, layout, opts):
         """``/events/PAIR``: one row per contact on the pair's dimension ``contact_record``,

@@ -124,7 +124,7 @@ def test_a_part_of_a_killed_run_opens_as_a_datatree(tmp_path):
                 with h5py.File(part, "r", locking=False) as f:
                     if f.attrs.get("samples_written", 0) > 0:
                         break
-            except OSError:
+            except (OSError, KeyError):  # read while HDF5 writes it: not consistent yet
                 pass
         time.sleep(0.2)
     proc.send_signal(signal.SIGKILL)
