@@ -12,7 +12,10 @@ it must not:
 
 - a plugin that ends the process while imported (``sys.exit``) is a plugin error;
 - a plugin cannot replace an installed block type (built-in, or an entry point) unless its
-  class says so (``replaces = "inertia"``, the name it takes over);
+  class says so (``replaces = "inertia"``, the name it takes over), and a ``replaces`` must
+  do what it says: name the class's own type, an installed one, and replace a body by a
+  body of its kind, any other block by a block that is not a body;
+- two plugins of one model cannot define the same block type (the error names both files);
 - a module name must be an installed module outside Python's standard library
   (``plugins: [os]`` is refused before anything is imported).
 """
@@ -53,7 +56,12 @@ def registry():
         _registry = {}
         for ep in _entry_points():
             if ep.name in _registry:
-                continue  # the same distribution seen twice (editable installs)
+                # the same distribution seen twice (editable installs) is no conflict
+                if _origin[ep.name] != f"entry point {ep.value}":
+                    print(f"rattle: block type {ep.name!r} is defined twice, by the entry "
+                          f"points {_origin[ep.name][12:]} and {ep.value}: the second is "
+                          f"ignored", file=sys.stderr)
+                continue
             try:
                 _register(ep.load(), ep.name, f"entry point {ep.value}")
                 _installed[ep.name] = (_registry[ep.name], _origin[ep.name])
@@ -63,6 +71,10 @@ def registry():
 
 
 def _register(cls, name=None, origin=""):
+    """Add a block class under ``name``. Entry points take the place they find; a plugin
+    or :func:`register` is refused (TypeError) a type that a plugin of the same model
+    defined already, an installed or registered type unless its class says ``replaces``,
+    and a ``replaces`` that would not take over that type (see :func:`_check_replaces`)."""
     if not (isinstance(cls, type) and issubclass(cls, Block)):
         raise TypeError(f"{cls!r} is not a rattle Block")
     name = name or cls.name
@@ -71,18 +83,54 @@ def _register(cls, name=None, origin=""):
     if cls.kernel is None and not issubclass(cls, (Body, Constraint)):
         raise TypeError(f"block {name!r} has no kernel")
     old = _registry.get(name)
-    # an installed block type (built-in or an entry point) is replaced only on request; a
-    # plugin file's type may be redefined by the plugin of the model loaded next
-    if (old is not None and old is not cls and _key(old) != _key(cls)
-            and _origin.get(name, "").startswith("entry point")
-            and cls.__dict__.get("replaces") != name):
-        what = ("a built-in block type" if old.__module__.startswith("rattle.blocks.")
-                else f"installed ({_origin.get(name)})")
-        raise TypeError(f"{name!r} is {what}; a plugin replaces it only if its class says "
-                        f"replaces = {name!r}")
+    same = old is cls or (old is not None and _key(old) == _key(cls))
+    if not origin.startswith("entry point"):
+        if old is not None and not same and _origin.get(name, "").startswith("plugin "):
+            # two plugins of one model (or one plugin twice): neither may win in silence
+            raise TypeError(f"block type {name!r} is defined twice: by {_where(old)} and by "
+                            f"{_where(cls)}")
+        _check_replaces(cls, name)
+        if old is not None and not same and cls.__dict__.get("replaces") != name:
+            what = ("a built-in block type" if old.__module__.startswith("rattle.blocks.")
+                    else f"installed ({_origin.get(name)})")
+            raise TypeError(f"{name!r} is {what}; a plugin replaces it only if its class "
+                            f"says replaces = {name!r}")
     _registry[name] = cls
     _origin[name] = origin
     return cls
+
+
+def _check_replaces(cls, name):
+    """A class's ``replaces`` must do what it says: name the type the class registers as
+    (its own ``name``), a type installed (built-in, an entry point) or registered, and
+    replace a body by a body of the same kind and a block that is not a body by one that is
+    not. Raise TypeError naming the class and its file otherwise."""
+    target = cls.__dict__.get("replaces")
+    if target is None:
+        return
+    who = f"{_where(cls)} says replaces = {target!r}"
+    if target != name:
+        raise TypeError(f"{who}, but registers as {name!r}: a class replaces the block type of "
+                        f"its own name (set name = {target!r}, or drop replaces)")
+    installed = _registered.get(name) or _installed.get(name)
+    if installed is None:
+        raise TypeError(f"{who}, but no block type {target!r} is installed: there is nothing "
+                        f"to replace (drop replaces to add a new type)")
+    old = installed[0]
+    if issubclass(old, Body) != issubclass(cls, Body):
+        kind = "a body" if issubclass(old, Body) else "a block that is not a body"
+        raise TypeError(f"{who}, but {target!r} is {kind} and {cls.__name__} is not: a body "
+                        f"is replaced by a subclass of rattle.core.block.Body, any other block "
+                        f"by a block that is not a body")
+    if issubclass(old, Body) and (old.kind, old.fixed) != (cls.kind, cls.fixed):
+        raise TypeError(f"{who}, but {target!r} is a {'fixed ' * old.fixed}{old.kind} body and "
+                        f"{cls.__name__} a {'fixed ' * cls.fixed}{cls.kind} one")
+
+
+def _where(cls):
+    """'class NAME (FILE)' of a block class, for messages."""
+    path = source_of(cls)[0] or cls.__module__
+    return f"class {cls.__qualname__} ({path})"
 
 
 def _key(cls):

@@ -22,6 +22,7 @@ from .codegen import compile_system, compiled_here, plugin_kernel_failure, syste
 from .errors import ModelError, SolverError
 from .graph import build_graph
 from .jit import entry_point
+from .kernelcheck import check_layout
 from .model import MAX_SAMPLES, check_samples
 from .solvers import loop as L
 from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
@@ -84,10 +85,14 @@ class FileSeries(Mapping):
 
 
 def prepare(model):
-    """Graph, layout and system module of a model (see :func:`compile_model`)."""
+    """Graph, layout and system module of a model (see :func:`compile_model`); a plugin
+    kernel new to this machine is first checked for writes and reads outside its arrays
+    (:mod:`rattle.core.kernelcheck`)."""
     sg = build_graph(model)
     lay = build_layout(sg)
-    return lay, system_module(lay)
+    module = system_module(lay)
+    check_layout(lay)
+    return lay, module
 
 
 def compile_model(module, method):
