@@ -56,11 +56,13 @@ def check_layout(lay, trust_builtin=True, marks=True):
     start = initial_state(lay), initial_work(lay)
     for (func, attr, shape), members in pending.items():
         _compile(lay, func, attr)
+        judged = 0
         for j in members:
-            found, line = _check_block(lay, j, func, attr, start)
+            found, line, n = _check_block(lay, j, func, attr, start)
             if found:
                 raise _refusal(lay, func, attr, members, j, found, line)
-        if marks:
+            judged += n
+        if marks and judged:  # a kernel that raised at every trial state has no verdict
             _mark(_key(func, attr, shape))
 
 
@@ -129,20 +131,25 @@ def _compile(lay, func, attr):
 
 def _check_block(lay, j, func, attr, start):
     """The violations of one block's kernel at the trial states, [(verb, array, index)],
-    and the source line of the first (None if not found)."""
+    the source line of the first (None if not found) and the number of trial states
+    judged (those where the kernel did not raise)."""
     from .jit import materialize
     from .kernelprobe import probe, trial_arrays
     from .kernelreplay import stray_line
 
     disp = materialize(func)
-    found, line = [], None
+    found, line, judged = [], None, 0
     for n, (dt, rel) in enumerate(TRIALS):
         t, arrays = trial_arrays(lay, lay.kernels[j], attr, start, dt, rel, seed=n)
-        new = [v for v in probe(disp, t, arrays, attr) if v not in found]
+        seen = probe(disp, t, arrays, attr)
+        if seen is None:
+            continue
+        judged += 1
+        new = [v for v in seen if v not in found]
         if new and line is None:
             line = stray_line(disp.py_func, t, arrays, attr)
         found += new
-    return found, line
+    return found, line, judged
 
 
 def _refusal(lay, func, attr, members, j, found, stray_at):

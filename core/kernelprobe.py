@@ -87,12 +87,14 @@ def _call(disp, t, args, bufs, attr):
 
 def probe(disp, t, args, attr):
     """[(verb, array name, index)] of the stray writes and the reads outside its own
-    entries of one call of ``disp`` (index None: a read that no single entry explains)."""
+    entries of one call of ``disp`` (index None: a read that no single entry explains);
+    None if the kernel raised at this state (no verdict: the run names a kernel that
+    raises)."""
     bufs = [a.buffer() for a in args]
     before = [b.copy() for b in bufs]
     ref = _call(disp, t, args, bufs, attr)
     if ref == "raised":
-        return []  # not a state it can be judged at (the run names a kernel that raises)
+        return None
     found = [("writes", a.name, i) for a, b0, b in zip(args, before, bufs)
              for i in a.stray_writes(b0, b)]
     for k, a in enumerate(args):

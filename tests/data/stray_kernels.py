@@ -1,5 +1,6 @@
 """Test plugins whose kernels write or read outside the entries they are handed (each a
 viscous brake T = -c omega with one fault); rattle must refuse each before it runs."""
+from rattle.blocks.backlash import Backlash
 from rattle.core.block import Block, Flange, Output, Param, Signal, State
 from rattle.core.jit import jit
 
@@ -64,6 +65,23 @@ def u_past_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     e[2] = 0.0
 
 
+@jit
+def omega_other_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    a = ports[0]
+    T = -p[0] * (omega[a] - omega[a + 1])  # the speed of a body that is no port of it
+    tau[a] += T
+    y[0] = T
+    e[0] = 0.0
+    e[1] = 0.0
+    e[2] = 0.0
+
+
+@jit
+def p_writing_clearance(theta, omega, ports, p):
+    p[2] *= 0.5  # a clearance function only reads: this halves the backlash at every call
+    return theta[ports[0]] - theta[ports[1]], omega[ports[0]] - omega[ports[1]], 0.5 * p[2]
+
+
 class _Brake(Block):
     summary = "Viscous brake with a fault (test plugin)."
     equation = "T = -c omega"
@@ -99,4 +117,14 @@ class UPast(_Brake):
     kernel = u_past_kernel
 
 
-BLOCKS = [YPast, EPast, DxPast, TauOther, UPast]
+class OmegaOther(_Brake):
+    name = "omega_other_brake"
+    kernel = omega_other_kernel
+
+
+class PWritingBacklash(Backlash):
+    name = "p_writing_backlash"
+    clearance_kernel = p_writing_clearance
+
+
+BLOCKS = [YPast, EPast, DxPast, TauOther, UPast, OmegaOther, PWritingBacklash]
