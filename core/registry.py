@@ -118,8 +118,9 @@ def _check_replaces(cls, name):
                         f"to replace (drop replaces to add a new type)")
     old = installed[0]
     if issubclass(old, Body) != issubclass(cls, Body):
-        kind = "a body" if issubclass(old, Body) else "a block that is not a body"
-        raise TypeError(f"{who}, but {target!r} is {kind} and {cls.__name__} is not: a body "
+        kind = ("is a body and {} is not" if issubclass(old, Body) else
+                "is not a body and {} is one").format(cls.__name__)
+        raise TypeError(f"{who}, but {target!r} {kind}: a body "
                         f"is replaced by a subclass of rattle.core.block.Body, any other block "
                         f"by a block that is not a body")
     if issubclass(old, Body) and (old.kind, old.fixed) != (cls.kind, cls.fixed):

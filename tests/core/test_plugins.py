@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import model_from, run_text
+from rattle.cli import main
 from rattle.core import registry
 from rattle.core.errors import ModelError
 
@@ -74,3 +75,103 @@ def test_a_replaced_builtin_does_not_leak_into_the_next_model(tmp_path):
     assert first.blocks["w"].cls.__name__ == "MyInertia" and first.plugins
     second = model_from("rattle: 1\nblocks:\n  w: {type: inertia, J: 1}\n")
     assert second.blocks["w"].cls is Inertia and not second.plugins
+
+
+# ---- the registry: a type defined twice, a replaces that does not replace -------------
+
+BRAKE = (DATA / "viscous_brake.py").read_text()
+KERNEL_BLOCK = """\
+from rattle.core.block import Block, Flange, Output
+from rattle.core.jit import jit
+
+
+@jit
+def k(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    y[0] = 0.0
+    e[0] = 0.0
+    e[1] = 0.0
+    e[2] = 0.0
+
+
+class {cls}(Block):
+    name = {name!r}
+    replaces = {replaces!r}
+    ports = (Flange("a", "a"), Flange("b", "b"))
+    outputs = (Output("torque", "N*m", "torque"),)
+    kernel = k
+"""
+
+
+def _validate(tmp_path, capsys, plugins, block="  s: {type: spring_damper, k: 1, connect: {a: w, b: v}}\n"):
+    """Exit code and stderr of ``rattle validate`` of a model with these plugin files."""
+    path = tmp_path / "m.yaml"
+    path.write_text("rattle: 1\nplugins:\n" + "".join(f"  - {p}\n" for p in plugins)
+                    + "blocks:\n  w: {type: inertia, J: 1}\n  v: {type: inertia, J: 1}\n"
+                    + block)
+    code = main(["validate", str(path)])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return code, err
+
+
+def test_two_plugins_defining_one_type_are_refused_naming_both_files(tmp_path, capsys):
+    first, second = tmp_path / "brakes_a.py", tmp_path / "brakes_b.py"
+    first.write_text(BRAKE)
+    second.write_text(BRAKE)
+    code, err = _validate(tmp_path, capsys, [first, second])
+    assert code == 2
+    assert "m.yaml:4: plugins[1]:" in err and "'viscous_brake' is defined twice" in err
+    assert str(first) in err and str(second) in err
+
+
+def test_one_plugin_defining_a_type_twice_is_refused(tmp_path, capsys):
+    plugin = tmp_path / "twice.py"
+    plugin.write_text(BRAKE + "\n\nclass Again(ViscousBrake):\n    name = 'viscous_brake'\n")
+    code, err = _validate(tmp_path, capsys, [plugin])
+    assert code == 2 and "'viscous_brake' is defined twice" in err
+    assert "class ViscousBrake" in err and "class Again" in err
+
+
+def test_a_plugin_named_twice_is_one_definition(tmp_path, capsys):
+    plugin = tmp_path / "brake.py"
+    plugin.write_text(BRAKE)
+    code, err = _validate(tmp_path, capsys, [plugin, plugin])
+    assert code == 0, err
+
+
+BODY = """\
+from rattle.blocks.bodies import Inertia, Mass
+
+
+class {cls}({base}):
+    name = {name!r}
+    replaces = {replaces!r}
+"""
+
+REPLACES = [
+    # (plugin text, words expected in the message)
+    (BODY.format(cls="MyInertia", base="Inertia", name="my_inertia", replaces="inertia"),
+     ["class MyInertia", "says replaces = 'inertia', but registers as 'my_inertia'"]),
+    (BODY.format(cls="Flywheel", base="Inertia", name="flywheel", replaces="flywheel"),
+     ["says replaces = 'flywheel', but no block type 'flywheel' is installed"]),
+    (KERNEL_BLOCK.format(cls="NotABody", name="inertia", replaces="inertia"),
+     ["class NotABody", "'inertia' is a body and NotABody is not"]),
+    (BODY.format(cls="BodySpring", base="Inertia", name="spring_damper",
+                 replaces="spring_damper"),
+     ["'spring_damper' is not a body and BodySpring is one"]),
+    (BODY.format(cls="Slider", base="Mass", name="inertia", replaces="inertia"),
+     ["'inertia' is a rotational body and Slider a translational one"]),
+]
+
+
+@pytest.mark.parametrize("text, words", REPLACES, ids=["other name", "nothing to replace",
+                                                      "non-body for a body",
+                                                      "body for a non-body", "other kind"])
+def test_a_replaces_that_does_not_replace_is_refused(tmp_path, capsys, text, words):
+    plugin = tmp_path / "repl.py"
+    plugin.write_text(text)
+    code, err = _validate(tmp_path, capsys, [plugin])
+    assert code == 2, err
+    assert "m.yaml:3: plugins[0]:" in err and str(plugin) in err, err
+    for w in words:
+        assert w in err, err
