@@ -32,6 +32,11 @@ Kernel signature (all arrays float64 except ``ports``)::
 Blocks with a clearance (backlash) also give ``clearance_kernel(theta, omega, ports, p)``
 returning ``(X, Xdot, half_gap)``: the relative displacement, its rate and half the
 clearance. The solver locates the entry into contact (|X| = half_gap) from its dense output.
+
+The views check no bounds. A kernel writes only ``y``, ``dx``, ``e`` and ``tau`` at its port
+bodies, and reads only its own entries (``theta``, ``omega`` and ``tau`` of its port bodies,
+all of the others); a clearance kernel writes nothing. A plugin kernel is checked for this
+once, when it first runs (:mod:`rattle.core.kernelcheck`).
 """
 from dataclasses import dataclass, field
 import math
@@ -184,7 +189,9 @@ class Block:
     #: action (gear_mesh), rad for an angular gap (backlash); its impact velocity is per s
     clearance_unit = "m"
     #: a plugin class that takes over an existing block type sets this to its name
-    #: (``replaces = "inertia"``); without it, a second class of the same name is an error
+    #: (``replaces = "inertia"``); without it, a second class of the same name is an error.
+    #: It must be the class's own ``name``, an installed type, and a body for a body of the
+    #: same kind, a block that is not a body for one that is not (core/registry.py)
     replaces = None
 
     # --- hooks a block may override -------------------------------------------------

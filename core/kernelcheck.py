@@ -24,10 +24,19 @@ guarded arrays (:mod:`rattle.core.kernelprobe`):
   trial, not a proof: a branch that none of the three reaches is not checked.
 
 A kernel that breaks the rule is refused (:class:`ModelError`, exit 2) naming its block
-type, the model's blocks of that type, the array and the index. A kernel that passes is
-marked in ``<cache>/kernelcheck/`` (its source hash, the lengths of its arrays and
-:data:`CHECK_VERSION`): the check costs a kernel's first run only, and a run whose kernels
-are all marked (or built in) does not even import numba here.
+type, the model's blocks of that type, the array and the index, at the source line of the
+stray access where a run of its Python source finds it (:mod:`rattle.core.kernelreplay`),
+else at the kernel's definition. A kernel that passes is marked in ``<cache>/kernelcheck/``
+(by the hash of its source file, its name, the lengths of its arrays and
+:data:`CHECK_VERSION`): the check costs a kernel's first run only (5-20 ms for a few small
+kernels, plus loading them from numba's cache where the rhs is cached already); a marked
+kernel costs a hash of its file (about 0.05 ms). Like numba's cache, the hash is of the
+kernel's own file: an edited helper in another file is not checked again. A kernel that
+raised at every trial state gets no mark (the run reports a kernel that raises).
+
+The check runs from :func:`rattle.core.run.prepare`, so before every command that computes
+with a model (run, sweep, modes, response, campbell); ``rattle validate`` does not compile
+and does not check kernels.
 """
 import hashlib
 import inspect
