@@ -28,9 +28,9 @@ type, the model's blocks of that type, the array and the index, at the source li
 stray access where a run of its Python source finds it (:mod:`rattle.core.kernelreplay`),
 else at the kernel's definition. A kernel that passes is marked in ``<cache>/kernelcheck/``
 (by the hash of its source file, its name, the lengths of its arrays and
-:data:`CHECK_VERSION`): the check costs a kernel's first run only (5-20 ms for a few small
-kernels, plus loading them from numba's cache where the rhs is cached already); a marked
-kernel costs a hash of its file (about 0.05 ms). Like numba's cache, the hash is of the
+:data:`CHECK_VERSION`): the check costs a kernel's first run only (3-7 ms per block for
+the test plugins, beside compiling the kernel, which the rhs needs anyway); a marked kernel
+costs a hash of its file (under 0.1 ms a model). Like numba's cache, the hash is of the
 kernel's own file: an edited helper in another file is not checked again. A kernel that
 raised at every trial state gets no mark (the run reports a kernel that raises).
 

@@ -175,3 +175,27 @@ def test_a_replaces_that_does_not_replace_is_refused(tmp_path, capsys, text, wor
     assert "m.yaml:3: plugins[0]:" in err and str(plugin) in err, err
     for w in words:
         assert w in err, err
+
+
+def test_two_entry_points_of_one_type_keep_the_first_and_say_so(monkeypatch, capsys):
+    """Two installed distributions that register one name: the second is ignored, with a
+    message naming both (a refusal at start-up would break every other block)."""
+    from rattle.blocks.springs import SpringDamper
+
+    class EP:
+        def __init__(self, value):
+            self.name, self.value = "twice", value
+
+        def load(self):
+            return SpringDamper
+
+    eps = [EP("pkg_a.blocks:Twice"), EP("pkg_b.blocks:Twice"), EP("pkg_a.blocks:Twice")]
+    monkeypatch.setattr(registry, "_entry_points", lambda: eps)
+    for name in ("_origin", "_installed"):
+        monkeypatch.setattr(registry, name, {})
+    monkeypatch.setattr(registry, "_registry", None)
+    assert registry.registry()["twice"] is SpringDamper
+    assert registry.origin("twice") == "entry point pkg_a.blocks:Twice"
+    err = capsys.readouterr().err
+    assert err.count("defined twice") == 1  # the same distribution seen twice is no conflict
+    assert "pkg_a.blocks:Twice" in err and "pkg_b.blocks:Twice" in err
