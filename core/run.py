@@ -91,7 +91,9 @@ def prepare(model):
     sg = build_graph(model)
     lay = build_layout(sg)
     module = system_module(lay)
+    t0 = time.perf_counter()
     check_layout(lay)
+    lay.check_time = time.perf_counter() - t0  # mostly compiling the kernels: compile_time
     return lay, module
 
 
@@ -565,6 +567,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                 else [lay.signals[n] for n in record if n in lay.signals])
     try:
         loop, compile_s, cached = compile_model(mod, sv["method"])
+        compile_s += lay.check_time
     except Exception as exc:
         culprit = plugin_kernel_failure(lay, exc)
         if culprit is None:

@@ -84,6 +84,8 @@ class Layout:
     cgroups: list = field(default_factory=list)  # (clearance kernel, [kernel index])
     movable: list = field(default_factory=list)  # indices of the bodies a switch can move
     ix: np.ndarray = None  # the index table the generated system reads (ixtable.py)
+    #: seconds that checking its new plugin kernels took (kernelcheck.py; their compile)
+    check_time: float = 0.0
 
     @property
     def model(self):
