@@ -64,7 +64,7 @@ def check_layout(lay, trust_builtin=True, marks=True):
 
     start = initial_state(lay), initial_work(lay)
     for (func, attr, shape), members in pending.items():
-        _compile(lay, func, attr)
+        _compile(lay, func)
         judged = 0
         for j in members:
             found, line, n = _check_block(lay, j, func, attr, start)
@@ -121,7 +121,7 @@ def _mark(key):
         pass
 
 
-def _compile(lay, func, attr):
+def _compile(lay, func):
     """Compile (or load) the kernel with the argument types the rhs calls it with; a kernel
     numba cannot compile is reported as the system's compile would report it."""
     from .cocompile import signature

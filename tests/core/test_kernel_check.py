@@ -48,7 +48,8 @@ def _run(tmp_path, block_type, connect=FLANGE, plugin=STRAY):
 
 # (block type, the line of the stray access in stray_kernels.py, expected in the message)
 STRAYS = [
-    ("y_past_brake", "y[1] = 2.0 * T", ["writes y[1], past the end", "1 entry (its outputs: torque)"]),
+    ("y_past_brake", "y[1] = 2.0 * T",
+     ["writes y[1], past the end", "1 entry (its outputs: torque)"]),
     ("e_past_brake", "e[3] = 0.5", ["writes e[3], past the end", "3 entries"]),
     ("dx_past_brake", "dx[1] = 1.0", ["writes dx[1], past the end", "1 entry"]),
     ("tau_other_brake", "tau[a + 1] -= T", ["writes tau[1], of body 'hub'",

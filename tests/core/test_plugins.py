@@ -102,7 +102,10 @@ class {cls}(Block):
 """
 
 
-def _validate(tmp_path, capsys, plugins, block="  s: {type: spring_damper, k: 1, connect: {a: w, b: v}}\n"):
+SPRING = "  s: {type: spring_damper, k: 1, connect: {a: w, b: v}}\n"
+
+
+def _validate(tmp_path, capsys, plugins, block=SPRING):
     """Exit code and stderr of ``rattle validate`` of a model with these plugin files."""
     path = tmp_path / "m.yaml"
     path.write_text("rattle: 1\nplugins:\n" + "".join(f"  - {p}\n" for p in plugins)
