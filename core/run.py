@@ -22,6 +22,7 @@ from .codegen import compile_system, compiled_here, plugin_kernel_failure, syste
 from .errors import ModelError, SolverError
 from .graph import build_graph
 from .jit import entry_point
+from .kernelcheck import check_layout
 from .model import MAX_SAMPLES, check_samples
 from .solvers import loop as L
 from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
@@ -86,10 +87,16 @@ class FileSeries(Mapping):
 
 
 def prepare(model):
-    """Graph, layout and system module of a model (see :func:`compile_model`)."""
+    """Graph, layout and system module of a model (see :func:`compile_model`); a plugin
+    kernel new to this machine is first checked for writes and reads outside its arrays
+    (:mod:`rattle.core.kernelcheck`)."""
     sg = build_graph(model)
     lay = build_layout(sg)
-    return lay, system_module(lay)
+    module = system_module(lay)
+    t0 = time.perf_counter()
+    check_layout(lay)
+    lay.check_time = time.perf_counter() - t0  # mostly compiling the kernels: compile_time
+    return lay, module
 
 
 def compile_model(module, method):
@@ -597,6 +604,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                 else [lay.signals[n] for n in record if n in lay.signals])
     try:
         loop, compile_s, cached = compile_model(mod, sv["method"])
+        compile_s += lay.check_time
     except Exception as exc:
         culprit = plugin_kernel_failure(lay, exc)
         if culprit is None:
