@@ -11,9 +11,18 @@ The public API::
 
 The top-level import is light: numba, h5py and pint load only when a model is run; the
 three functions are imported on first use (PEP 562), so ``help(rattle.simulate)`` shows
-the real signature and docstring.
+the real signature and docstring. The API is typed (a ``py.typed`` package): a type checker
+sees the three functions through the imports below, which never run.
 """
 __version__ = "0.1.0"
+
+TYPE_CHECKING = False  # typing.TYPE_CHECKING, without importing typing
+if TYPE_CHECKING:
+    from typing import Any
+
+    from .core.model import load_model as load_model
+    from .core.run import simulate as simulate
+    from .studies.loaded import load as load
 
 __all__ = ["load_model", "simulate", "load", "__version__"]
 
@@ -24,7 +33,7 @@ _PUBLIC = {
 }
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> "Any":
     if name in _PUBLIC:
         import importlib
 
@@ -35,5 +44,5 @@ def __getattr__(name):
     raise AttributeError(f"module 'rattle' has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> "list[str]":
     return sorted(set(globals()) | set(_PUBLIC))

@@ -19,11 +19,14 @@ Layout of a model file::
 
 Every error names the file, the line and the field.
 """
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import difflib
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -32,6 +35,12 @@ from .block import Body, REQUIRED, ParamError
 from .errors import ModelError, ModelErrors
 from .units import UnitMismatch, to_si
 from .yamlio import LineDict, load_text, read_text
+
+if TYPE_CHECKING:
+    import os
+    from collections.abc import Iterable
+
+    from .block import Block
 
 TOP_KEYS = ("rattle", "name", "description", "plugins", "parameters", "blocks", "initial",
             "scenario", "solver", "record")
@@ -87,7 +96,8 @@ REMOVED_SOLVER = {
 MAX_SAMPLES = 10_000_000
 
 
-def check_samples(scenario, max_samples=MAX_SAMPLES, t_end=None):
+def check_samples(scenario: dict[str, float], max_samples: float | None = MAX_SAMPLES,
+                  t_end: float | None = None) -> str | None:
     """An error text if the run would write more than ``max_samples`` samples, else None."""
     t0 = scenario["t_start"]
     t1 = scenario["t_end"] if t_end is None else t_end
@@ -104,13 +114,13 @@ def check_samples(scenario, max_samples=MAX_SAMPLES, t_end=None):
 @dataclass
 class BlockSpec:
     name: str
-    cls: type
-    values: dict  # resolved SI values
-    connect: dict  # port name -> body name
-    inputs: dict  # input name -> (block, output, line)
-    initial: dict  # internal state name -> value
-    line: int = None
-    constants: dict = field(default_factory=dict)  # input name -> constant value (SI)
+    cls: type[Block]
+    values: dict[str, Any]  # resolved SI values
+    connect: dict[str, str]  # port name -> body name
+    inputs: dict[str, tuple[str, str, int | None]]  # input name -> (block, output, line)
+    initial: dict[str, float]  # internal state name -> value
+    line: int | None = None
+    constants: dict[str, float] = field(default_factory=dict)  # input name -> constant value (SI)
 
 
 @dataclass
@@ -118,17 +128,19 @@ class Model:
     file: str
     text: str
     name: str
-    blocks: dict  # name -> BlockSpec (in file order)
-    parameters: dict
-    initial: dict  # body name -> {"theta": v, "omega": v}; "steady": (body, omega)
-    scenario: dict
-    solver: dict
-    record: object  # "all" or list of names
-    overrides: list = field(default_factory=list)
-    lines: dict = field(default_factory=dict)  # "scenario", "record", "record[i]" -> line
-    plugins: list = field(default_factory=list)  # (as named, source file, sha1 of the file)
+    blocks: dict[str, BlockSpec]  # name -> BlockSpec (in file order)
+    parameters: dict[str, Any]
+    initial: dict[str, Any]  # body name -> {"theta": v, "omega": v}; "steady": (body, omega)
+    scenario: dict[str, float]
+    solver: dict[str, Any]
+    record: str | list[str]  # "all" or list of names
+    overrides: list[str] = field(default_factory=list)
+    # "scenario", "record", "record[i]" -> line (and "record_from": a --set of record)
+    lines: dict[str, int | str | None] = field(default_factory=dict)
+    # (as named, source file, sha1 of the file)
+    plugins: list[tuple[str, str, str]] = field(default_factory=list)
 
-    def bodies(self):
+    def bodies(self) -> dict[str, BlockSpec]:
         return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
 
 
@@ -163,7 +175,7 @@ def _suggest(word, options):
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def parse_override(text):
+def parse_override(text: str) -> tuple[str, Any]:
     """``PATH=VALUE`` from ``--set``; VALUE is read as YAML (a number, a string, a list)."""
     if "=" not in text:
         raise ModelError("expected PATH=VALUE, e.g. mesh2.backlash=0.1mm", "--set", None, text)
@@ -523,8 +535,9 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
     return out
 
 
-def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES,
-               t_end=None):
+def load_model(path: str | os.PathLike[str] | None = None, text: str | None = None,
+               overrides: Iterable[str] = (), filename: str | None = None,
+               max_samples: float | None = MAX_SAMPLES, t_end: float | None = None) -> Model:
     """Read, check and convert a model file. Raises :class:`ModelError` on bad input.
 
     ``max_samples``: the most samples a run may write (None: no limit), checked with

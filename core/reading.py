@@ -6,11 +6,22 @@ only) and 1; an unfinished run's ``.part`` reads as far as it was safely flushed
 (``samples_written``, each event group's ``written``). The layout is in
 :mod:`rattle.core.results`.
 """
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .ncdim import udunits
+
+if TYPE_CHECKING:
+    import os
+
+    import h5py
+    import pandas
+    import xarray
+    from numpy.typing import NDArray
 
 #: the names of a contact record's columns in the file that differ from the in-memory ones
 #: (format 4: ``entry_time``; the column keeps the loop's name ``time`` in ``events``)
@@ -36,28 +47,30 @@ class Results:
     file (:func:`read_group`)."""
 
     path: str
-    attrs: dict
-    time: np.ndarray
-    signals: dict
-    units: dict
-    states: dict
-    events: dict
-    solver: dict
+    attrs: dict[str, Any]
+    time: NDArray[np.float64]
+    signals: dict[str, NDArray[np.float64]]
+    units: dict[str, str]
+    states: dict[str, NDArray[np.float64]]
+    events: dict[str, dict[str, Any]]
+    solver: dict[str, Any]
     model_yaml: str
-    parameters: dict = field(default_factory=dict)
-    long_names: dict = field(default_factory=dict)
-    peaks: dict = field(default_factory=dict)  # signal -> (max, min) over the solver's steps
-    metrics: dict = field(default_factory=dict)
-    orders: dict = None
-    metric_units: dict = field(default_factory=dict)
-    analyses: dict = field(default_factory=dict)  # /modes, /response, /campbell: read_group
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+    long_names: dict[str, str] = field(default_factory=dict)
+    # signal -> (max, min) over the solver's steps
+    peaks: dict[str, tuple[float, float]] = field(default_factory=dict)
+    metrics: dict[str, dict[str, NDArray[Any]]] = field(default_factory=dict)
+    orders: dict[str, Any] | None = None
+    metric_units: dict[str, str] = field(default_factory=dict)
+    # /modes, /response, /campbell: read_group
+    analyses: dict[str, dict[str, Any]] = field(default_factory=dict)
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
         if name in self.signals:
             return self.signals[name]
         return self.states[name]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         n = len(self.time)
         span = f"{self.time[0]:g}..{self.time[-1]:g} s" if n else "no sample"
         status = "complete" if self.attrs.get("complete", 1) else \
@@ -68,7 +81,7 @@ class Results:
                 f"states, {len(self.events)} clearance pairs ({contacts} contacts); "
                 f"{self.path}>")
 
-    def to_xarray(self, states=False):
+    def to_xarray(self, states: bool = False) -> xarray.Dataset:
         """One ``xarray.Dataset``: every signal (and, with ``states=True``, every state) as
         a variable named ``BLOCK.OUTPUT`` on the ``time`` coordinate, with ``units`` and
         ``long_name``; each pair's contact records as ``PAIR.entry_time``, ``PAIR.flank``,
@@ -81,12 +94,13 @@ class Results:
         except ImportError:  # pragma: no cover
             raise ImportError("to_xarray needs xarray: pip install 'rattle[xarray]'") \
                 from None
-        data = {}
+        data: dict[str, Any] = {}
         series = {**self.signals, **(self.states if states else {})}
         for name, values in series.items():
             data[name] = ("time", values, {"units": udunits(self.units.get(name, "")),
                                            "long_name": self.long_names.get(name, name)})
-        coords = {"time": ("time", self.time, {"units": "s", "standard_name": "time"})}
+        coords: dict[str, Any] = {
+            "time": ("time", self.time, {"units": "s", "standard_name": "time"})}
         for pair, ev in self.events.items():
             dim = f"{pair}.contact_record"
             coords[dim] = (dim, np.arange(len(ev["time"])), {"units": "1"})
@@ -101,7 +115,7 @@ class Results:
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in self.attrs.items()}
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
-    def to_dataframe(self, states=False):
+    def to_dataframe(self, states: bool = False) -> pandas.DataFrame:
         """A ``pandas.DataFrame`` of the signals (and states) indexed by time (s); the units
         are in ``df.attrs["units"]``. Needs pandas."""
         import pandas as pd
@@ -112,13 +126,13 @@ class Results:
         return df
 
 
-def units_of(ds):
+def units_of(ds: h5py.Dataset) -> str:
     """The unit of a dataset: ``units`` (format 2 on), ``unit`` (format 1)."""
     u = ds.attrs.get("units", ds.attrs.get("unit", ""))
     return u.decode() if isinstance(u, bytes) else str(u)
 
 
-def read_events(group, m=None):
+def read_events(group: h5py.Group, m: int | None = None) -> dict[str, Any]:
     """One pair's contact records from its group ``/events/PAIR`` (the first ``m`` rows):
     {column: array} with the in-memory names (``time`` for the entry), the ``*_units`` of
     velocity and peak force, and the group's counts."""
@@ -131,11 +145,12 @@ def read_events(group, m=None):
     return ev
 
 
-def read_metrics(f):
+def read_metrics(f: h5py.Group) -> tuple[dict[str, dict[str, NDArray[Any]]], dict[str, str]]:
     """``/metrics`` as {``window``: {t_start, t_mid, t_end, engine_speed}, pair: {metric:
     array}} and {``group.metric``: unit}; format 3 kept the window's times in the group
     ``/metrics/window``, format 4 has them beside the coordinate ``/metrics/window``."""
-    out, units = {}, {}
+    out: dict[str, dict[str, NDArray[Any]]] = {}
+    units: dict[str, str] = {}
     if "metrics" not in f:
         return out, units
     g = f["metrics"]
@@ -156,7 +171,7 @@ def read_metrics(f):
     return out, units
 
 
-def read_orders(f):
+def read_orders(f: h5py.Group) -> dict[str, Any] | None:
     """``/orders`` (``rattle report``'s order map) as {name: array, attribute: value}, or
     None."""
     if "orders" not in f:
@@ -171,10 +186,10 @@ def read_orders(f):
 ANALYSES = ("modes", "response", "campbell")
 
 
-def read_group(g):
+def read_group(g: h5py.Group) -> dict[str, Any]:
     """A group as {name: array (strings as str), subgroup: {...}, ``attrs``: {...},
     ``units``: {name: unit}}: the plain reading of an analysis group."""
-    out = {"attrs": dict(g.attrs), "units": {}}
+    out: dict[str, Any] = {"attrs": dict(g.attrs), "units": {}}
     for name, item in g.items():
         if hasattr(item, "shape"):
             out[name] = item.asstr()[()] if item.dtype.kind == "O" else item[()]
@@ -191,18 +206,19 @@ class Analyses:
     :func:`read_group`} in ``groups``."""
 
     path: str
-    groups: dict
+    groups: dict[str, dict[str, Any]]
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> dict[str, Any]:
         return self.groups[name]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"<rattle analyses {', '.join(self.groups) or '(none)'}; {self.path}>"
 
 
-def _series(group, n, out_units, out_names):
+def _series(group: h5py.Group, n: int | None, out_units: dict[str, str],
+            out_names: dict[str, str]) -> dict[str, NDArray[np.float64]]:
     """{``GROUP.NAME``: first ``n`` values} of ``/signals`` or ``/states``."""
-    out = {}
+    out: dict[str, NDArray[np.float64]] = {}
     for g in group:
         for name, ds in group[g].items():
             key = f"{g}.{name}"
@@ -212,7 +228,7 @@ def _series(group, n, out_units, out_names):
     return out
 
 
-def load_results(path):
+def load_results(path: str | os.PathLike[str]) -> Results:
     """Read a result file (or the ``.part`` of an unfinished run) into numpy arrays.
 
     Returns :class:`Results`: ``time`` (s), ``signals`` and ``states`` (name -> array),
@@ -228,7 +244,8 @@ def load_results(path):
         n = None if attrs.get("complete", True) else (
             attrs.get("samples_written", 0) if "Conventions" in attrs  # format 2
             else attrs.get("samples_written"))
-        units, long_names = {}, {}
+        units: dict[str, str] = {}
+        long_names: dict[str, str] = {}
         states = _series(f["states"], n, units, long_names) if "states" in f else {}
         signals = _series(f["signals"], n, units, long_names) if "signals" in f else {}
         peaks = {}
@@ -254,6 +271,6 @@ def load_results(path):
                        analyses={k: read_group(f[k]) for k in ANALYSES if k in f})
 
 
-def _is_axis(ds):
+def _is_axis(ds: h5py.Dataset) -> bool:
     """A parameter's axis numbering (format 4: ``table_row``, ...), not a parameter."""
     return bool(getattr(ds, "is_scale", False))

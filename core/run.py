@@ -6,7 +6,9 @@ Timing: ``solve_time`` is the time spent in the compiled loop alone; ``write_tim
 writer thread's time (it overlaps the solve); ``compile_time`` compiling or loading the
 machine code; ``wall_time`` the whole call.
 """
-from collections.abc import Mapping
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 import logging
 import math
@@ -14,6 +16,7 @@ import os
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -27,6 +30,12 @@ from .solvers import loop as L
 from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
                      recorded_signals, tolerances)
 
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from .model import Model
+    from .system import Layout
+
 log = logging.getLogger("rattle")
 
 
@@ -35,19 +44,20 @@ class RunResult:
     """What a run produced. ``time``, ``signals`` and ``states`` are in memory, or, for a
     run with ``keep=False``, read from its file when first asked for (:class:`FileSeries`)."""
 
-    model: object
-    layout: object
-    time: np.ndarray
-    signals: dict  # name -> array
-    units: dict
-    states: dict
-    events: dict  # pair -> dict(time, flank, velocity, impacts_drive, ...)
-    stats: dict
-    peaks: dict  # signal name -> (max, min) over solver steps, for every block output
-    path: str = None
-    final_state: np.ndarray = None
+    model: Model
+    layout: Layout
+    time: NDArray[np.float64]
+    signals: Mapping[str, NDArray[np.float64]]  # name -> array
+    units: dict[str, str]
+    states: Mapping[str, NDArray[np.float64]]
+    events: dict[str, dict[str, Any]]  # pair -> dict(time, flank, velocity, impacts_drive, ...)
+    stats: dict[str, Any]
+    # signal name -> (max, min) over solver steps, for every block output
+    peaks: dict[str, tuple[float, float] | tuple[None, None]]
+    path: str | None = None
+    final_state: NDArray[np.float64] | None = None
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
         if name in self.signals:
             return self.signals[name]
         return self.states[name]
@@ -57,11 +67,11 @@ class FileSeries(Mapping):
     """A read-only mapping name -> array that reads each dataset from a result file on first
     access (and keeps it)."""
 
-    def __init__(self, path, group, names):
+    def __init__(self, path: str, group: str, names: Iterable[str]) -> None:
         self._path, self._group, self._names = path, group, list(names)
-        self._read = {}
+        self._read: dict[str, NDArray[np.float64]] = {}
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
         if name in self._read:
             return self._read[name]
         if name not in self._names:
@@ -76,10 +86,10 @@ class FileSeries(Mapping):
         self._read[name] = value
         return value
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self._names)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self._names)
 
 
@@ -534,8 +544,12 @@ def _series(chunks, out, lay, recorded, keep_signals, keep_states):
     return tt, signals, states
 
 
-def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
-             compression=None, record=None, max_samples=MAX_SAMPLES, finalize=None):
+def simulate(model: Model, out: str | os.PathLike[str] | None = None, progress: bool = False,
+             t_end: float | None = None, version: str | None = None,
+             keep: bool | Literal["signals"] = True,
+             compression: Literal["gzip", "lzf", "none"] | None = None,
+             record: Iterable[str] | None = None, max_samples: float | None = MAX_SAMPLES,
+             finalize: Callable[[str, Layout], object] | None = None) -> RunResult:
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
 
     The file is first written as ``OUT.part`` and renamed when the run completes, so an
@@ -585,8 +599,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     ncl = len(lay.clearances)
 
     writer = part = None
-    chunks = []
-    events = [[] for _ in range(ncl)]
+    chunks: list[Any] = []
+    events: list[list[Any]] = [[] for _ in range(ncl)]
     failure = None
     t_solve = write_s = 0.0
     try:
@@ -634,12 +648,12 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             if complete:
                 if finalize is not None:
                     _finalize(finalize, part, lay)
-                os.replace(part, out)
+                os.replace(part, out)  # type: ignore[arg-type]  # both set with the writer
     finally:
         if writer is not None:
             writer.close()
     if isinstance(failure, KeyboardInterrupt):
-        failure.partial = part
+        failure.partial = part  # type: ignore[attr-defined]
         raise failure
     if failure is not None:
         failure.partial = part

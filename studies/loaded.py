@@ -1,7 +1,10 @@
 """Reading back whatever rattle wrote: :func:`load` (``rattle.load``), and a study archive
 whole: its summary, design, failed runs and saved series (:class:`StudyResults`; the layout
 is in :mod:`rattle.studies.archive`)."""
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -9,6 +12,15 @@ from ..core.errors import ModelError
 from ..core.reading import ANALYSES, Analyses, Results, load_results, read_events, \
     read_group, units_of
 from .archive import READ_FORMATS, load_summary
+
+if TYPE_CHECKING:
+    import os
+
+    import h5py
+    import pandas
+    from numpy.typing import NDArray
+
+    from .archive import Summary
 
 
 @dataclass(repr=False)
@@ -24,24 +36,24 @@ class StudyResults:
     root's and ``/study``'s attributes; ``study_yaml``, ``model_yaml``: the texts."""
 
     path: str
-    attrs: dict
-    study: dict
-    table: dict
-    parameters: dict
-    parameter_units: dict
+    attrs: dict[str, Any]
+    study: dict[str, Any]
+    table: Summary
+    parameters: dict[str, NDArray[Any]]
+    parameter_units: dict[str, str]
     study_yaml: str
     model_yaml: str
-    saved_runs: list = field(default_factory=list)
+    saved_runs: list[int] = field(default_factory=list)
 
     @property
-    def summary(self):
+    def summary(self) -> pandas.DataFrame:
         """The summary table as a pandas DataFrame, one row per run (needs pandas)."""
         df = self.table.to_frame()
         df.attrs["units"] = dict(self.table.units)
         return df
 
     @property
-    def failed(self):
+    def failed(self) -> dict[str, NDArray[Any]]:
         """{run_id, status, error} of every run whose status is not ``ok``."""
         t = self.table
         if "status" not in t:
@@ -50,7 +62,7 @@ class StudyResults:
         bad = t["status"] != "ok"
         return {k: t[k][bad] for k in ("run_id", "status", "error") if k in t}
 
-    def series(self, run_id):
+    def series(self, run_id: int) -> Results:
         """The saved time series and contact records of one run (``save_series``)."""
         import h5py
 
@@ -61,7 +73,9 @@ class StudyResults:
                 raise KeyError(f"the archive holds no series of run {run_id} (saved: "
                                f"{', '.join(map(str, self.saved_runs)) or 'none'})")
             g = f[name]
-            signals, units, names = {}, {}, {}
+            signals: dict[str, NDArray[np.float64]] = {}
+            units: dict[str, str] = {}
+            names: dict[str, str] = {}
             for blk, sg in g.get("signals", {}).items():
                 for out, ds in sg.items():
                     key = f"{blk}.{out}"
@@ -72,7 +86,7 @@ class StudyResults:
                            signals=signals, units=units, states={}, events=events, solver={},
                            model_yaml=self.model_yaml, long_names=names)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         st = self.table.get("status", np.zeros(0, dtype=str))
         counts = ", ".join(f"{np.sum(st == s)} {s}" for s in ("ok", "failed", "lost"))
         varied = ", ".join(f"{p} [{self.parameter_units.get(p) or '1'}]"
@@ -85,12 +99,12 @@ class StudyResults:
                 f"{self.path}>")
 
 
-def _text(ds):
+def _text(ds: h5py.Dataset) -> str:
     v = ds[()]
     return v.decode() if isinstance(v, bytes) else str(v)
 
 
-def load_study_archive(path):
+def load_study_archive(path: str | os.PathLike[str]) -> StudyResults:
     """Read a study archive (``rattle sweep``'s ``ARCHIVE.h5``, or its ``.part``)."""
     import h5py
 
@@ -100,7 +114,8 @@ def load_study_archive(path):
             raise ModelError("not a rattle study archive", str(path))
         sg = f["study"]
         points = sg.get("points", {})
-        params, units = {}, {}
+        params: dict[str, NDArray[Any]] = {}
+        units: dict[str, str] = {}
         for name, ds in points.items():
             if name == "point":  # the coordinate
                 continue
@@ -113,7 +128,7 @@ def load_study_archive(path):
                             saved_runs=saved)
 
 
-def load(path):
+def load(path: str | os.PathLike[str]) -> Results | StudyResults | Analyses:
     """Read any file rattle writes, by what it holds: a run's result (``rattle run``,
     ``rattle.simulate``; also the ``.part`` of a run that did not finish) as
     :class:`rattle.core.reading.Results`, a study archive (``rattle sweep``) as
@@ -134,6 +149,6 @@ def load(path):
         return load_study_archive(path)
     if fmt.startswith("rattle-result") or (not fmt and not groups):
         return load_results(path)  # format 1 files had no format attribute
-    if groups:
+    if groups and analyses is not None:
         return Analyses(str(path), analyses)
     raise ModelError(f"not a file rattle wrote (format {fmt!r})", str(path))
