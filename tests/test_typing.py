@@ -84,11 +84,12 @@ def test_a_caller_gets_the_types_of_the_api(mypy, tmp_path):
                for ln in lines if "Revealed type" in ln]
     errors = [ln for ln in lines if ": error:" in ln]
     assert reveals[:2] == ['"rattle.core.model.Model"', '"rattle.core.run.RunResult"'], out
-    assert "numpy.ndarray" in reveals[2] and "numpy.float64" in reveals[2], out
+    f64 = ("numpy.float64", "_64Bit")  # numpy 2, numpy 1
+    assert "numpy.ndarray" in reveals[2] and any(f in reveals[2] for f in f64), out
     assert all(c in reveals[3] for c in ("rattle.core.reading.Results", "StudyResults",
                                          "rattle.core.reading.Analyses")), out  # a union
     assert reveals[4].startswith('"dict[str, numpy.ndarray'), out
-    assert "numpy.float64" in reveals[4], out
+    assert any(f in reveals[4] for f in f64), out
     assert [e.split(":")[1] for e in errors] == ["13", "14"], out
     assert all("[arg-type]" in e for e in errors), out
     assert status == 1
