@@ -43,7 +43,10 @@ print(json.dumps({{"dofs": res.layout.ndof, "states": res.layout.n_states,
 
 
 def child(sections, t_end, folder, cache):
-    env = dict(os.environ, RATTLE_CACHE_DIR=str(cache), NUMBA_CACHE_DIR=str(cache))
+    """One run in a fresh process; ``cache``: numba's cache folder (None: the user's)."""
+    env = dict(os.environ)
+    if cache is not None:
+        env.update(RATTLE_CACHE_DIR=str(cache), NUMBA_CACHE_DIR=str(cache))
     code = CHILD.format(tests=str(HERE.parent / "tests" / "system"))
     out = Path(folder) / f"chain{sections}.h5"
     proc = subprocess.run([sys.executable, "-c", code, str(Path(folder) / "m.yaml"), str(out),
@@ -83,7 +86,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sections", type=int, nargs="+", default=[2, 8, 32, 128, 512, 1024])
     ap.add_argument("--t-end", type=float, default=0.02, help="simulated time (s)")
-    ap.add_argument("--no-cold", action="store_true", help="skip the cold compile")
+    ap.add_argument("--no-cold", action="store_true",
+                    help="no empty cache: the user's numba cache, the cold compile not shown")
     ap.add_argument("--no-xarray", action="store_true", help="skip open_datatree")
     args = ap.parse_args(argv)
     head = (f"{'DOF':>6} {'cold s':>7} {'ns/rhs':>8} {'steps':>7} {'solve s':>8} "
@@ -92,11 +96,10 @@ def main(argv=None):
     print(head)
     for n in args.sections:
         with tempfile.TemporaryDirectory() as tmp:
-            cache = Path(tmp) / "cache"
-            cold = None
-            if not args.no_cold:
-                first, _ = child(n, args.t_end, tmp, cache)
-                cold = first["compile"]
+            # an empty cache for the cold compile; without it, the user's (compiled once)
+            cache = None if args.no_cold else Path(tmp) / "cache"
+            first, _ = child(n, args.t_end, tmp, cache)
+            cold = None if args.no_cold else first["compile"]
             warm, out = child(n, args.t_end, tmp, cache)
             samples, series, mb = file_facts(out)
             xs = "-" if args.no_xarray else f"{open_tree(out)[0]:8.2f}"

@@ -146,7 +146,7 @@ class _Pending:
         self.n -= k
 
 
-class _Samples:
+class _Samples(_Pending):
     """The rows of every sample dataset (time, signals, states), kept until they fill whole
     HDF5 chunks, then stored all datasets at once.
 
@@ -157,21 +157,15 @@ class _Samples:
     (:mod:`.chunkio`)."""
 
     def __init__(self, block, datasets, direct):
-        self.block = block
-        self.datasets = datasets
+        super().__init__(block, datasets)  # its parts: (rows, datasets) arrays
         self.ids = [d.id for d in datasets]
         self.direct = direct
-        self.parts = []  # (rows, datasets) arrays
-        self.n = 0  # rows kept
         self.written = 0  # rows stored
 
     def add(self, t, sigs, states):
         if len(t):
             self.parts.append(np.column_stack((t, sigs, states)))
             self.n += len(t)
-
-    def ready(self, final=False):
-        return self.n if final else self.n - self.n % self.block
 
     def store(self, final=False):
         k = self.ready(final)
