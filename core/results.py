@@ -56,6 +56,7 @@ import time
 
 import numpy as np
 
+from . import h5fast
 from .chunkio import deflate, fits
 from .impacts import COLUMNS
 from .ncdim import LIBVER, attach, coordinate, index, udunits
@@ -221,39 +222,6 @@ def _split(name):
     return head, tail or "value"
 
 
-def _like(group, name, like, units, long_name):
-    """A dataset ``group/name`` created as ``like`` is (type, shape, chunks, filters, fill
-    value) with the text attributes ``units`` and ``long_name``, through HDF5's own calls:
-    a third of h5py's create_dataset and attrs (which check and convert every argument
-    again), which tells on a model of thousands of series."""
-    import h5py
-    from h5py import h5a, h5d
-
-    did = h5d.create(group.id, name.encode(), like.id.get_type(), like.id.get_space(),
-                     dcpl=like.id.get_create_plist())
-    for key, text in ((b"units", units), (b"long_name", long_name)):
-        attr = h5a.create(did, key, _VSTR[0], _VSTR[1])
-        attr.write(np.array(text, dtype=h5py.string_dtype()))
-    return h5py.Dataset(did)
-
-
-class _VlenString:
-    """HDF5's variable-length UTF-8 string type and a scalar space: what h5py gives a
-    ``str`` attribute (made once, on first use)."""
-
-    def __getitem__(self, k):
-        if not hasattr(self, "made"):
-            import h5py
-            from h5py import h5s, h5t
-
-            self.made = (h5t.py_create(h5py.string_dtype(), logical=True),
-                         h5s.create(h5s.SCALAR))
-        return self.made[k]
-
-
-_VSTR = _VlenString()
-
-
 def _event_column(cls, name):
     """(dtype, units, long_name) of a contact-record column of a clearance block type."""
     xdot = udunits(f"{cls.clearance_unit}/s")
@@ -281,8 +249,8 @@ def _write_model(mg, model):
     mg.attrs["plugin_sha1"] = [p[2] for p in model.plugins]
     pg = mg.require_group("parameters")
     for name, spec in model.blocks.items():
-        bg = pg.require_group(name)
-        bg.attrs["type"] = spec.cls.name
+        bg = h5fast.group(pg, name)
+        h5fast.text_attr(bg, "type", spec.cls.name)
         for prm in spec.cls.params:
             v = spec.values.get(prm.name)
             if v is None:
@@ -295,9 +263,7 @@ def _write_model(mg, model):
             except (TypeError, ValueError):
                 bg.attrs[prm.name] = repr(v)
                 continue
-            ds = bg.create_dataset(prm.name, data=arr)
-            ds.attrs["units"] = udunits(prm.unit)
-            ds.attrs["long_name"] = prm.doc
+            ds = h5fast.array(bg, prm.name, arr, udunits(prm.unit), prm.doc)
             # an array's axes get dimensions of their own (a table's rows and columns), so
             # that netCDF readers see no anonymous ("phony") dimensions
             for axis, (dim, what) in enumerate(_axes(prm.name, arr.ndim)):
@@ -397,42 +363,51 @@ class ResultWriter:
                                **opts)
         self.time.attrs["axis"] = "T"
         self.time.attrs["standard_name"] = "time"
+        groups = {}  # signals/BLOCK, states/NAME: made once each
         self.sig = [self._sample(f.require_group("signals"), s.name, s.unit, s.description,
-                                 opts) for s in recorded]
+                                 groups) for s in recorded]
         self.states = [self._sample(f.require_group("states"), name, unit, f"state {name}",
-                                    opts)
+                                    groups)
                        for name, unit in zip(layout.state_names, layout.state_units)]
         attach(self.time, self.sig + self.states)
         # every sample dataset is float64 with the same creation options: one check serves
         self._samples = _Samples(self.block, [self.time, *self.sig, *self.states],
                                  direct=fits(self.time, self.block))
 
-    def _sample(self, parent, name, unit, long_name, opts):
+    def _sample(self, parent, name, unit, long_name, groups):
         g, n = _split(name)
-        return _like(parent.require_group(g), n, self.time, udunits(unit), long_name)
+        key = f"{parent.name}/{g}"
+        if key not in groups:
+            groups[key] = h5fast.group(parent, g)
+        return h5fast.dataset_like(groups[key], n, self.time, udunits(unit), long_name)
 
     def _create_events(self, layout, opts):
         """``/events/PAIR``: one row per contact on the pair's dimension ``contact_record``,
         numbered by its coordinate; the columns of :data:`COLUMNS`."""
         self.events = []
         ev = self.f.require_group("events")
+        first = {}  # column -> the first pair's dataset, which the others are made like
         for i in layout.clearances:
             kb = layout.kernels[i]
-            g = ev.require_group(kb.name)
-            g.attrs["long_name"] = (f"contacts of clearance element {kb.name} "
-                                    f"({kb.spec.cls.name}), one row per contact")
+            g = h5fast.group(ev, kb.name)
+            h5fast.text_attr(g, "long_name", f"contacts of clearance element {kb.name} "
+                             f"({kb.spec.cls.name}), one row per contact")
             number = index(g, "contact_record", 0, "number of the contact (0: the first)",
                            **opts)
             dsets = [number]
             for name in COLUMNS:  # the order of the loop's record columns
                 dtype, unit, long_name = _event_column(kb.spec.cls, name)
-                ds = g.create_dataset(FILE_COLUMN.get(name, name), shape=(0,), dtype=dtype,
-                                      **opts)
-                ds.attrs["units"] = unit
-                ds.attrs["long_name"] = long_name
+                column = FILE_COLUMN.get(name, name)
+                if name in first:
+                    ds = h5fast.dataset_like(g, column, first[name], unit, long_name)
+                else:
+                    ds = first[name] = g.create_dataset(column, shape=(0,), dtype=dtype,
+                                                        **opts)
+                    ds.attrs["units"] = unit
+                    ds.attrs["long_name"] = long_name
                 dsets.append(ds)
             attach(number, dsets[1:])
-            g.attrs["written"] = np.int64(0)
+            h5fast.number_attr(g, "written", np.int64(0))
             self.events.append((g, dsets))
         self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
         self._ev_count = [0] * len(self.events)  # contacts handed over, per pair
@@ -561,8 +536,8 @@ class ResultWriter:
             sg.attrs[k] = v if v is not None else "none"
         for ds, (mx, mn) in zip(self.sig, peaks):
             if mx is not None:
-                ds.attrs["max"] = mx
-                ds.attrs["min"] = mn
+                h5fast.number_attr(ds, "max", float(mx))
+                h5fast.number_attr(ds, "min", float(mn))
         for (g, _), counts in zip(self.events, contact_counts):
             for k, v in counts.items():
                 g.attrs[k] = v
