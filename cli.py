@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .core.args import count
 from .core.errors import ModelError, RattleError
 
 DEFAULT_MODEL = "reference"
@@ -66,15 +67,20 @@ def _quantity(text, unit, option):
         raise ModelError(str(exc), option) from None
 
 
-def _positive_count(text):
-    """argparse type of --max-samples: a positive number such as 2e8."""
-    try:
-        n = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not n >= 1 or n != n:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
-    return n
+#: the most speeds on a grid of rattle response / campbell (each one linearisation of the
+#: model): 1e4 is minutes of computing; more is a typo, not a finer diagram
+MAX_POINTS = 10_000
+#: the most samples --max-samples may allow (a run writes them to disk as it goes)
+MAX_SAMPLES_ALLOWED = 10 ** 12
+
+
+def _steady_body(model):
+    """(name, kind) of the body of the model's steady motion; (None, 'rotational') when it
+    has none (the analyses then say that they need one)."""
+    steady = model.initial.get("steady")
+    if not steady:
+        return None, "rotational"
+    return steady[0], model.blocks[steady[0]].cls.kind
 
 
 def cmd_run(args):
@@ -213,11 +219,13 @@ def cmd_modes(args):
     --plot the mode shapes along the driveline (PNG)."""
     from .post.modes import analyse, plot, table, write_h5
 
+    from .core.args import body_speed
+
     _check_outputs(args)
-    at = None
-    if args.at is not None:
-        at = _quantity(args.at, "rad/s", "--at")
     model = _load(args)
+    at = None
+    if args.at is not None:  # in the units of the steady body: rpm, or km/h for a car
+        at = body_speed(args.at, *_steady_body(model), "--at")
     startup_done()
     res = analyse(model, at=at, idle=args.idle)
     print(table(res))
@@ -228,13 +236,16 @@ def cmd_modes(args):
 def cmd_response(args):
     """``rattle response``: forced response to engine orders and the rattle onset ratio of
     each idle gear over a speed range; a table, -o an HDF5 group, --plot a PNG."""
-    from .post.response import forced_response, plot, table, write_h5
+    from .post.response import engine_blocks, forced_response, plot, table, write_h5
 
     _check_outputs(args)
     orders = _orders(args.orders)
-    # Omega = o omega_e > 0: at rest the free driveline's rigid-body modes make it singular
-    omega = _speed_grid(args.speed, args.points, low_zero=False)
     model = _load(args)
+    # the grid is the speed of the engine's body; Omega = o omega_e > 0: at rest the free
+    # driveline's rigid-body modes make it singular
+    body = engine_blocks(model, args.engine)[0].connect["flange"]
+    omega = _speed_grid(args.speed, args.points, body, model.blocks[body].cls.kind,
+                        low_zero=False)
     startup_done()
     res = forced_response(model, orders, omega, engine=args.engine)
     print(table(res))
@@ -245,12 +256,13 @@ def cmd_response(args):
 def cmd_campbell(args):
     """``rattle campbell``: natural frequencies vs engine speed and the crossings of the
     order lines; a table, -o an HDF5 group, --plot a PNG."""
-    from .post.campbell import campbell, plot, table, write_h5
+    from .post.campbell import campbell, plot, steady_body, table, write_h5
 
     _check_outputs(args)
     orders = _orders(args.orders)
-    omega = _speed_grid(args.speed, args.points, low_zero=True)  # modes at rest: defined
     model = _load(args)
+    omega = _speed_grid(args.speed, args.points, steady_body(model), "rotational",
+                        low_zero=True)  # modes at rest: defined
     startup_done()
     res = campbell(model, omega, orders, idle=args.idle)
     print(table(res))
@@ -303,35 +315,19 @@ def _orders(text):
     return orders
 
 
-def _speed_grid(text, points, low_zero):
-    """The speed grid (rad/s) of --speed LOW..HIGH (quantities; a bare number is rad/s) and
-    --points N (an integer >= 2) of rattle response and rattle campbell: need
-    0 < LOW < HIGH, or 0 <= LOW with ``low_zero``."""
-    import math
-
+def _speed_grid(text, points, body, kind, low_zero):
+    """The speed grid (SI) of --speed LOW..HIGH, in the units of ``body`` (core/args.py),
+    and --points N (already a checked count) of rattle response and rattle campbell."""
     import numpy as np
 
-    lo, sep, hi = text.partition("..")
-    if not sep:
-        raise ModelError(f"expected a range LOW..HIGH such as 800rpm..6000rpm, got "
-                         f"{text!r}", None, None, "--speed")
-    w0, w1 = _quantity(lo, "rad/s", "--speed"), _quantity(hi, "rad/s", "--speed")
-    ok = (0 <= w0 if low_zero else 0 < w0) and w0 < w1 and math.isfinite(w1)
-    if not ok:
-        raise ModelError(f"need {'0 <=' if low_zero else '0 <'} LOW < HIGH (rad/s, or with a "
-                         f"unit such as rpm), got {text!r}", None, None, "--speed")
-    try:
-        n = int(points)
-    except ValueError:
-        n = None
-    if n is None or n < 2:
-        raise ModelError(f"expected an integer of at least 2 (speeds on the grid), got "
-                         f"{points!r}", None, None, "--points")
-    return np.linspace(w0, w1, n)
+    from .core.args import speed_range
+
+    w0, w1 = speed_range(text, body, kind, "--speed", low_zero)
+    return np.linspace(w0, w1, points)
 
 
-SPEED_HELP = ("engine speed range (of the initial.steady body), e.g. 800rpm..6000rpm; a "
-              "bare number is rad/s")
+SPEED_HELP = ("engine speed range, e.g. 800rpm..6000rpm; a bare number is rad/s")
+POINTS_HELP = f"speeds on the grid, a whole number from 2 to {MAX_POINTS:,} (default 100)"
 
 
 def _add_outputs(p, what, group, figure):
@@ -364,8 +360,8 @@ def add_campbell_parser(subparsers):
     p.add_argument("model")
     p.add_argument("--speed", required=True, metavar="LOW..HIGH",
                    help=SPEED_HELP + " (LOW may be 0: the modes at rest)")
-    p.add_argument("--points", default="100", metavar="N",
-                   help="speeds on the grid, an integer >= 2 (default 100)")
+    p.add_argument("--points", type=count("speeds", 2, MAX_POINTS), default=100, metavar="N",
+                   help=POINTS_HELP)
     p.add_argument("--orders", default="2,4,6,8",
                    help="order lines per revolution, e.g. 2,4,6,8 (the default)")
     _add_outputs(p, "the diagram", "campbell", "frequency vs engine speed with the order lines")
@@ -451,7 +447,8 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True)
 
     def add_max_samples(p):
-        p.add_argument("--max-samples", type=_positive_count, metavar="N",
+        p.add_argument("--max-samples", type=count("samples", 1, MAX_SAMPLES_ALLOWED),
+                       metavar="N",
                        help="allow a run to write more than 1e7 samples "
                        "((t_end - t_start) x sample_rate)")
 
@@ -506,8 +503,8 @@ def build_parser():
                    "e.g. 2,4 (several: their onset ratios are summed, the worst case)")
     p.add_argument("--speed", required=True, metavar="LOW..HIGH",
                    help=SPEED_HELP + " (0 < LOW: the response at rest is not defined)")
-    p.add_argument("--points", default="100", metavar="N",
-                   help="speeds on the grid, an integer >= 2 (default 100)")
+    p.add_argument("--points", type=count("speeds", 2, MAX_POINTS), default=100, metavar="N",
+                   help=POINTS_HELP)
     p.add_argument("--engine", metavar="NAME",
                    help="the engine block whose harmonics excite (default: every engine "
                         "block, when they all drive one body; else those on the "
@@ -547,7 +544,12 @@ def _configure_logging(args):
 
 
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    """Run one command; returns its exit code (argparse's own refusals included: 2, and 0
+    for --help and --version), so that programs and tests may call it in-process."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse has printed its message (or the help)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     _configure_logging(args)
     try:
         code = args.func(args)

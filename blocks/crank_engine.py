@@ -158,9 +158,12 @@ class CrankEngine(Block):
         Param("n_poly", "1", "polytropic exponent of compression, burn and expansion "
               "(default curve)", default=1.3, low=1.0, low_open=True),
         Param("burn_start", "rad", "start of combustion, cycle angle (negative: before the "
-              "firing TDC) (default curve)", default=math.radians(-15.0)),
-        Param("burn_duration", "rad", "Wiebe burn duration (default curve)",
-              default=math.radians(50.0), low=0.0, low_open=True),
+              "firing TDC), while the valves are closed: from IVC (-180 deg) to before EVO "
+              "(180 deg) (default curve)", default=math.radians(-15.0), low=-math.pi,
+              high=math.pi, high_open=True),
+        Param("burn_duration", "rad", "Wiebe burn duration (default curve); the burn ends by "
+              "EVO: burn_start + burn_duration <= 180 deg", default=math.radians(50.0),
+              low=0.0, low_open=True, high=2.0 * math.pi),
         Param("wiebe_a", "1", "Wiebe efficiency parameter a (default curve)", default=5.0,
               low=0.0, low_open=True),
         Param("wiebe_m", "1", "Wiebe form factor m (default curve)", default=2.0, low=0.0),
@@ -203,11 +206,20 @@ class CrankEngine(Block):
             raise ParamError("firing_angles", f"{len(firing)} firing angles for {z} cylinders")
         v["_firing"] = [float(a) for a in firing]
         if v.get("pressure_table") is None:
+            end = v["burn_start"] + v["burn_duration"]
+            if end > math.pi * (1.0 + 1e-12):  # the heat after EVO would be lost
+                raise ParamError("burn_duration", f"the burn ends at {math.degrees(end):g} deg "
+                                 f"(burn_start {math.degrees(v['burn_start']):g} deg + "
+                                 f"burn_duration {math.degrees(v['burn_duration']):g} deg), "
+                                 f"after the exhaust opens at 180 deg (EVO)",
+                                 also=("burn_start",))
             try:
                 phi, p, Q = closed_cycle_pressure(
                     v["bore"], r, v["con_rod"], v["compression_ratio"], v["p_intake"],
                     v["p_exhaust"], v["n_poly"], v["burn_start"], v["burn_duration"],
                     v["wiebe_a"], v["wiebe_m"], v["imep"])
+            except ParamError:
+                raise
             except ValueError as exc:
                 raise ParamError("imep", str(exc)) from None
             v["_heat_release"] = Q

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..core.block import ParamError
 from ..core.jit import jit
 
 FOUR_PI = 4.0 * math.pi
@@ -144,7 +145,8 @@ def closed_cycle_pressure(bore, r, l, compression_ratio, p_intake, p_exhaust, n_
     W_base = indicated_work(phi, base, bore, r, l)
     W_unit = indicated_work(phi, unit, bore, r, l)
     if not W_unit > 0.0:
-        raise ValueError("the burn does no work (burn_start and burn_duration?)")
+        raise ParamError("burn_start", "the burn does no work (burn_start and burn_duration?)",
+                         also=("burn_duration",))
     Q = (imep * V_d - W_base) / W_unit
     if Q < 0.0:
         raise ValueError(f"imep {imep:g} Pa is below the motored loop's "

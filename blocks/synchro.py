@@ -119,6 +119,9 @@ class Synchronizer(Block):
         Output("engaged", "1", "1 when engaged, 0 when open"),
     )
     kernel = synchronizer_kernel
+    #: the model refuses a ``selected`` that no synchroniser's ``gear_number`` matches (0:
+    #: none engaged, neutral): ``--set gear=7`` on a five-speed box would run in neutral
+    selects = ("selected", "gear_number")
 
     @classmethod
     def resolve(cls, values):

@@ -140,10 +140,13 @@ def _fmt(v):
 
 
 class ParamError(ValueError):
-    """Raised by :meth:`Block.resolve` for a bad value; ``field`` names the parameter."""
+    """Raised by :meth:`Block.resolve` for a bad value; ``field`` names the parameter,
+    ``also`` the others that the condition involves (the error is blamed on the ``--set``
+    of any of them)."""
 
-    def __init__(self, field, message):
+    def __init__(self, field, message, also=()):
         self.field = field
+        self.also = tuple(also)
         super().__init__(message)
 
 

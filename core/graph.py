@@ -250,6 +250,12 @@ def build_graph(model):
     for i, d in enumerate(free):
         d.index = i
     dofs = free + [d for d in dofs if d.index < 0]
+    if not free and bodies:  # a ground alone, or every body joined rigidly to one
+        first = next(iter(bodies.values()))
+        errors.append(ModelError(
+            f"the model has no degree of freedom: every body ({', '.join(bodies)}) is fixed "
+            f"or joined rigidly to a fixed one, so nothing moves; add a body that can turn "
+            f"or slide", file, first.line, f"blocks.{first.name}"))
     # signal wiring: evaluation order, algebraic loops
     sg = nx.DiGraph()
     kernels = [n for n, s in model.blocks.items()

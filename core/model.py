@@ -64,6 +64,10 @@ SOLVER_FIELDS = {
     # a run that would need more steps fails at once, naming the state that limits the step
     "max_steps": ("1", 1e8, 1.0, False),
 }
+#: upper bounds (inclusive) of scenario and solver settings that have one: a relative
+#: tolerance above 0.1 controls nothing (rtol: 1 is a 100 % error per step); a fraction of
+#: the shortest contact is at most 1
+UPPER_BOUNDS = {"solver.rtol": 0.1, "solver.max_step_fraction": 1.0}
 # solver settings that are words: name -> (choices, default)
 SOLVER_CHOICES = {
     "method": (("dopri5", "rk4"), "dopri5"),
@@ -200,6 +204,7 @@ def _apply_overrides(data, overrides, errs):
                          f"use BLOCK.PARAM for a block parameter", file="--set", field=path)
                 continue
             params[parts[0]] = value
+            errs.overridden[f"parameters.{parts[0]}"] = text
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
@@ -236,6 +241,9 @@ def _substitute(value, parameters, errs, line, field):
             errs.add(f"unknown model parameter {value!r}{_suggest(key, list(parameters))}",
                      line, field)
             return None
+        by_set = errs.overridden.get(f"parameters.{key}")
+        if by_set is not None:  # an error on this field is then the --set's
+            errs.overridden.setdefault(field, by_set)
         return parameters[key]
     if isinstance(value, list):
         return [_substitute(v, parameters, errs, line, field) for v in value]
@@ -402,6 +410,10 @@ def _parse_block(name, raw, parameters, errs, line=None):
         values = cls.resolve(dict(values))
     except ParamError as exc:
         key = exc.field.split("[")[0]
+        for other in getattr(exc, "also", ()):  # a condition of two fields: either's --set
+            by_set = errs.overridden.get(f"{field0}.{other}")
+            if by_set is not None:
+                errs.overridden.setdefault(f"{field0}.{key}", by_set)
         errs.add(str(exc), raw.line_of(key), f"{field0}.{exc.field}")
         return None
     initial = {}
@@ -451,6 +463,12 @@ def _parse_section(raw, fields, errs, section, file_line):
         if (low_open and not v > low) or (not low_open and not v >= low):
             errs.add(f"value {raw[key]!r} must be {'>' if low_open else '>='} {low:g} {unit}",
                      line, f"{section}.{key}")
+            continue
+        high = UPPER_BOUNDS.get(f"{section}.{key}")
+        if high is not None and not v <= high:
+            shown = "" if unit == "1" else f" {unit}"
+            errs.add(f"value {raw[key]!r} must be <= {high:g}{shown}", line,
+                     f"{section}.{key}")
             continue
         out[key] = v
     for key, (allowed, default) in choices.items():
@@ -629,6 +647,7 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
             if not _same_unit(sig.unit, src.unit):
                 errs.add(f"unit mismatch: input {key!r} is [{sig.unit}] but {blk}.{out} is "
                          f"[{src.unit}]", il, field)
+    _check_selections(blocks, raw_blocks, data.get("parameters"), errs)
     initial = _parse_initial(data.get("initial"), bodies, blocks, errs,
                              data.line_of("initial"))
     raw_init = data.get("initial") or {}
@@ -690,6 +709,38 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
                  solver=solver, record=record, overrides=applied, lines=lines,
                  plugins=loaded)
+
+
+def _check_selections(blocks, raw_blocks, raw_params, errs):
+    """A block type with ``selects = (SELECTED, NUMBER)`` (the synchroniser: selected,
+    gear_number) engages where the two are equal: each SELECTED given must be the NUMBER of
+    some block of that type, or 0 (none engaged). The error is on the model parameter that
+    ``$name`` names (or its --set), else on the block's field, once per value."""
+    numbers, chosen = {}, {}
+    for spec in blocks.values():
+        sel = getattr(spec.cls, "selects", None)
+        if not sel:
+            continue
+        num = spec.values.get(sel[1])
+        if num is not None:
+            numbers.setdefault(spec.cls.name, set()).add(int(num))
+        if spec.values.get(sel[0]) is not None:
+            chosen.setdefault((spec.cls.name, int(spec.values[sel[0]])), spec)
+    for (type_name, value), spec in chosen.items():
+        have = numbers.get(type_name, set())
+        if value == 0 or value in have:
+            continue
+        sel, num = spec.cls.selects
+        raw = raw_blocks[spec.name].get(sel)
+        if isinstance(raw, str) and raw.startswith("$"):
+            key = raw[1:]
+            line = raw_params.line_of(key) if isinstance(raw_params, LineDict) else None
+            field = f"parameters.{key}"
+        else:
+            line, field = raw_blocks[spec.name].line_of(sel), f"blocks.{spec.name}.{sel}"
+        listed = ", ".join(str(n) for n in sorted(have)) or "none"
+        errs.add(f"{value} selects no {type_name}: their {num}s are {listed} (0 selects "
+                 f"none)", line, field)
 
 
 def _same_unit(a, b):

@@ -76,14 +76,28 @@ def order_frequency(order, omega):
     return order * np.asarray(omega, dtype=float) / (2 * math.pi)
 
 
-def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
-    """(f_n, f_d, zeta, contacts at the first speed): the modes of ``model`` linearised at
-    each steady speed in ``omega`` (rad/s), its contacts placed as ``rattle modes --idle``
-    places them, sorted by f_n, NaN-padded to a common count."""
+def steady_body(model):
+    """The body whose speed is the engine speed of the diagram: that of the model's steady
+    motion, rotational (the order lines count per revolution); ModelError otherwise."""
     if not model.initial.get("steady"):
         raise ModelError("a Campbell diagram needs a model with initial.steady (the speed "
                          "grid sets the speed of its steady motion)", model.file, None,
                          "initial.steady")
+    body = model.initial["steady"][0]
+    kind = model.blocks[body].cls.kind
+    if kind != "rotational":
+        raise ModelError(f"the order lines count per revolution of the steady body, and "
+                         f"{body!r} is {kind}: put initial.steady on the engine's body "
+                         f"(e.g. --set initial.steady.body=flywheel)", model.file, None,
+                         "initial.steady.body")
+    return body
+
+
+def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
+    """(f_n, f_d, zeta, contacts at the first speed): the modes of ``model`` linearised at
+    each steady speed in ``omega`` (rad/s), its contacts placed as ``rattle modes --idle``
+    places them, sorted by f_n, NaN-padded to a common count."""
+    steady_body(model)
     # the meshes' tooth-passing variation and the engines' harmonics off, as rattle modes
     model = linear_model(model, engine_blocks(model))
     operating_point(model, float(omega[0]))  # an explicit omega of the body would override

@@ -400,9 +400,7 @@ def table(res):
     lines = [f"model {res.model.name}: {len(res.dof_names)} degrees of freedom, "
              f"{len(res.state_names)} dynamic states"]
     if res.speed:
-        b, w = res.speed
-        lines.append(f"operating point: steady motion, {b} at {w:.6g} rad/s "
-                     f"({w * 30 / math.pi:.1f} rpm)")
+        lines.append(f"operating point: steady motion, {speed_text(res)}")
     else:
         lines.append("operating point: the model's initial state")
     if res.placement is not None and res.contacts:
@@ -432,6 +430,17 @@ def table(res):
     return "\n".join(lines)
 
 
+def speed_text(res, short=False):
+    """'flywheel at 209.44 rad/s (2000.0 rpm)', or 'car at 10 m/s (36.0 km/h)' for a
+    translational steady body; ``short``: 'flywheel at 2000 rpm'."""
+    b, w = res.speed
+    if res.model.blocks[b].cls.kind == "rotational":
+        si, user = f"{w:.6g} rad/s", f"{w * 30 / math.pi:.1f} rpm"
+    else:
+        si, user = f"{w:.6g} m/s", f"{w * 3.6:.1f} km/h"
+    return f"{b} at {user}" if short else f"{b} at {si} ({user})"
+
+
 def write_h5(res, path, group="modes"):
     """Write the modes to ``path`` (HDF5), group ``group``, with units attributes."""
     from .h5out import dataset as ds, group as h5group, strings
@@ -444,6 +453,8 @@ def write_h5(res, path, group="modes"):
         if res.speed:
             g.attrs["steady_body"] = res.speed[0]
             g.attrs["steady_omega"] = res.speed[1]
+            g.attrs["steady_omega_units"] = \
+                "rad/s" if res.model.blocks[res.speed[0]].cls.kind == "rotational" else "m/s"
         ds(g, "f_n", res.f_n, "Hz", "undamped natural frequency |lambda| / 2 pi")
         ds(g, "f_d", res.f_d, "Hz", "damped natural frequency |Im lambda| / 2 pi")
         ds(g, "zeta", res.zeta, "1", "damping ratio -Re lambda / |lambda|")
@@ -508,6 +519,6 @@ def plot(res, path, n_modes=PLOT_MODES):
                      transform=axes[0].transAxes)
     axes[-1].set_xticks(x, res.dof_names, rotation=60, ha="right", fontsize=8)
     axes[-1].set_xlabel("degree of freedom (along the driveline)")
-    speed = f" at {res.speed[1] * 30 / math.pi:.0f} rpm of {res.speed[0]}" if res.speed else ""
+    speed = f" of {speed_text(res, short=True)}" if res.speed else ""
     fig.suptitle(f"{res.model.name}: mode shapes{speed}")
     fig.savefig(path, dpi=120)

@@ -1,6 +1,7 @@
 """The ``rattle sweep`` subcommand's arguments, apart from the sweep itself: the parser of
 every ``rattle`` command is built at start-up, and importing the sweep machinery for it
 cost every command 20 ms."""
+from ..core.args import count
 from .study import MAX_RUNS
 
 
@@ -20,17 +21,11 @@ EXIT_CODES = ("Exit codes: 0 all runs ok; 1 some runs failed (the model's error:
               "--resume continues.")
 
 
-def _max_runs(text):
-    """argparse type of --max-runs: an integer >= 1 (1e6 accepted)."""
-    import argparse
-
-    try:
-        n = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of runs, got {text!r}") from None
-    if not (n >= 1 and n == int(n)):
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return int(n)
+#: the most runs --max-runs may allow: the design points are built in memory before the
+#: first run (1e7 points of a few parameters are about a gigabyte)
+MAX_RUNS_ALLOWED = 10_000_000
+#: the most worker processes --workers may ask for
+MAX_WORKERS = 1024
 
 
 def add_parser(subparsers):
@@ -43,16 +38,17 @@ def add_parser(subparsers):
     p.add_argument("-o", "--output", metavar="ARCHIVE.h5",
                    help="archive (HDF5); default STUDYNAME.h5 in the working directory (the "
                         "study's name made a safe file name)")
-    p.add_argument("--workers", type=int, metavar="N",
+    p.add_argument("--workers", type=count("worker processes", 1, MAX_WORKERS), metavar="N",
                    help="worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="address of an existing dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted study: run only the missing and the lost "
                         "runs")
-    p.add_argument("--max-runs", type=_max_runs, metavar="N",
+    p.add_argument("--max-runs", type=count("runs", 1, MAX_RUNS_ALLOWED), metavar="N",
                    help=f"allow a study of more than {MAX_RUNS:,} runs (design points x "
-                        f"ensemble size); larger studies are refused before anything runs")
+                        f"ensemble size; at most {MAX_RUNS_ALLOWED:,}); larger studies are "
+                        f"refused before anything runs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no messages")
     p.add_argument("--no-dask", action="store_true",
                    help="run on a local process pool instead of dask.distributed")

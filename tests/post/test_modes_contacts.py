@@ -232,9 +232,7 @@ def test_cli_idle_option(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "idle gears free, mid-gap: idler" in out and "m2                 open (gap)" in out
     for cmd in (["modes", str(path)], ["campbell", str(path), "--speed", "1000rpm..2000rpm"]):
-        with pytest.raises(SystemExit) as exc:
-            main([*cmd, "--idle", "loose"])
-        assert exc.value.code == 2
+        assert main([*cmd, "--idle", "loose"]) == 2  # argparse's refusal, returned
         err = capsys.readouterr().err
         assert "--idle" in err and "invalid choice" in err and "Traceback" not in err
 

@@ -163,7 +163,7 @@ def test_bad_input_is_exit_2_with_file_line_and_field(tmp_path, capsys):
         ([str(bare), "--orders", "2", "--speed", "800rpm..6000rpm"],
          [f"{bare}:5", "blocks.idler", "no drag"]),
         ([str(good), "--orders", "2", "--speed", "800mm..6000mm"],
-         ["--speed", "expected rad/s"]),
+         ["--speed", "not a speed of the rotational body", "rpm or rad/s"]),
         ([str(good), "--orders", "2", "--speed", "6000rpm..800rpm"], ["--speed", "LOW < HIGH"]),
         ([str(good), "--orders", "3", "--speed", "800rpm..6000rpm"],
          [f"{good}:", "blocks.engine.orders", "no order 3", "its orders: 2"]),

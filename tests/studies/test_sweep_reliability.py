@@ -392,7 +392,7 @@ def test_max_runs_sets_the_limit(folder, capsys):
     sweep.add_parser(ap.add_subparsers())
     assert ap.parse_args(["sweep", "s.yaml", "--max-runs", "1e6"]).max_runs == 1_000_000
     assert ap.parse_args(["sweep", "s.yaml"]).max_runs is None
-    for bad in ("0", "-3", "2.5", "many"):
+    for bad in ("0", "-3", "2.5", "many", "inf", "nan", "1e300"):
         with pytest.raises(SystemExit):
             ap.parse_args(["sweep", "s.yaml", "--max-runs", bad])
 
