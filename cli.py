@@ -423,10 +423,22 @@ def cmd_report(args):
         e_min = _quantity(args.impact_energy, "J", "--impact-energy")
         if not e_min >= 0:
             raise ModelError("must be 0 or more", "--impact-energy", None, "impact_energy")
+    from .core.outpath import check_output_folder
+    from .post.report import report_folder
     from .studies.report import is_study_archive, make_study_report
 
+    check_output_folder(report_folder(args.result, args.output))  # before any work
+    study = Path(args.result).is_file() and is_study_archive(args.result)
+    if study:  # its report plots the summary table: no engine speed, no windows
+        for option, given in (("--window", args.window), ("--engine", args.engine),
+                              ("--per-revolution", args.per_revolution),
+                              ("--impact-energy", args.impact_energy)):
+            if given is not None:
+                raise ModelError(f"{args.result} is a study archive, whose report plots its "
+                                 f"summary table: {option} applies to the result of a run",
+                                 None, None, option)
     startup_done()
-    if Path(args.result).is_file() and is_study_archive(args.result):
+    if study:
         text, figures = make_study_report(args.result, args.output)
     else:
         text, figures = make_report(args.result, args.output, window=window,

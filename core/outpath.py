@@ -77,6 +77,38 @@ def check_output(out, option="-o"):
     return out
 
 
+def check_output_folder(folder, option="-o"):
+    """Fail now (exit 2) if the figures and pages of a report cannot go into ``folder``:
+    an existing ``folder`` must be a writable folder; a new one must be creatable (its
+    nearest existing parent a writable folder, each name fitting the file system)."""
+    folder = Path(folder)
+    where = str(folder)
+    try:
+        if folder.exists():
+            if not folder.is_dir():
+                raise ModelError(f"{where!r} exists and is not a folder; give a folder for "
+                                 f"the figures and summary.md", option)
+            if not os.access(folder, os.W_OK | os.X_OK):
+                raise ModelError(f"the folder {where!r} is not writable", option)
+            return folder
+        parent = folder.absolute().parent
+        while not parent.exists():
+            parent = parent.parent
+        if not parent.is_dir():
+            raise ModelError(f"{str(parent)!r} is not a folder", option)
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise ModelError(f"the folder {str(parent)!r} is not writable: {where!r} cannot "
+                             f"be created", option)
+        limit = _name_max(parent)
+        for part in folder.parts:
+            if len(os.fsencode(part)) > limit:
+                raise ModelError(f"the name {part[:40]!r}... is too long for the file system "
+                                 f"({len(os.fsencode(part))} bytes; at most {limit})", option)
+    except OSError as exc:  # a path the system refuses outright (a loop of links, ...)
+        raise ModelError(f"cannot use {where!r}: {exc.strerror}", option) from None
+    return folder
+
+
 class OutputLock:
     """``with OutputLock(out):`` holds ``OUT.lock`` for one writer; a second is refused.
 

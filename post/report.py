@@ -296,14 +296,16 @@ def _check_body(topo, body, kind, what):
     raise ModelError(f"{what}: no {kind} body {body!r}{hint}", field=what)
 
 
-def engine_body(topo, name=None):
+def engine_body(topo, name=None, file=None):
     """The body whose speed is "engine speed": ``name``, else the first body named like
-    flywheel / engine / crank, else the first rotational body (file order)."""
+    flywheel / engine / crank, else the first rotational body (file order). ``file``: the
+    result, named when it has no rotational body at all."""
     if name:
         return _check_body(topo, name, "rotational", "--engine")
     rot = [b for b in topo.bodies if topo.kinds.get(b) == "rotational"]
     if not rot:
-        raise ModelError("the result has no rotational body", field="--engine")
+        raise ModelError("the result has no rotational body: rattle report draws the rattle "
+                         "metrics against an engine speed", file)
     pat = re.compile("|".join(ENGINE_NAMES), re.IGNORECASE)
     return next((b for b in rot if pat.search(b)), rot[0])
 
@@ -855,6 +857,23 @@ def _windows_for_report(res, topo, engine, window, per_revolution, e_min=None):
     return wm, speed, how
 
 
+def report_folder(path, outdir=None):
+    """The folder of a report of ``path`` (a result or a study archive): ``outdir``, or
+    RESULT_report beside the file."""
+    path = Path(path)
+    return Path(outdir) if outdir else path.parent / f"{path.stem}_report"
+
+
+def make_folder(folder, option="-o"):
+    """Create the report's folder (ModelError, exit 2, if the system refuses)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ModelError(f"cannot create the folder {str(folder)!r}: {exc.strerror}", option) \
+            from None
+    return folder
+
+
 def make_report(path, outdir=None, window=None, per_revolution=None, engine=None, e_min=None):
     """Write the figures and ``summary.md`` of a result file; return the summary text and
     {figure key: path}. ``e_min`` (J): the impact-energy threshold instead of the run's."""
@@ -868,16 +887,15 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
         res = load_results(path)
     except (OSError, KeyError) as exc:
         raise ModelError(f"{path} is not a rattle result file ({exc})") from None
-    if res.time.size < 2:
-        raise RattleError(f"{path}: fewer than two samples, nothing to report")
-    outdir = Path(outdir) if outdir else path.parent / f"{path.stem}_report"
-    outdir.mkdir(parents=True, exist_ok=True)
+    if res.time.size < 2:  # a run stopped at once: its file is no input for a report
+        raise ModelError("fewer than two samples, nothing to report", str(path))
     overrides, stored = _h5_extras(path)  # stored: the run's engine body (an engine block's)
     topo = file_topology(res, overrides)
     peaks = res.peaks
     if engine is None and topo.kinds.get(stored) == "rotational":
         engine = stored
-    eng = engine_body(topo, engine)
+    eng = engine_body(topo, engine, str(path))
+    outdir = make_folder(report_folder(path, outdir))  # the input is known good: the folder
     veh = vehicle_body(res, topo)
     name = res.attrs.get("model_name", path.stem)
     fractions = contact_fractions(res)

@@ -186,7 +186,7 @@ def _sensitivity_figure(rows, params, title, out):
 
 def make_study_report(path, outdir=None):
     """Write the figures and summary.md of a study archive; return (text, {name: path})."""
-    from ..post.report import require_matplotlib
+    from ..post.report import make_folder, report_folder, require_matplotlib
     from .sweep import load_summary
 
     path = Path(path)
@@ -196,8 +196,7 @@ def make_study_report(path, outdir=None):
     if not varied:
         raise RattleError(f"{path}: the study varies no parameter, nothing to plot")
     pairs = _pairs(summary)
-    outdir = Path(outdir) if outdir else path.parent / f"{path.stem}_report"
-    outdir.mkdir(parents=True, exist_ok=True)
+    outdir = make_folder(report_folder(path, outdir))
     from matplotlib.figure import Figure
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 

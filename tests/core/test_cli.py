@@ -135,7 +135,8 @@ class _Computing(Exception):
 
 @pytest.mark.parametrize("argv, module, name", [
     (["modes", "demo"], "rattle.post.modes", "analyse"),
-    (["response", "demo", "--orders", "2", "--speed", "100..200"], "rattle.post.response",
+    # reference: demo has no engine block, which the speed grid of --speed refers to
+    (["response", "reference", "--orders", "2", "--speed", "100..200"], "rattle.post.response",
      "forced_response"),
     (["campbell", "demo", "--speed", "100..200"], "rattle.post.campbell", "campbell"),
     (["report", "missing.h5"], "rattle.post.report", "make_report"),
