@@ -267,6 +267,9 @@ class _PoolRunner:
                 fut.result()
         except Exception as exc:  # BrokenProcessPool: a worker died while starting
             self.close(abort=True)
+            signum = self.should_stop()
+            if signum:  # a signal to the process group killed the workers as they started
+                raise Interrupted(signum) from None
             raise RattleError(f"the process pool could not start: a worker process died "
                               f"({self._deaths(wait=1.0) or _describe_exc(exc)})") from None
         except BaseException:  # a stop signal while starting: no orphaned workers
@@ -389,21 +392,19 @@ class _DaskRunner:
             where = "dask LocalCluster"
         try:
             if not scheduler:
-                # workers spawned while SIGINT is ignored inherit that: Ctrl-C reaches the
-                # client
-                old = _ignore_sigint()
                 self.config = dask.config.set(LOCAL_CLUSTER_CONFIG)  # workers inherit it
-                try:
+                with _sigint_held():  # the workers never see Ctrl-C; the client does
                     self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                                 processes=True, dashboard_address=None,
                                                 silence_logs=logging.CRITICAL)
                     self.client = Client(self.cluster)
-                finally:
-                    _restore_sigint(old)
             self.client.run(_warm_worker, warm_task)
             self.slots = max(1, sum(self.client.nthreads().values()))
         except BaseException as exc:
             self.close(abort=True)
+            signum = should_stop() if should_stop is not None else 0
+            if signum:  # a signal to the process group killed the workers as they started
+                raise Interrupted(signum) from None
             if isinstance(exc, Exception) and not isinstance(exc, RattleError):
                 raise RattleError(f"the dask cluster could not start: "
                                   f"{_describe_exc(exc)}") from None
@@ -506,16 +507,41 @@ def _lost(task, why):
             "steps": -1, "wall_time": math.nan, "worker": -1, "worker_rss": -1}
 
 
-def _ignore_sigint():
+@contextmanager
+def _sigint_held():
+    """While the embedded cluster starts: SIGINT blocked in this thread, so that the threads
+    dask starts now (its event loop, the threads that spawn each worker process) and the
+    worker processes they spawn inherit it blocked: Ctrl-C to the process group reaches the
+    client alone, which stops the workers itself. A SIGINT that comes meanwhile stays
+    pending and reaches the study's handler (:class:`StopSignals`) when the block ends.
+    (Ignoring SIGINT instead, SIG_IGN, which the workers inherit as well, lost that
+    signal: a Ctrl-C in the second the cluster started ran the whole study.) Where the
+    mask cannot be set (another thread, no pthread_sigmask), SIG_IGN as before.
+
+    multiprocessing's resource tracker, started on first use, unblocks SIGINT in the thread
+    that starts it (bpo-33613): so it is started first."""
     try:
-        return signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:  # not the main thread
-        return None
+        from multiprocessing import resource_tracker
 
-
-def _restore_sigint(old):
+        resource_tracker.ensure_running()
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    except (AttributeError, ValueError, OSError):
+        old = None
     if old is not None:
-        signal.signal(signal.SIGINT, old)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending SIGINT arrives now
+        return
+    try:
+        ignored = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        ignored = None
+    try:
+        yield
+    finally:
+        if ignored is not None:
+            signal.signal(signal.SIGINT, ignored)
 
 
 class Interrupted(KeyboardInterrupt):

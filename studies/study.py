@@ -787,6 +787,38 @@ def _parse_ensemble(raw, model, raw_model, params, file, line):
     return Ensemble(size, seed, path, scale, unit, base)
 
 
+#: most distinct non-numeric values of one varied parameter checked one by one
+MAX_CHECKED_VALUES = 200
+
+
+def _check_values(params, points, model_path, fixed, file):
+    """Every varied parameter within its bounds before any run: the base model is read
+    (about 4 ms) with the parameter at its lowest and its highest value (a bound is an
+    interval), or at each of its values when they are not numbers; the first that the
+    model refuses is an error on ``vary.PATH`` with the model's reason."""
+    from ..core.model import load_model
+
+    for i, p in enumerate(params):
+        values = [pt[i] for pt in points]
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            lo, hi = min(values), max(values)
+            trial = [(lo, "its lowest value")] + ([(hi, "its highest value")] if hi != lo
+                                                  else [])
+        else:
+            distinct = {json.dumps(_plain(v), sort_keys=True): v for v in values}
+            trial = [(v, "one of its values") for v in
+                     list(distinct.values())[:MAX_CHECKED_VALUES]]
+        for value, which in trial:
+            text = _override_text(p, value)
+            try:
+                load_model(model_path, overrides=fixed + [f"{p.path}={text}"])
+            except ModelError as exc:
+                items = exc.errors if isinstance(exc, ModelErrors) else [exc]
+                why = "; ".join(e.message.split(" (from --set ")[0] for e in items)
+                raise ModelError(f"{text} ({which}) is refused by the model: {why}; no run "
+                                 f"was started", file, p.line, f"vary.{p.path}") from None
+
+
 def _names_option(raw, key, file, line):
     """metrics / save_series: all (None or True), none (False), or a list of patterns."""
     if raw is None or raw == "all":
@@ -850,6 +882,7 @@ def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS):
                                             data.line_of("vary") or 1, limit)
     ensemble = _parse_ensemble(data.get("ensemble"), model, raw_model, params, file,
                                data.line_of("ensemble"))
+    _check_values(params, points, model_path, fixed, file)
     metrics = _names_option(data.get("metrics"), "metrics", file, data.line_of("metrics"))
     series = _names_option(data.get("save_series"), "save_series", file,
                            data.line_of("save_series"))
