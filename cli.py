@@ -36,10 +36,12 @@ def _model_path(arg):
     if not arg:
         return builtin(DEFAULT_MODEL)
     path = Path(arg)
-    if not path.exists() and path.parent == Path(".") and builtin(path.stem).is_file() \
-            and path.suffix in ("", ".yaml"):
-        return builtin(path.stem)
-    return path
+    try:
+        shipped = not path.exists() and path.parent == Path(".") and \
+            path.suffix in ("", ".yaml") and builtin(path.stem).is_file()
+    except OSError:  # a name too long for the file system: read_text says so
+        shipped = False
+    return builtin(path.stem) if shipped else path
 
 
 def _load(args, t_end=None):
@@ -427,8 +429,14 @@ def cmd_report(args):
     from .post.report import report_folder
     from .studies.report import is_study_archive, make_study_report
 
+    try:
+        found = Path(args.result).is_file()
+    except OSError:  # a name too long for the file system
+        found = False
+    if not found:
+        raise ModelError(f"result file {args.result[:200]!r} not found")
     check_output_folder(report_folder(args.result, args.output))  # before any work
-    study = Path(args.result).is_file() and is_study_archive(args.result)
+    study = is_study_archive(args.result)
     if study:  # its report plots the summary table: no engine speed, no windows
         for option, given in (("--window", args.window), ("--engine", args.engine),
                               ("--per-revolution", args.per_revolution),

@@ -205,6 +205,10 @@ def _apply_overrides(data, overrides, errs):
                 continue
             params[parts[0]] = value
             errs.overridden[f"parameters.{parts[0]}"] = text
+        elif parts[0] in ("scenario", "solver", "initial") and \
+                not isinstance(data.setdefault(parts[0], LineDict()), dict):
+            errs.add(f"'{parts[0]}' in the model is not a mapping", file="--set", field=path)
+            continue
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
@@ -222,6 +226,10 @@ def _apply_overrides(data, overrides, errs):
         elif len(parts) == 2 and parts[0] in blocks:
             if parts[1] in ("type", "connect", "inputs"):
                 errs.add(f"--set cannot change {parts[1]!r}", file="--set", field=path)
+                continue
+            if not isinstance(blocks[parts[0]], dict):
+                errs.add(f"block {parts[0]!r} in the model is not a mapping", file="--set",
+                         field=path)
                 continue
             blocks[parts[0]][parts[1]] = value
             errs.overridden[f"blocks.{path}"] = text
@@ -300,6 +308,10 @@ def _parse_block(name, raw, parameters, errs, line=None):
     type_name = raw.get("type")
     if type_name is None:
         errs.add("missing 'type'", line, field0)
+        return None
+    if not isinstance(type_name, str):
+        errs.add(f"expected the name of a block type, got {type_name!r}; 'rattle blocks' lists "
+                 f"the types", raw.line_of("type"), f"{field0}.type")
         return None
     cls = registry.get(type_name)
     if cls is None:
@@ -488,8 +500,8 @@ def _parse_section(raw, fields, errs, section, file_line):
             errs.add("method rk4 needs a fixed step (solver.step)",
                      raw.line_of("method") if isinstance(raw, LineDict) else None,
                      "solver.step")
-        out["chunk"] = int(out["chunk"])
-        out["max_events"] = int(out["max_events"])
+        for key in ("chunk", "max_events"):  # absent: refused above, the default stands in
+            out[key] = int(out.get(key, fields[key][1]))
     return out
 
 

@@ -134,11 +134,11 @@ def read_text(path, what="model"):
     from pathlib import Path
 
     path = Path(path)
-    if not path.exists():
-        raise ModelError(f"{what} file {str(path)!r} not found")
-    if not path.is_file():
-        raise ModelError(f"{what} file {str(path)!r} is not a regular file")
     try:
+        if not path.exists():
+            raise ModelError(f"{what} file {str(path)!r} not found")
+        if not path.is_file():
+            raise ModelError(f"{what} file {str(path)!r} is not a regular file")
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
             raise ModelError(f"the file is {size / 2**20:.0f} MiB; a {what} file may have at "

@@ -264,11 +264,15 @@ def _resolve_model(ref, study_file, line, file=None):
     base = Path(study_file).parent if study_file and not study_file.startswith("<") \
         else Path.cwd()
     cand = Path(ref) if Path(ref).is_absolute() else base / ref
-    if cand.is_file():
-        return cand.resolve()
-    if cand.is_dir():
-        raise ModelError(f"{ref!r} is a folder ({cand}), not a model file", file, line,
-                         "model")
+    try:
+        if cand.is_file():
+            return cand.resolve()
+        if cand.is_dir():
+            raise ModelError(f"{ref!r} is a folder ({cand}), not a model file", file, line,
+                             "model")
+    except OSError as exc:  # a name too long, a loop of links
+        raise ModelError(f"cannot use {ref[:60]!r} as a model file: {exc.strerror}", file,
+                         line, "model") from None
     if "/" not in ref and builtin(Path(ref).stem).is_file():
         return builtin(Path(ref).stem)
     names = sorted(p.stem for p in MODELS_DIR.glob("*.yaml"))
