@@ -509,8 +509,9 @@ def build_parser():
                                      "the operating point (linearised model)")
     p.add_argument("model")
     p.add_argument("--at", metavar="SPEED",
-                   help="speed of the steady motion (initial.steady), e.g. 2000rpm; a bare "
-                        "number is rad/s; 0 (at rest) is allowed")
+                   help="speed of the steady motion (initial.steady) in its body's units: "
+                        "rpm or rad/s for a rotational body, km/h or m/s for a translational "
+                        "one (a bare number: rad/s or m/s); 0 (at rest) is allowed")
     _add_outputs(p, "the modes", "modes", "the shapes of the first modes along the driveline")
     add_idle_option(p)
     _add_set(p)

@@ -60,6 +60,10 @@ uniform random amount in [-scale, +scale]: rattle impacts are chaotic, so compar
 statistics over the ensemble, not run by run. Run ``r`` is design point ``r // size``,
 member ``r % size``.
 
+Bounds: before any run, each varied parameter is tried in the base model at its lowest and
+its highest value (each of its values, when they are not numbers): a value the model
+refuses (a J below 0, a gear no synchroniser engages) is an error on ``vary.PATH``.
+
 Size: a study of more than :data:`MAX_RUNS` runs (design points x ensemble size) is refused
 when it is read, before any design is built (``load_study(..., max_runs=N)``, ``rattle sweep
 --max-runs N`` allow more). The count is the product of the value-list lengths (a grid), the
