@@ -180,6 +180,10 @@ def run_study(study, out, workers=None, scheduler=None, use_dask=None, resume=Fa
     if scheduler and not use_dask:
         raise ModelError("--scheduler needs dask (it cannot be used with --no-dask)",
                          field="--scheduler")
+    if scheduler and workers is not None:  # an option that does not apply: refused
+        raise ModelError("--workers sets the processes of the embedded cluster or the pool; "
+                         "with --scheduler the scheduler's own workers run the study",
+                         field="--workers")
     with OutputLock(out, "-o", say=say), StopSignals() as guard:
         return _run_locked(study, out, part, guard, say, t_start, workers, scheduler,
                            use_dask, resume, progress, stop_after)

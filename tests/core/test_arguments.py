@@ -273,3 +273,12 @@ def test_a_cluster_start_that_a_stop_signal_broke_is_the_signal_not_a_failure(mo
 
     with pytest.raises(RattleError, match="could not start"):
         _DaskRunner(2, None, {}, should_stop=lambda: 0)
+
+
+def test_workers_do_not_apply_to_an_existing_scheduler(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    study = _write(tmp_path, "s.yaml", STUDY.format(model="demo",
+                                                     vary="idler.J: [5e-4 kg m^2]"))
+    _refused(capsys, ["sweep", study, "-o", str(tmp_path / "a.h5"), "--workers", "2",
+                      "--scheduler", "tcp://127.0.0.1:1"], "--workers", "--scheduler")
+    assert not list(tmp_path.glob("a.h5*"))
