@@ -426,16 +426,11 @@ def cmd_report(args):
         if not e_min >= 0:
             raise ModelError("must be 0 or more", "--impact-energy", None, "impact_energy")
     from .core.outpath import check_output_folder
-    from .post.report import report_folder
+    from .post.report import is_file, report_folder
     from .studies.report import is_study_archive, make_study_report
 
-    try:
-        found = Path(args.result).is_file()
-    except OSError:  # a name too long for the file system
-        found = False
-    if not found:
-        raise ModelError(f"result file {args.result[:200]!r} not found")
-    check_output_folder(report_folder(args.result, args.output))  # before any work
+    if is_file(args.result):  # (make_report names a missing one)
+        check_output_folder(report_folder(args.result, args.output))  # before any work
     study = is_study_archive(args.result)
     if study:  # its report plots the summary table: no engine speed, no windows
         for option, given in (("--window", args.window), ("--engine", args.engine),

@@ -724,35 +724,29 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
 
 
 def _check_selections(blocks, raw_blocks, raw_params, errs):
-    """A block type with ``selects = (SELECTED, NUMBER)`` (the synchroniser: selected,
-    gear_number) engages where the two are equal: each SELECTED given must be the NUMBER of
-    some block of that type, or 0 (none engaged). The error is on the model parameter that
-    ``$name`` names (or its --set), else on the block's field, once per value."""
-    numbers, chosen = {}, {}
+    """A model-wide selection: blocks of a type with ``selects = (SELECTED, NUMBER)`` (the
+    synchroniser: selected, gear_number) whose SELECTED is the same model parameter
+    (``selected: $gear``) form one box, and that parameter must be the NUMBER of one of
+    them, or 0 (none engaged): ``--set gear=7`` on a five-speed box is refused, on the
+    parameter (or its --set), naming the gears it has. A literal SELECTED concerns its
+    block alone (a model of one pair of a larger box) and is left as it is."""
+    boxes = {}  # (type, parameter name) -> (numbers, selected value)
     for spec in blocks.values():
         sel = getattr(spec.cls, "selects", None)
-        if not sel:
+        raw = raw_blocks[spec.name].get(sel[0]) if sel else None
+        if not (isinstance(raw, str) and raw.startswith("$")) or \
+                spec.values.get(sel[0]) is None:
             continue
-        num = spec.values.get(sel[1])
-        if num is not None:
-            numbers.setdefault(spec.cls.name, set()).add(int(num))
-        if spec.values.get(sel[0]) is not None:
-            chosen.setdefault((spec.cls.name, int(spec.values[sel[0]])), spec)
-    for (type_name, value), spec in chosen.items():
-        have = numbers.get(type_name, set())
-        if value == 0 or value in have:
+        numbers, _ = boxes.setdefault((spec.cls, raw[1:]), (set(), int(spec.values[sel[0]])))
+        if spec.values.get(sel[1]) is not None:
+            numbers.add(int(spec.values[sel[1]]))
+    for (cls, key), (numbers, value) in boxes.items():
+        if value == 0 or value in numbers:
             continue
-        sel, num = spec.cls.selects
-        raw = raw_blocks[spec.name].get(sel)
-        if isinstance(raw, str) and raw.startswith("$"):
-            key = raw[1:]
-            line = raw_params.line_of(key) if isinstance(raw_params, LineDict) else None
-            field = f"parameters.{key}"
-        else:
-            line, field = raw_blocks[spec.name].line_of(sel), f"blocks.{spec.name}.{sel}"
-        listed = ", ".join(str(n) for n in sorted(have)) or "none"
-        errs.add(f"{value} selects no {type_name}: their {num}s are {listed} (0 selects "
-                 f"none)", line, field)
+        line = raw_params.line_of(key) if isinstance(raw_params, LineDict) else None
+        listed = ", ".join(str(n) for n in sorted(numbers)) or "none"
+        errs.add(f"{value} selects no {cls.name}: their {cls.selects[1]}s are {listed} (0 "
+                 f"selects none)", line, f"parameters.{key}")
 
 
 def _same_unit(a, b):

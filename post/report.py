@@ -857,6 +857,14 @@ def _windows_for_report(res, topo, engine, window, per_revolution, e_min=None):
     return wm, speed, how
 
 
+def is_file(path):
+    """True if ``path`` is a file; False also for a name the file system refuses."""
+    try:
+        return Path(path).is_file()
+    except OSError:  # a name too long for the file system, a loop of links
+        return False
+
+
 def report_folder(path, outdir=None):
     """The folder of a report of ``path`` (a result or a study archive): ``outdir``, or
     RESULT_report beside the file."""
@@ -880,8 +888,8 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
     from ..core.results import load_results
 
     path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"result file {str(path)!r} not found")
+    if not is_file(path):
+        raise ModelError(f"result file {str(path)[:200]!r} not found")
     require_matplotlib()  # fail early, before any work, when matplotlib is missing
     try:
         res = load_results(path)

@@ -96,12 +96,17 @@ def test_speed_ranges_are_speeds_of_the_body_they_set(tmp_path, capsys):
 
 def test_report_output_folder_is_checked_before_any_work(tmp_path, capsys):
     """Before: -o onto an existing file was a FileExistsError traceback."""
+    import h5py
+
+    result = tmp_path / "r.h5"
+    with h5py.File(result, "w") as f:  # checked before the file is even read
+        f.attrs["format"] = "rattle-result/3"
     afile = tmp_path / "taken"
     afile.write_text("keep me")
-    _refused(capsys, ["report", str(tmp_path / "r.h5"), "-o", str(afile)], "-o",
-             "not a folder")
+    _refused(capsys, ["report", str(result), "-o", str(afile)], "-o", "not a folder")
     assert afile.read_text() == "keep me"
-    _refused(capsys, ["report", str(tmp_path / "r.h5"), "-o", str(afile / "sub")], "-o")
+    _refused(capsys, ["report", str(result), "-o", str(afile / "sub")], "-o")
+    _refused(capsys, ["report", str(tmp_path / "missing.h5"), "-o", str(afile)], "not found")
 
 
 def test_report_options_that_do_not_apply_to_a_study_archive(tmp_path, capsys):
@@ -135,8 +140,6 @@ def test_a_gear_outside_the_box_is_refused_with_the_gears_it_has(tmp_path, capsy
     """Before: --set gear=7 on the five-speed reference ran in neutral."""
     _refused(capsys, ["validate", "reference", "--set", "gear=7"], "--set gear=7",
              "parameters.gear", "gear_numbers are 1, 2, 3, 4, 5", "0 selects none")
-    _refused(capsys, ["validate", "reference", "--set", "sync2.selected=9"],
-             "--set sync2.selected=9", "blocks.sync2.selected")
     from rattle.models import builtin
 
     text = builtin("reference").read_text()

@@ -33,10 +33,10 @@ design:
     - [0.06 mm, 6.5e-4 kg m^2]
     - [0.1 mm, 5.0e-4]
     - [0.14 mm, 8.0e-4 kg m^2]
-    - [0.1 mm, -1.0e-4]
+    - [0.1 mm, 0.0]
 """
 EXEC_BACKLASH = [6e-5, 1e-4, 1.4e-4, 1e-4]
-EXEC_J = [6.5e-4, 5e-4, 8e-4, -1e-4]
+EXEC_J = [6.5e-4, 5e-4, 8e-4, 0.0]  # J = 0: within its bound, a body without inertia
 
 RESUME = """\
 name: resume
@@ -130,7 +130,7 @@ def test_dask_cluster_summary_has_one_row_per_run_matching_the_design(dask_run, 
 def test_a_failing_run_is_recorded_and_the_others_succeed(dask_run, pool_run):
     for s in (dask_run[1], pool_run[1]):
         assert list(s["status"]) == ["ok", "ok", "ok", "failed"]
-        assert "idler.J" in s["error"][3] and ">= 0" in s["error"][3]
+        assert "body without inertia" in s["error"][3] and "idler" in s["error"][3]
         assert list(s["error"][:3]) == ["", "", ""]
         assert np.isnan(s["mesh.impacts"][3]) and s["steps"][3] == -1
         assert np.all(np.isfinite(s["mesh.impacts"][:3])) and np.all(s["steps"][:3] > 0)

@@ -42,7 +42,8 @@ design:
 metrics: [mesh.impacts]
 """
 
-# run 2 kills its worker; run 3 fails (the model's error: a negative inertia)
+# run 2 kills its worker; run 3 fails (the model's error: an idle gear without inertia, J =
+# 0 within the parameter's bound, which the study checks before any run)
 KILL = """\
 name: kill
 model: pair.yaml
@@ -53,7 +54,7 @@ design:
     - [0, 6.5e-4]
     - [0, 5.0e-4]
     - [1, 8.0e-4]
-    - [0, -1.0e-4]
+    - [0, 0.0]
     - [0, 7.0e-4]
     - [0, 7.5e-4]
 metrics: [mesh.impacts]
@@ -235,7 +236,7 @@ def test_a_killed_pool_worker_loses_only_its_run_and_resume_retries_it(
     assert list(s["status"]) == ["ok", "ok", "lost", "failed", "ok", "ok"], list(s["error"])
     assert "worker process died" in s["error"][2] and "killed by SIG" in s["error"][2]
     assert "--resume" in s["error"][2] and "killed by SIGKILL" in err
-    assert "idler.J" in s["error"][3]
+    assert "body without inertia" in s["error"][3] and "idler" in s["error"][3]
     with h5py.File(part, "r") as f:
         assert f.attrs["status"] == "incomplete" and f.attrs["n_done"] == 5
     # --resume runs the lost run again, not the failed one (the model's own error)
