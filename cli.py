@@ -14,9 +14,10 @@
                  [--no-dask] [--max-runs N]
 
 Exit codes: 0 success, 2 bad input, 1 run-time failure (a sweep: some runs failed or were
-lost), 130 interrupted (Ctrl-C), 143 a sweep stopped by SIGTERM.
+lost), 130 interrupted (Ctrl-C), 143 stopped by SIGTERM (as Ctrl-C: a run keeps its samples).
 """
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -568,7 +569,8 @@ def main(argv=None):
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     _configure_logging(args)
     try:
-        code = args.func(args)
+        with _sigterm_interrupts():
+            code = args.func(args)
         sys.stdout.flush()  # here, where a broken pipe can still be caught
         return code
     except BrokenPipeError as exc:
@@ -592,10 +594,39 @@ def main(argv=None):
             os._exit(exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt as exc:
+        import signal
+
+        signum = getattr(exc, "signum", signal.SIGINT)
         partial = getattr(exc, "partial", None)
         where = f"; the samples computed so far are in {partial}" if partial else ""
-        print(f"rattle: interrupted{where}", file=sys.stderr)
-        return 130
+        how = "interrupted" if signum == signal.SIGINT else \
+            f"stopped by {signal.Signals(signum).name}"
+        print(f"rattle: {how}{where}", file=sys.stderr)
+        return 128 + signum
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts():
+    """SIGTERM (kill) stops a command as Ctrl-C does, whatever it is doing: it raises
+    :class:`~rattle.core.errors.Interrupted` (a KeyboardInterrupt), so that a run keeps its
+    samples and says where, with exit code 143 (a sweep catches both signals itself). Only
+    in the main thread; the handler before is restored after."""
+    import signal
+
+    from .core.errors import Interrupted
+
+    def stop(signum, frame):
+        raise Interrupted(signum)
+
+    try:
+        old = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread: signals are not ours to catch
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old if old is not None else signal.SIG_DFL)
 
 
 def console():

@@ -58,3 +58,15 @@ class SolverError(RattleError):
         self.time = time
         self.state = state
         super().__init__(message)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command stopped by a signal: ``signum`` is SIGINT (Ctrl-C) or SIGTERM (kill); the
+    exit code is 128 + signum (130, 143). A KeyboardInterrupt, so that every place that
+    keeps its work on Ctrl-C (a run's samples, a study's finished runs) keeps it here too."""
+
+    def __init__(self, signum=None):
+        import signal
+
+        self.signum = int(signal.SIGINT if signum is None else signum)
+        super().__init__(signal.Signals(self.signum).name)

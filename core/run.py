@@ -408,14 +408,14 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
                 return t_solve, None
             if status < 0:
                 return t_solve, run.failure(status)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as the command line raises it
         # the chunk computed before the interrupt is kept: the file reaches what the
         # counters of impacts and contact times count
         try:
             store()
         except KeyboardInterrupt:  # a second Ctrl-C: stop at once
             pass
-        return t_solve, KeyboardInterrupt()
+        return t_solve, exc.with_traceback(None)
     finally:
         if bar is not None:
             bar.close()

@@ -38,7 +38,8 @@ import signal
 import time
 import traceback
 
-from ..core.errors import ModelError, ModelErrors, RattleError
+from ..core.errors import Interrupted, ModelError, ModelErrors, RattleError  # noqa: F401
+# (Interrupted: a study stopped by a signal, re-exported here as before)
 from ..post.metric_units import ANGULAR_METRIC_UNITS, METRIC_UNITS  # noqa: F401 (studies' API)
 
 #: a study stops after this many worker deaths in a row without a finished run in between
@@ -542,14 +543,6 @@ def _sigint_held():
     finally:
         if ignored is not None:
             signal.signal(signal.SIGINT, ignored)
-
-
-class Interrupted(KeyboardInterrupt):
-    """A study stopped by a signal: ``signum`` is SIGINT (Ctrl-C) or SIGTERM (kill)."""
-
-    def __init__(self, signum=signal.SIGINT):
-        self.signum = int(signum)
-        super().__init__(signal.Signals(self.signum).name)
 
 
 class StopSignals:

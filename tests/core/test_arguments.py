@@ -285,3 +285,30 @@ def test_workers_do_not_apply_to_an_existing_scheduler(tmp_path, capsys):
     _refused(capsys, ["sweep", study, "-o", str(tmp_path / "a.h5"), "--workers", "2",
                       "--scheduler", "tcp://127.0.0.1:1"], "--workers", "--scheduler")
     assert not list(tmp_path.glob("a.h5*"))
+
+
+def test_sigterm_stops_a_run_as_ctrl_c_does_and_keeps_its_samples(tmp_path):
+    """Before: SIGTERM killed `rattle run` at once, without a word (the .part was kept by
+    the writer's chunks, but nobody said so). Now: exit 143 and where the samples are."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    import rattle
+
+    out = tmp_path / "long.h5"
+    part = tmp_path / "long.h5.part"
+    proc = subprocess.Popen([sys.executable, "-m", "rattle", "run", "demo", "-o", str(out),
+                             "--t-end", "200", "-q"], stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not part.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "stopped by SIGTERM" in err and str(part) in err and "Traceback" not in err
+    r = rattle.load(part)
+    assert r.time.size > 0 and r.attrs["status"].startswith("interrupted")
+    assert not out.exists() and not os.path.exists(f"{out}.lock")
