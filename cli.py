@@ -434,13 +434,9 @@ def cmd_report(args):
         check_output_folder(report_folder(args.result, args.output))  # before any work
     study = is_study_archive(args.result)
     if study:  # its report plots the summary table: no engine speed, no windows
-        for option, given in (("--window", args.window), ("--engine", args.engine),
-                              ("--per-revolution", args.per_revolution),
-                              ("--impact-energy", args.impact_energy)):
-            if given is not None:
-                raise ModelError(f"{args.result} is a study archive, whose report plots its "
-                                 f"summary table: {option} applies to the result of a run",
-                                 None, None, option)
+        _refuse_options(args, ("window", "engine", "per_revolution", "impact_energy"),
+                        f"{args.result} is a study archive, whose report plots its summary "
+                        f"table: OPTION applies to the result of a run")
     startup_done()
     if study:
         text, figures = make_study_report(args.result, args.output)
@@ -453,6 +449,15 @@ def cmd_report(args):
     print(f"report written: {Path(out) / 'summary.md'} ({len(figures)} figures: "
           f"{', '.join(sorted(p.name for p in figures.values()))})")
     return 0
+
+
+def _refuse_options(args, names, why):
+    """Options that do not apply to the input: the first of ``names`` given is bad input
+    (``why``, OPTION replaced by its name)."""
+    for name in names:
+        if getattr(args, name, None) is not None:
+            option = "--" + name.replace("_", "-")
+            raise ModelError(why.replace("OPTION", option), None, None, option)
 
 
 def build_parser():
