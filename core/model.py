@@ -75,6 +75,10 @@ SOLVER_FIELDS = {
     # a run that would need more steps fails at once, naming the state that limits the step
     "max_steps": ("1", 1e8, 1.0, False),
 }
+#: upper bounds (inclusive) of scenario and solver settings that have one: a relative
+#: tolerance above 0.1 controls nothing (rtol: 1 is a 100 % error per step); a fraction of
+#: the shortest contact is at most 1
+UPPER_BOUNDS = {"solver.rtol": 0.1, "solver.max_step_fraction": 1.0}
 # solver settings that are words: name -> (choices, default)
 SOLVER_CHOICES = {
     "method": (("dopri5", "rk4"), "dopri5"),
@@ -232,6 +236,10 @@ def _apply_overrides(data, overrides, errs):
                 continue
             params[parts[0]] = value
             errs.overridden[f"parameters.{parts[0]}"] = text
+        elif parts[0] in ("scenario", "solver", "initial") and \
+                not isinstance(data.setdefault(parts[0], LineDict()), dict):
+            errs.add(f"'{parts[0]}' in the model is not a mapping", file="--set", field=path)
+            continue
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
@@ -249,6 +257,10 @@ def _apply_overrides(data, overrides, errs):
         elif len(parts) == 2 and parts[0] in blocks:
             if parts[1] in ("type", "connect", "inputs"):
                 errs.add(f"--set cannot change {parts[1]!r}", file="--set", field=path)
+                continue
+            if not isinstance(blocks[parts[0]], dict):
+                errs.add(f"block {parts[0]!r} in the model is not a mapping", file="--set",
+                         field=path)
                 continue
             blocks[parts[0]][parts[1]] = value
             errs.overridden[f"blocks.{path}"] = text
@@ -268,6 +280,9 @@ def _substitute(value, parameters, errs, line, field):
             errs.add(f"unknown model parameter {value!r}{_suggest(key, list(parameters))}",
                      line, field)
             return None
+        by_set = errs.overridden.get(f"parameters.{key}")
+        if by_set is not None:  # an error on this field is then the --set's
+            errs.overridden.setdefault(field, by_set)
         return parameters[key]
     if isinstance(value, list):
         return [_substitute(v, parameters, errs, line, field) for v in value]
@@ -370,6 +385,10 @@ def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
     type_name = raw.get("type")
     if type_name is None:
         errs.add("missing 'type'", line, field0)
+        return None
+    if not isinstance(type_name, str):
+        errs.add(f"expected the name of a block type, got {type_name!r}; 'rattle blocks' lists "
+                 f"the types", raw.line_of("type"), f"{field0}.type")
         return None
     cls = registry.get(type_name)
     if cls is None:
@@ -482,6 +501,10 @@ def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
         values = cls.resolve(dict(values))
     except ParamError as exc:
         key, _, sub = exc.field.split("[")[0].partition(".")  # table.x: inside table
+        for other in getattr(exc, "also", ()):  # a condition of two fields: either's --set
+            by_set = errs.overridden.get(f"{field0}.{other}")
+            if by_set is not None:
+                errs.overridden.setdefault(f"{field0}.{key}", by_set)
         pline = _line_in(raw.get(key), sub, raw.line_of(key)) if sub else raw.line_of(key)
         errs.add(str(exc), pline, f"{field0}.{exc.field}")
         return None
@@ -533,6 +556,12 @@ def _parse_section(raw, fields, errs, section, file_line):
             errs.add(f"value {raw[key]!r} must be {'>' if low_open else '>='} {low:g} {unit}",
                      line, f"{section}.{key}")
             continue
+        high = UPPER_BOUNDS.get(f"{section}.{key}")
+        if high is not None and not v <= high:
+            shown = "" if unit == "1" else f" {unit}"
+            errs.add(f"value {raw[key]!r} must be <= {high:g}{shown}", line,
+                     f"{section}.{key}")
+            continue
         out[key] = v
     for key, (allowed, default) in choices.items():
         value = raw.get(key, default)
@@ -551,8 +580,8 @@ def _parse_section(raw, fields, errs, section, file_line):
             errs.add("method rk4 needs a fixed step (solver.step)",
                      raw.line_of("method") if isinstance(raw, LineDict) else None,
                      "solver.step")
-        out["chunk"] = int(out["chunk"])
-        out["max_events"] = int(out["max_events"])
+        for key in ("chunk", "max_events"):  # absent: refused above, the default stands in
+            out[key] = int(out.get(key, fields[key][1]))
     return out
 
 
@@ -745,6 +774,7 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
             if not _same_unit(sig.unit, src.unit):
                 errs.add(f"unit mismatch: input {key!r} is [{sig.unit}] but {blk}.{out} is "
                          f"[{src.unit}]", il, field)
+    _check_selections(blocks, raw_blocks, data.get("parameters"), errs)
     initial = _parse_initial(data.get("initial"), bodies, blocks, errs,
                              data.line_of("initial"))
     raw_init = data.get("initial") or {}
@@ -806,6 +836,32 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
                  solver=solver, record=record, overrides=applied, lines=lines,
                  plugins=loaded, warnings=errs.warnings)
+
+
+def _check_selections(blocks, raw_blocks, raw_params, errs):
+    """A model-wide selection: blocks of a type with ``selects = (SELECTED, NUMBER)`` (the
+    synchroniser: selected, gear_number) whose SELECTED is the same model parameter
+    (``selected: $gear``) form one box, and that parameter must be the NUMBER of one of
+    them, or 0 (none engaged): ``--set gear=7`` on a five-speed box is refused, on the
+    parameter (or its --set), naming the gears it has. A literal SELECTED concerns its
+    block alone (a model of one pair of a larger box) and is left as it is."""
+    boxes = {}  # (type, parameter name) -> (numbers, selected value)
+    for spec in blocks.values():
+        sel = getattr(spec.cls, "selects", None)
+        raw = raw_blocks[spec.name].get(sel[0]) if sel else None
+        if not (isinstance(raw, str) and raw.startswith("$")) or \
+                spec.values.get(sel[0]) is None:
+            continue
+        numbers, _ = boxes.setdefault((spec.cls, raw[1:]), (set(), int(spec.values[sel[0]])))
+        if spec.values.get(sel[1]) is not None:
+            numbers.add(int(spec.values[sel[1]]))
+    for (cls, key), (numbers, value) in boxes.items():
+        if value == 0 or value in numbers:
+            continue
+        line = raw_params.line_of(key) if isinstance(raw_params, LineDict) else None
+        listed = ", ".join(str(n) for n in sorted(numbers)) or "none"
+        errs.add(f"{value} selects no {cls.name}: their {cls.selects[1]}s are {listed} (0 "
+                 f"selects none)", line, f"parameters.{key}")
 
 
 def _same_unit(a, b):

@@ -60,6 +60,10 @@ uniform random amount in [-scale, +scale]: rattle impacts are chaotic, so compar
 statistics over the ensemble, not run by run. Run ``r`` is design point ``r // size``,
 member ``r % size``.
 
+Bounds: before any run, each varied parameter is tried in the base model at its lowest and
+its highest value (each of its values, when they are not numbers): a value the model
+refuses (a J below 0, a gear no synchroniser engages) is an error on ``vary.PATH``.
+
 Size: a study of more than :data:`MAX_RUNS` runs (design points x ensemble size) is refused
 when it is read, before any design is built (``load_study(..., max_runs=N)``, ``rattle sweep
 --max-runs N`` allow more). The count is the product of the value-list lengths (a grid), the
@@ -266,11 +270,15 @@ def _resolve_model(ref, study_file, line, file=None):
     base = Path(study_file).parent if study_file and not study_file.startswith("<") \
         else Path.cwd()
     cand = Path(ref) if Path(ref).is_absolute() else base / ref
-    if cand.is_file():
-        return cand.resolve()
-    if cand.is_dir():
-        raise ModelError(f"{ref!r} is a folder ({cand}), not a model file", file, line,
-                         "model")
+    try:
+        if cand.is_file():
+            return cand.resolve()
+        if cand.is_dir():
+            raise ModelError(f"{ref!r} is a folder ({cand}), not a model file", file, line,
+                             "model")
+    except OSError as exc:  # a name too long, a loop of links
+        raise ModelError(f"cannot use {ref[:60]!r} as a model file: {exc.strerror}", file,
+                         line, "model") from None
     if "/" not in ref and builtin(Path(ref).stem).is_file():
         return builtin(Path(ref).stem)
     names = sorted(p.stem for p in MODELS_DIR.glob("*.yaml"))
@@ -789,6 +797,38 @@ def _parse_ensemble(raw, model, raw_model, params, file, line):
     return Ensemble(size, seed, path, scale, unit, base)
 
 
+#: most distinct non-numeric values of one varied parameter checked one by one
+MAX_CHECKED_VALUES = 200
+
+
+def _check_values(params, points, model_path, fixed, file):
+    """Every varied parameter within its bounds before any run: the base model is read
+    (about 4 ms) with the parameter at its lowest and its highest value (a bound is an
+    interval), or at each of its values when they are not numbers; the first that the
+    model refuses is an error on ``vary.PATH`` with the model's reason."""
+    from ..core.model import load_model
+
+    for i, p in enumerate(params):
+        values = [pt[i] for pt in points]
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            lo, hi = min(values), max(values)
+            trial = [(lo, "its lowest value")] + ([(hi, "its highest value")] if hi != lo
+                                                  else [])
+        else:
+            distinct = {json.dumps(_plain(v), sort_keys=True): v for v in values}
+            trial = [(v, "one of its values") for v in
+                     list(distinct.values())[:MAX_CHECKED_VALUES]]
+        for value, which in trial:
+            text = _override_text(p, value)
+            try:
+                load_model(model_path, overrides=fixed + [f"{p.path}={text}"])
+            except ModelError as exc:
+                items = exc.errors if isinstance(exc, ModelErrors) else [exc]
+                why = "; ".join(e.message.split(" (from --set ")[0] for e in items)
+                raise ModelError(f"{text} ({which}) is refused by the model: {why}; no run "
+                                 f"was started", file, p.line, f"vary.{p.path}") from None
+
+
 def _names_option(raw, key, file, line):
     """metrics / save_series: all (None or True), none (False), or a list of patterns."""
     if raw is None or raw == "all":
@@ -854,6 +894,7 @@ def load_study(path=None, text=None, filename=None, max_runs=MAX_RUNS, strict=Fa
                                             data.line_of("vary") or 1, limit)
     ensemble = _parse_ensemble(data.get("ensemble"), model, raw_model, params, file,
                                data.line_of("ensemble"))
+    _check_values(params, points, model_path, fixed, file)
     metrics = _names_option(data.get("metrics"), "metrics", file, data.line_of("metrics"))
     series = _names_option(data.get("save_series"), "save_series", file,
                            data.line_of("save_series"))
