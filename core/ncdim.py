@@ -64,28 +64,40 @@ def attach(scale, datasets, axis=0):
     """Attach the dimension scale ``scale`` to axis ``axis`` of every one of ``datasets``
     (none attached to anything yet when more than a few: the bulk path writes each
     dataset's ``DIMENSION_LIST`` whole)."""
-    import h5py
-
     datasets = list(datasets)
     if len(datasets) < _BULK or any("DIMENSION_LIST" in d.attrs for d in datasets):
         for d in datasets:
             d.dims[axis].attach_scale(scale)
         return
-    vref = h5py.vlen_dtype(h5py.ref_dtype)
-    entry = np.array([scale.ref], dtype=h5py.ref_dtype)
     for d in datasets:
-        dims = np.empty(d.ndim, dtype=object)
-        for k in range(d.ndim):  # an axis with no scale: an empty list, as HDF5 writes it
-            dims[k] = entry if k == axis else np.array([], dtype=h5py.ref_dtype)
-        d.attrs.create("DIMENSION_LIST", dims, dtype=vref)
+        dimension_list(d, scale, axis)
+    reference_list(scale, [d.ref for d in datasets], axis)
+
+
+def dimension_list(d, scale, axis=0):
+    """The ``DIMENSION_LIST`` of a dataset not attached to anything yet: ``scale`` on axis
+    ``axis``. The scale must list it back: :func:`reference_list`."""
+    import h5py
+
+    dims = np.empty(d.ndim, dtype=object)
+    for k in range(d.ndim):  # an axis with no scale: an empty list, as HDF5 writes it
+        dims[k] = np.array([scale.ref] if k == axis else [], dtype=h5py.ref_dtype)
+    d.attrs.create("DIMENSION_LIST", dims, dtype=h5py.vlen_dtype(h5py.ref_dtype))
+
+
+def reference_list(scale, refs, axis=0):
+    """Add the datasets ``refs`` (object references), attached on axis ``axis``, to the
+    ``REFERENCE_LIST`` of ``scale``, in one write."""
+    import h5py
+
     rtype = np.dtype([("dataset", h5py.ref_dtype), ("dimension", "<u4")])
     old = scale.attrs["REFERENCE_LIST"] if "REFERENCE_LIST" in scale.attrs else \
         np.zeros(0, dtype=rtype)
-    refs = np.zeros(len(old) + len(datasets), dtype=rtype)
-    refs[:len(old)] = old
-    refs["dataset"][len(old):] = [d.ref for d in datasets]
-    refs["dimension"][len(old):] = axis
-    scale.attrs.create("REFERENCE_LIST", refs, dtype=rtype)
+    both = np.zeros(len(old) + len(refs), dtype=rtype)
+    both[:len(old)] = old
+    both["dataset"][len(old):] = refs
+    both["dimension"][len(old):] = axis
+    scale.attrs.create("REFERENCE_LIST", both, dtype=rtype)
 
 
 def attach_dims(ds, dims):

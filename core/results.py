@@ -59,7 +59,7 @@ import numpy as np
 from . import h5fast
 from .chunkio import deflate, fits
 from .impacts import COLUMNS
-from .ncdim import LIBVER, attach, coordinate, index, udunits
+from .ncdim import LIBVER, attach, coordinate, dimension_list, index, reference_list, udunits
 from .reading import Results, load_results  # noqa: F401 (the reader, re-exported)
 
 FORMAT = "rattle-result/4"
@@ -115,6 +115,29 @@ def _room(folder, path):
 EVENT_BLOCK = 256
 
 
+class _ByName:
+    """Datasets kept by name and opened only while used: HDF5 holds about 90 KB for each
+    open dataset (measured on 4000: 0.9 GB for the 10,000 series of a large model), a
+    closed one costs nothing; opening one is a few microseconds beside its chunk's
+    write. Iterating yields each dataset freshly opened (h5py Datasets)."""
+
+    def __init__(self, f, names):
+        self.fid = f.id
+        self.names = [n.encode() for n in names]
+
+    def __len__(self):
+        return len(self.names)
+
+    def __getitem__(self, j):
+        import h5py
+        from h5py import h5d
+
+        return h5py.Dataset(h5d.open(self.fid, self.names[j]))
+
+    def __iter__(self):
+        return (self[j] for j in range(len(self.names)))
+
+
 class _Pending:
     """Rows for datasets of one length, kept until they fill whole HDF5 chunks."""
 
@@ -123,6 +146,7 @@ class _Pending:
         self.datasets = datasets
         self.parts = []  # lists of columns, one per add
         self.n = 0
+        self.stored = 0  # rows stored
 
     def add(self, columns):
         if len(columns[0]):
@@ -145,6 +169,7 @@ class _Pending:
         rest = [c[k:] for c in cols]
         self.parts = [rest] if len(rest[0]) else []
         self.n -= k
+        self.stored += k
 
 
 class _Samples(_Pending):
@@ -157,11 +182,16 @@ class _Samples(_Pending):
     rows and each dataset's part deflated and stored as HDF5's filters would have
     (:mod:`.chunkio`)."""
 
-    def __init__(self, block, datasets, direct):
+    def __init__(self, block, time, datasets, direct):
         super().__init__(block, datasets)  # its parts: (rows, datasets) arrays
-        self.ids = [d.id for d in datasets]
+        self.time = time  # open, the others by name (_ByName)
         self.direct = direct
         self.written = 0  # rows stored
+
+    def _all(self):
+        """Every sample dataset, ``/time`` first, each opened in turn."""
+        yield self.time
+        yield from self.datasets
 
     def add(self, t, sigs, states):
         if len(t):
@@ -174,14 +204,14 @@ class _Samples(_Pending):
             return
         rows = self.parts[0] if len(self.parts) == 1 else np.concatenate(self.parts)
         n0 = self.written
-        if n0 + k > self.datasets[0].shape[0]:  # more samples than foreseen: grow them all
-            for ds in self.datasets:
+        if n0 + k > self.time.shape[0]:  # more samples than foreseen: grow them all
+            for ds in self._all():
                 ds.resize((n0 + k,))
         if self.direct:
             for j0 in range(0, k, self.block):
                 self._store_chunk(n0 + j0, rows[j0:j0 + self.block])
         else:
-            for j, ds in enumerate(self.datasets):
+            for j, ds in enumerate(self._all()):
                 ds[n0:n0 + k] = rows[:k, j]
         rest = rows[k:]
         self.parts = [rest] if len(rest) else []
@@ -198,13 +228,13 @@ class _Samples(_Pending):
         shuffled = np.ascontiguousarray(rows.T).view(np.uint8).reshape(
             rows.shape[1], self.block, 8).transpose(0, 2, 1).copy()
         where = (start,)
-        for ds_id, part in zip(self.ids, shuffled):
-            ds_id.write_direct_chunk(where, deflate(part))
+        for ds, part in zip(self._all(), shuffled):
+            ds.id.write_direct_chunk(where, deflate(part))
 
     def shrink(self):
         """Cut every dataset to the samples stored (a run that ended early)."""
-        if self.datasets[0].shape[0] != self.written:
-            for ds in self.datasets:
+        if self.time.shape[0] != self.written:
+            for ds in self._all():
                 ds.resize((self.written,))
 
 
@@ -363,23 +393,29 @@ class ResultWriter:
                                **opts)
         self.time.attrs["axis"] = "T"
         self.time.attrs["standard_name"] = "time"
-        groups = {}  # signals/BLOCK, states/NAME: made once each
-        self.sig = [self._sample(f.require_group("signals"), s.name, s.unit, s.description,
-                                 groups) for s in recorded]
-        self.states = [self._sample(f.require_group("states"), name, unit, f"state {name}",
-                                    groups)
-                       for name, unit in zip(layout.state_names, layout.state_units)]
-        attach(self.time, self.sig + self.states)
+        groups, refs = {}, []  # signals/BLOCK, states/NAME: made once each
+        sig = [self._sample(f.require_group("signals"), s.name, s.unit, s.description,
+                            groups, refs) for s in recorded]
+        states = [self._sample(f.require_group("states"), name, unit, f"state {name}",
+                               groups, refs)
+                  for name, unit in zip(layout.state_names, layout.state_units)]
+        reference_list(self.time, refs)
+        self.sig, self.states = _ByName(f, sig), _ByName(f, states)
         # every sample dataset is float64 with the same creation options: one check serves
-        self._samples = _Samples(self.block, [self.time, *self.sig, *self.states],
+        self._samples = _Samples(self.block, self.time, _ByName(f, sig + states),
                                  direct=fits(self.time, self.block))
 
-    def _sample(self, parent, name, unit, long_name, groups):
+    def _sample(self, parent, name, unit, long_name, groups, refs):
+        """A sample dataset on ``time``, made and closed again (see _ByName); its name.
+        ``refs`` gets its reference, for the scale's REFERENCE_LIST."""
         g, n = _split(name)
         key = f"{parent.name}/{g}"
         if key not in groups:
             groups[key] = h5fast.group(parent, g)
-        return h5fast.dataset_like(groups[key], n, self.time, udunits(unit), long_name)
+        ds = h5fast.dataset_like(groups[key], n, self.time, udunits(unit), long_name)
+        dimension_list(ds, self.time)
+        refs.append(ds.ref)
+        return ds.name
 
     def _create_events(self, layout, opts):
         """``/events/PAIR``: one row per contact on the pair's dimension ``contact_record``,
@@ -408,7 +444,7 @@ class ResultWriter:
                 dsets.append(ds)
             attach(number, dsets[1:])
             h5fast.number_attr(g, "written", np.int64(0))
-            self.events.append((g, dsets))
+            self.events.append((g.name, _ByName(self.f, [d.name for d in dsets])))
         self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
         self._ev_count = [0] * len(self.events)  # contacts handed over, per pair
 
@@ -506,8 +542,8 @@ class ResultWriter:
         # modify: rewritten in place, never deleted and created again (a crash between the
         # two would lose the watermark)
         self.f.attrs.modify("samples_written", self._samples.written)
-        for g, dsets in self.events:
-            g.attrs.modify("written", dsets[0].shape[0])
+        for (g, _), pend in zip(self.events, self._ev):
+            self.f[g].attrs.modify("written", pend.stored)
         if not final:  # the last chunk: the file is closed (and flushed) right after
             self.f.flush()
 
@@ -540,7 +576,7 @@ class ResultWriter:
                 h5fast.number_attr(ds, "min", float(mn))
         for (g, _), counts in zip(self.events, contact_counts):
             for k, v in counts.items():
-                g.attrs[k] = v
+                f[g].attrs[k] = v
         f.attrs["status"] = status
         f.attrs["complete"] = np.int8(bool(complete))
         f.close()
