@@ -204,7 +204,8 @@ def test_thousands_of_datasets_attach_to_one_dimension(tmp_path):
 
 def test_a_generated_driveline_of_hundreds_of_dofs_writes_and_reads(tmp_path):
     """258 degrees of freedom, 128 rattling pairs: the file holds every state and signal,
-    equal to the run in memory, and opens whole in xarray."""
+    equal to the run in memory, and its groups open in xarray (the whole tree, 4763
+    variables, takes xarray a minute: the small files above check it whole)."""
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).parents[1] / "system"))
     from scale_model import scale_model
 
@@ -221,8 +222,15 @@ def test_a_generated_driveline_of_hundreds_of_dofs_writes_and_reads(tmp_path):
         np.testing.assert_array_equal(back.states[name], res.states[name])
     np.testing.assert_array_equal(back.signals["mesh100.force"], res.signals["mesh100.force"])
     assert _anonymous(out) == []
-    dt = open_tree(out, "netcdf4")
-    assert dt["states/idler127"].sizes["time"] == len(res.time)
+    for engine in ENGINES:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with xr.open_dataset(out, engine=engine, group="states/idler127") as one:
+                assert one.sizes["time"] == len(res.time)
+                np.testing.assert_array_equal(one["omega"].values,
+                                              res.states["idler127.omega"])
+            with xr.open_dataset(out, engine=engine, group="events/mesh127") as ev:
+                assert ev["entry_time"].dims == ("contact_record",)
 
 
 def test_a_file_of_format_3_still_reads(files, tmp_path):
