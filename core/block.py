@@ -194,6 +194,13 @@ class Block:
     #: if True, the layout appends to the packed parameters the inertia (kg m^2 or kg) of
     #: the degree of freedom at each port, reflected to the port's body (0 for a fixed one)
     port_inertia = False
+    #: if True, the block is evaluated after every other block (core/ixtable.py), so that
+    #: ``tau`` at its port bodies holds the sum of every other block's torque there when
+    #: its kernel reads it: for a law that depends on its body's acceleration (an inertial
+    #: coupling such as pendulum_absorber, which solves its body's equation of motion). Each
+    #: port body must be the only body of its DOF and have one such block (core/system.py
+    #: checks it)
+    reads_port_torque = False
     #: if True, the layout appends (after any port inertias) the mass (kg) of the
     #: translational bodies in the degree of freedom of each port, reflected to the port's
     #: body: what weighs, without the J / r^2 of rotating bodies merged into that DOF

@@ -38,7 +38,8 @@ def signal_levels(model, order):
 
 
 def canonical_order(model, order):
-    """The evaluation order: by signal level, then block type, then the given order.
+    """The evaluation order: by signal level, then block type, then the given order; the
+    blocks that read the torque at their ports (``reads_port_torque``) after all others.
 
     Blocks of one level never read each other's outputs, so any order within a level is
     right. Returns (order, level of each block).
@@ -49,7 +50,8 @@ def canonical_order(model, order):
         kernel = kernels_of(model.blocks[n])[0]
         return getattr(kernel, "__name__", "")
 
-    return sorted(order, key=lambda n: (level[n], model.blocks[n].cls.name, variant(n),
+    return sorted(order, key=lambda n: (bool(model.blocks[n].cls.reads_port_torque),
+                                        level[n], model.blocks[n].cls.name, variant(n),
                                         pos[n])), level
 
 
@@ -64,7 +66,7 @@ def kernel_groups(kernels, level):
     key = None
     for i, kb in enumerate(kernels):
         func = kernels_of(kb.spec)[0]
-        k = (level[kb.name], kb.spec.cls.name, id(func))
+        k = (bool(kb.spec.cls.reads_port_torque), level[kb.name], kb.spec.cls.name, id(func))
         if k != key:
             groups.append((func, []))
             key = k

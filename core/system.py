@@ -171,6 +171,7 @@ def build_layout(sg):
                 continue
             blk, out, _ = kb.spec.inputs[sig.name]
             kb.wires.append((kb.u_off + j, y_index[(blk, out)]))
+    _check_port_torque_readers(sg, kernels)
     ledger = x_off
     state_names += ["system.work_in", "system.dissipated"]
     state_units += ["J", "J"]
@@ -209,6 +210,44 @@ def build_layout(sg):
     for j, (name, unit, doc) in enumerate(SYSTEM_SIGNALS):
         lay.signals[name] = Signal(name, unit, doc, w_sys + j)
     return lay
+
+
+def _check_port_torque_readers(sg, kernels):
+    """A block that reads the torque at its ports (``reads_port_torque``: it solves its
+    body's equation of motion) sees only what the other blocks put on that body: each port
+    body must be alone in its DOF, movable by no switch, with no second such block on it,
+    and no block may read its outputs (it is evaluated after all of them)."""
+    model = sg.model
+    readers = [kb for kb in kernels if kb.spec.cls.reads_port_torque]
+    if not readers:
+        return
+    names = {kb.name for kb in readers}
+    taken = {}
+    for kb in kernels:
+        for sig, (blk, out, _) in kb.spec.inputs.items():
+            if blk in names:
+                raise ModelError(
+                    f"block {kb.name!r} reads {blk}.{out}: the outputs of a "
+                    f"{model.blocks[blk].cls.name} cannot be wired (it is evaluated after every "
+                    f"other block)", model.file, kb.spec.line, f"blocks.{kb.name}.inputs.{sig}")
+    for kb in readers:
+        for port in kb.spec.cls.ports:
+            body = kb.spec.connect[port.name]
+            d = sg.body_dof[body]
+            why = None
+            if d.index < 0:
+                why = "is fixed"
+            elif len(d.bodies) > 1:
+                why = (f"shares its degree of freedom with {', '.join(b for b in d.bodies if b != body)}"
+                       f" (joined rigidly): join them by a spring, or put the block on a body "
+                       f"of its own DOF")
+            elif body in taken:
+                why = f"carries {taken[body]!r} already (one such block per body)"
+            if why:
+                raise ModelError(f"{kb.spec.cls.name} {kb.name!r} solves the equation of motion "
+                                 f"of its {port.name} {body!r}, which {why}", model.file,
+                                 kb.spec.line, f"blocks.{kb.name}.connect.{port.name}")
+            taken[body] = kb.name
 
 
 def initial_work(lay):

@@ -38,7 +38,11 @@ with |lambda| <= zero_tol * max |lambda| (default 1e-6) is a rigid-body mode (ze
 frequency: a free-free chain has a double zero, a Jordan block, which eig splits by about
 sqrt(eps |A|)); any other real eigenvalue an overdamped or first-order mode (listed with its
 time constant -1 / lambda). Mode shape: the position part of the eigenvector (per DOF),
-divided by its component of largest modulus (that component is 1).
+divided by its component of largest modulus (that component is 1). A mode in which no DOF
+moves (its DOF part below INTERNAL_TOL = 1e-9 of its largest component: the pendulums of a
+pendulum_absorber swinging against each other) is scaled by its largest internal state
+instead, its shape is zero, its kinetic fractions NaN, and the table names the block whose
+states carry it.
 
 Energy fractions of a mode. Kinetic energy per DOF 1/2 J_i |lambda q_i|^2: fractions
 J_i |q_i|^2 / sum_j J_j |q_j|^2. Strain energy per block, for every block: the quadratic part
@@ -77,6 +81,7 @@ SQRT_EPS = math.sqrt(np.finfo(float).eps)
 POSITION_SCALE = 1e-3  # rad or m
 SPEED_SCALE = 1.0  # rad/s or m/s
 ZERO_TOL = 1e-6
+INTERNAL_TOL = 1e-9  # a mode whose DOF part is below this of its largest component
 STRAIN_EPS = 1e-2  # strain perturbation: largest state change, in units of its scale
 KINK_MARGIN = 0.1  # a clearance element's X moves by this part of its distance to its kink
 
@@ -110,7 +115,13 @@ class Modes:
     strain_energy: np.ndarray = None  # (mode, block) J, for the vectors as scaled
     placement: object = None  # contacts.Placement
 
+    #: (mode) the block whose internal states carry a mode in which no DOF moves (the
+    #: pendulums of an absorber swinging against each other), else None
+    internal: list = None
+
     def dominant_dof(self, m):
+        if self.internal and self.internal[m]:
+            return "-"
         return self.dof_names[int(np.argmax(self.kinetic[m]))]
 
     def dominant_block(self, m):
@@ -286,13 +297,24 @@ def modes_of(model, lay, mod, y0, A, h, contacts=None, zero_tol=ZERO_TOL, t=0.0,
     order = order[np.argsort(np.abs(lam[order]))]
     L = lam[order]
     vectors = vec[:, order].T.copy()  # (mode, dynamic state)
+    internal = [None] * len(order)
     for m in range(len(order)):
-        j = int(np.argmax(np.abs(vectors[m, :ndof])))
+        j = int(np.argmax(np.abs(vectors[m, :ndof]))) if ndof else 0
+        if vectors.shape[1] > 2 * ndof and (not ndof or np.abs(vectors[m, j])
+                                             <= INTERNAL_TOL * np.max(np.abs(vectors[m]))):
+            # no DOF moves: the mode lives in internal states; scale by the largest of them
+            j = 2 * ndof + int(np.argmax(np.abs(vectors[m, 2 * ndof:])))
+            internal[m] = _owner(lay, j)
         vectors[m] /= vectors[m, j]  # the shape's largest position component is 1
     shapes = vectors[:, :ndof].copy()
     J = np.array([d.inertia for d in lay.dofs])
     ke = J * np.abs(shapes) ** 2
-    kinetic = ke / ke.sum(axis=1, keepdims=True) if len(order) else ke
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kinetic = ke / ke.sum(axis=1, keepdims=True) if len(order) else ke
+    for m, owner in enumerate(internal):
+        if owner:
+            shapes[m] = 0.0
+            kinetic[m] = np.nan
     names, energy = modal_strain(lay, mod, t, y0, vectors)
     steady = model.initial.get("steady")
     return Modes(
@@ -303,7 +325,15 @@ def modes_of(model, lay, mod, y0, A, h, contacts=None, zero_tol=ZERO_TOL, t=0.0,
         strain=strain_fractions(energy), strain_blocks=names, rigid=lam[zero],
         real=np.sort(lam[real].real), contacts=contacts or {},
         speed=tuple(steady) if steady else None, vectors=vectors, strain_energy=energy,
-        placement=placement)
+        placement=placement, internal=internal)
+
+
+def _owner(lay, j):
+    """The block whose internal state is dynamic state j."""
+    for kb in lay.kernels:
+        if kb.x_off <= j < kb.x_off + kb.x_len:
+            return kb.name
+    return "?"
 
 
 def energy_scales(lay):
@@ -418,7 +448,10 @@ def table(res):
         if db != "-":
             db += f" ({res.strain[m, res.strain_blocks.index(db)]:.0%})"
         dd = res.dominant_dof(m)
-        dd += f" ({res.kinetic[m, res.dof_names.index(dd)]:.0%})"
+        if dd == "-":
+            dd = f"none ({res.internal[m]} only)"
+        else:
+            dd += f" ({res.kinetic[m, res.dof_names.index(dd)]:.0%})"
         lines.append(f"{m + 1:>4}  {res.f_n[m]:12.6g}  {res.f_d[m]:12.6g}  "
                      f"{res.zeta[m]:10.4g}  {dd:<24}  {db}")
     lines.append(f"rigid-body (zero) eigenvalues: {len(res.rigid)}")

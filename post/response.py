@@ -66,7 +66,7 @@ from ..core.block import ROT
 from ..core.codegen import compile_system
 from ..core.errors import ModelError
 from ..core.run import prepare
-from ..core.system import initial_state
+from ..core.system import initial_state, initial_work
 from .contacts import (Point, driving_body, idle_gears, kinematic_blocks, mesh_X,
                        place_contacts)
 from .modes import contact_states, jacobian, linear_model, operating_point
@@ -272,13 +272,12 @@ def forced_response(model, orders, omega, engine=None):
             kb = kernels[spec.name]
             throttle = placed.work[lay.w_U + kb.u_off] if kb.u_len else 1.0
             U_all.append(harmonic_amplitudes(spec, w_e, throttle))
-        B = np.zeros(n)
-        B[lay.ndof + e_dof] = lay.p[lay.p_ratio + e_bi] * lay.p[lay.p_invm + e_dof]  # as rhs
+        B = input_column(lay, mod, y, t, e_bi)
         for o, row in enumerate(idx):
             Omega = orders[o] * w_e
             U = sum(U_all[e][k] for e, k in enumerate(row) if k is not None)
             out["U"][o, s] = abs(U)
-            Xs = np.linalg.solve(1j * Omega * np.eye(n) - A, B * U)
+            Xs = _solve(1j * Omega * np.eye(n) - A, B * U)
             th = {b: _body_amp(lay, Xs, b, 0) for b in lay.bodies}
             for m, b in enumerate(names):
                 out["alpha"][o, s, m] = Omega * abs(_body_amp(lay, Xs, b, lay.ndof))
@@ -298,6 +297,56 @@ def forced_response(model, orders, omega, engine=None):
                     bodies=names, alpha=out["alpha"], springs=springs, twist=out["twist"],
                     meshes=meshes, mesh_X=out["X"], idle=idle, drag=out["drag"],
                     inertia_torque=out["inertia"], contacts=contacts)
+
+
+def input_column(lay, mod, y, t, body):
+    """d(ydot)/dT over the dynamic states for a torque T on ``body``: ratio / M in the
+    speed of its DOF (as the rhs adds it), and where a block that solves that body's
+    equation of motion acts on it (``reads_port_torque``: a pendulum absorber, whose
+    pendulums feel the body's acceleration at once), that block's own response to the
+    torque, from its kernel called with the torque at the body moved by +-1 N m (its law
+    is linear in that torque)."""
+    from ..core.jit import materialize
+    from .modes import _call
+
+    n = lay.ledger
+    d = lay.body_dof[body]
+    B = np.zeros(n)
+    B[lay.ndof + d] = lay.p[lay.p_ratio + body] * lay.p[lay.p_invm + d]
+    readers = [kb for kb in lay.kernels if kb.spec.cls.reads_port_torque and body in kb.ports]
+    if not readers:
+        return B
+    W = _call(lay, mod, t, np.array(y, dtype=float), lay.p.copy(), np.zeros(lay.n_states),
+              initial_work(lay))
+    nb = len(lay.bodies)
+    theta, omega = W[:nb].copy(), W[nb:2 * nb].copy()
+    for kb in readers:
+        kernel = materialize(kb.spec.cls.kernels_for(kb.spec.values)[0])
+        out = []
+        for T in (1.0, -1.0):
+            tau = np.zeros(nb)
+            tau[body] = T
+            dx = np.zeros(kb.x_len)
+            kernel(t, theta, omega, np.array(kb.ports, dtype=np.int64),
+                   lay.p[kb.p_off:kb.p_off + kb.p_len].copy(),
+                   np.array(y[kb.x_off:kb.x_off + kb.x_len], dtype=float), dx,
+                   W[lay.w_U + kb.u_off:lay.w_U + kb.u_off + kb.u_len].copy(),
+                   np.zeros(kb.y_len), tau, np.zeros(3))
+            out.append((tau[body], dx))
+        B[lay.ndof + d] *= (out[0][0] - out[1][0]) / 2.0
+        B[kb.x_off:kb.x_off + kb.x_len] = (out[0][1] - out[1][1]) / 2.0
+    return B
+
+
+def _solve(Z, b):
+    """Z^-1 b; for a Z that is singular (an undamped mode exactly at the forcing frequency
+    that the input does not reach: identical undamped pendulums of an absorber swinging
+    against each other at its tuned order) the least-squares solution of least norm,
+    which leaves that mode at rest."""
+    try:
+        return np.linalg.solve(Z, b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(Z, b, rcond=None)[0]
 
 
 def _body_amp(lay, Xs, body, offset):
