@@ -250,3 +250,23 @@ def test_gear_change_by_time_tables():
     # in between, the output is neither (the shift takes time: the cone slips)
     shift = (t > 0.36) & (t < 0.4)
     assert np.all(np.abs(ratio[shift] - 1 / i2) > 1e-2)
+
+
+def test_dmf_absorber_modes_at_its_tuned_order():
+    """models/reference_dmf_cpa.yaml (README, "A pendulum absorber on the DMF"): linearised
+    at 2000 rpm, its four identical pendulums have three modes against each other, in which
+    no DOF moves, at exactly n_t Omega (f_n of a damped oscillator), n_t = sqrt(R / l)."""
+    from rattle.post.modes import analyse
+
+    model = load_model(builtin("reference_dmf_cpa"))
+    cpa = model.blocks["cpa"].values
+    order = math.sqrt(cpa["radius"] / cpa["_length"])
+    assert order == pytest.approx(2.05, rel=1e-12)
+    res = analyse(model, at=2000 * RPM)
+    own = [m for m in range(len(res.f_n)) if res.internal[m] == "cpa"]
+    assert len(own) == 3
+    np.testing.assert_allclose(res.f_n[own], order * 2000 / 60, rtol=1e-7)
+    # the secondary's J excludes the pendulums: at rest the car turns as reference_dmf
+    J_rest = 4 * cpa["mass"] * (cpa["radius"] + cpa["_length"]) ** 2
+    base = load_model(builtin("reference_dmf")).blocks["secondary"].values["J"]
+    assert model.blocks["secondary"].values["J"] + J_rest == pytest.approx(base, rel=2e-3)
