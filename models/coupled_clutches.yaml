@@ -8,9 +8,11 @@
 # The Modelica clutch: fn = fn_max f_normalized, fn_max = 20 N, free while fn <= 0; sliding
 # tau = cgeo fn mu sign(w_rel) with cgeo = 1 and mu = 0.5; stuck while the torque it must
 # carry stays within peak cgeo mu fn, peak = 1.1. Here: R_eff = 1 m and one surface make
-# cgeo = 1; mu_s = peak mu = 0.55; the Stribeck speed v_s = 0.01 rad/s (speeds are 1-10 rad/s)
-# makes the drop from mu_s to mu_k after breakaway nearly immediate, as in Modelica; z_max
-# = 1e-4 rad bounds the twist of a stuck clutch.
+# cgeo = 1; mu_s = peak mu = 0.55; the Stribeck speed v_s = 1e-3 rad/s (speeds are 1-10 rad/s)
+# makes the drop from mu_s to mu_k after breakaway nearly immediate, as in Modelica (with
+# 0.01 rad/s the slow slip after clutch 1's breakaway at 0.83 s stays near mu_s and locks
+# 5.4 ms late; with 1e-3 every lock is within 0.6 ms of the ideal one, for 7 % more steps:
+# benchmarks/clutch_exactness.py); z_max = 1e-4 rad bounds the twist of a stuck clutch.
 rattle: 1
 name: coupled_clutches
 description: Modelica CoupledClutches, four inertias and three friction clutches
@@ -79,7 +81,7 @@ blocks:
     normal_force: 20 N
     mu_k: 0.5
     mu_s: 0.55
-    v_s: 0.01 rad/s
+    v_s: 1e-3 rad/s
     R_eff: 1 m
     n_surfaces: 1
     z_max: $z_max

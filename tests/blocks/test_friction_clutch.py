@@ -281,6 +281,29 @@ def test_coupled_clutches_against_the_event_based_solution(reference):
     assert err_fine.max() < 0.5 * err.max()
 
 
+def test_coupled_clutches_lock_times_and_relative_speeds(reference):
+    """Issue 24 item 5, measured (benchmarks/clutch_exactness.py): every lock of the ideal
+    solution is matched by a zero crossing of the model's relative speed within 1 ms (0.6 ms
+    at most, measured); the relative speeds w_rel = omega_b - omega_a stay within 5e-3 of
+    the ideal one's range everywhere (4.5e-3 at most, measured, 2-3 ms after a lock: the
+    bristle's stuck mode; the goal of 1e-3 needs z_max = 2.5e-6, 41 times the steps)."""
+    segments, _ = reference
+    r, W = run_coupled()
+    t = r.time
+    ref, _ = on_segments(segments, t)
+    locks = [(i, sol.t[-1]) for (sol, m), (_, m2) in zip(segments, segments[1:])
+             for i in range(3) if m[i] == SLIP and m2[i] == STUCK]
+    assert len(locks) == 4
+    for i, t_lock in locks:
+        x = W[:, i + 1] - W[:, i]
+        k = np.nonzero(np.sign(x[:-1]) != np.sign(x[1:]))[0]
+        crossings = t[k] - x[k] * (t[k + 1] - t[k]) / (x[k + 1] - x[k])
+        assert np.min(np.abs(crossings - t_lock)) < 1e-3, (i, t_lock)
+    for i in range(3):
+        w_rel, w_ref = W[:, i + 1] - W[:, i], ref[:, i + 1] - ref[:, i]
+        assert np.abs(w_rel - w_ref).max() < 5e-3 * np.ptp(w_ref), i
+
+
 def test_launch_from_standstill_slips_locks_and_launches():
     m = load_model(MODELS / "launch_from_standstill.yaml")
     r = simulate(m, t_end=1.2)
