@@ -179,6 +179,8 @@ def test_forced_response_antiresonance_and_campbell():
      "order: 4}\n", "one such block per body"),
     ("  hub: {type: inertia, J: 0.01}\n  lock: {type: rigid, connect: {a: rotor, b: hub}}\n",
      "shares its degree of freedom with hub"),
+    ("  eng: {type: engine, connect: {flange: rotor}, torque: 1, inputs: {throttle: "
+     "cpa.angle}}\n", "cannot be wired"),
 ])
 def test_refused_layouts(change, message):
     text = rotor_text(1.0).replace("initial: {steady", change.replace("\n  ", "\n  ", 1)
