@@ -10,6 +10,8 @@ Oracles:
   angular acceleration at that order falls by more than three orders of magnitude against
   the same rotor with the pendulums' mass fixed at their rest radius, and the residue
   (the circular path's nonlinearity) falls as the square of the amplitude;
+- large swings at a constant carrier speed: the plane pendulum's amplitude-dependent
+  frequency n_t Omega pi / (2 K(sin^2(A/2))), to 2e-7, at A = 0.3 and 1 rad;
 - the forced response (``rattle response``): an engine at the absorber's order drives the
   carrier, which drives a load through a shaft: the linear carrier acceleration at that
   order vanishes (antiresonance) against the same driveline without the absorber;
@@ -135,6 +137,27 @@ def test_energy_ledger_with_end_stops():
     d = res.signals["system.dissipated"]
     assert d[-1] > 0.0 and np.all(np.diff(d) >= -1e-12)
     assert np.max(np.abs(res.signals["cpa.angle_max"])) < 0.3 + 0.2
+
+
+def test_large_swings_soften_as_a_pendulum_in_the_centrifugal_field():
+    """At a constant carrier speed (J = 1e4 kg m^2) the equation of a pendulum is
+    phi'' = -(R/l) Omega^2 sin phi, the plane pendulum's: released from rest at phi = A it
+    swings at n_t Omega pi / (2 K(sin^2(A/2))) (K: the complete elliptic integral of the
+    first kind), 6 % below the tuned order at A = 1 rad: the circular path's softening."""
+    from scipy.special import ellipk
+
+    for A in (0.3, 1.0):
+        text = rotor_text(0.0, extra="    travel: 1.5\n", t_end=0.3).replace(
+            "J: 0.05}", "J: 1.0e4}").replace('"phi[0]": -0.0, "phi[1]": -0.0',
+                                             f'"phi[0]": {A}, "phi[1]": {A}')
+        res = run_text(text)
+        t, phi = res.time, res.signals["cpa.angle"]
+        k = np.nonzero(np.sign(phi[:-1]) != np.sign(phi[1:]))[0]
+        zeros = t[k] - phi[k] * (t[k + 1] - t[k]) / (phi[k + 1] - phi[k])
+        period = 2.0 * (zeros[-1] - zeros[0]) / (len(zeros) - 1)
+        expected = ORDER * OMEGA * math.pi / (2.0 * ellipk(math.sin(A / 2) ** 2))
+        assert 2 * math.pi / period == pytest.approx(expected, rel=1e-6), A  # 1.2e-7, 1.9e-7
+        assert np.max(np.abs(phi)) == pytest.approx(A, rel=1e-6)
 
 
 DRIVELINE = """
