@@ -1,5 +1,7 @@
-"""How far the shipped CoupledClutches model (models/coupled_clutches.yaml) is from the ideal
-Coulomb clutch of Modelica, and what a stiffer bristle costs (issue 24 item 5).
+"""How far the CoupledClutches models are from the ideal Coulomb clutch of Modelica: the
+shipped one (models/coupled_clutches.yaml, ideal_clutch: the stuck torque solved jointly)
+and the bristle (models/coupled_clutches_bristle.yaml, friction_clutch), with what a
+stiffer bristle costs (issue 24 item 5).
 
 The reference is the event-based solution of the ideal law (stuck / sliding / free, exact
 lock and breakaway events, scipy's solve_ivp at rtol 1e-12) of
@@ -9,13 +11,15 @@ run once and compared on its 2 kHz samples:
 - every clutch's relative speed w_rel = omega_b - omega_a against the ideal one, the
   largest difference over the whole run divided by the range (max - min) of the ideal
   w_rel;
-- every lock of the ideal solution (a sliding clutch whose slip reaches zero): the model's
-  lock time is where its w_rel crosses zero nearest to it (linear interpolation between
-  samples), the error in ms;
+- every lock of the ideal solution (a sliding clutch whose slip reaches zero): where the
+  model's |w_rel| falls through 1e-3 of the range nearest to it, against where the ideal
+  |w_rel| does on the same samples (linear interpolation between them), in ms (a
+  bristle's slip crosses zero at the lock, an ideal clutch's stays in its stick band);
 - the solver's steps and rhs evaluations (exact counts; no timing).
 
-    python benchmarks/clutch_exactness.py                 # the shipped model and variants
-    python benchmarks/clutch_exactness.py "z_max=2.5e-5"  # one setting (--set overrides)
+    python benchmarks/clutch_exactness.py            # the shipped model and the variants
+    python benchmarks/clutch_exactness.py coupled_clutches_bristle "z_max=2.5e-5"
+                                                     # one model, --set overrides
 
 Results: benchmarks/README.md, "Clutch exactness".
 """
@@ -41,15 +45,30 @@ def ideal_locks(segments):
     return out
 
 
-def zero_crossings(t, x):
-    """Times where x changes sign (or reaches zero), linearly interpolated."""
-    s = np.sign(x)
-    k = np.nonzero((s[:-1] != s[1:]) | (s[1:] == 0))[0]
-    return t[k] - x[k] * (t[k + 1] - t[k]) / np.where(x[k + 1] != x[k], x[k + 1] - x[k], 1.0)
+def falls_through(t, x, level):
+    """Times where |x| falls through ``level`` from above, linearly interpolated."""
+    g = np.abs(x) - level
+    k = np.nonzero((g[:-1] > 0.0) & (g[1:] <= 0.0))[0]
+    return t[k] - g[k] * (t[k + 1] - t[k]) / (g[k + 1] - g[k])
 
 
-def measure(segments, overrides=()):
-    r, W = ideal.run_coupled(overrides)
+def lock_errors(t, W, ref, locks):
+    """[(clutch, ideal lock time, |model - ideal| time of |w_rel| falling through 1e-3 of
+    the range)] for every ideal lock."""
+    out = []
+    for i, t_lock in locks:
+        w_ref = ref[:, i + 1] - ref[:, i]
+        level = 1e-3 * np.ptp(w_ref)
+        ideal_t = falls_through(t, w_ref, level)
+        ideal_t = ideal_t[np.argmin(np.abs(ideal_t - t_lock))]
+        model_t = falls_through(t, W[:, i + 1] - W[:, i], level)
+        out.append((i, t_lock, float(np.min(np.abs(model_t - ideal_t))) if model_t.size
+                    else math.inf))
+    return out
+
+
+def measure(segments, overrides=(), model="coupled_clutches"):
+    r, W = ideal.run_coupled(overrides, model)
     t = r.time
     ref, _ = ideal.on_segments(segments, t)
     speed = []
@@ -57,11 +76,7 @@ def measure(segments, overrides=()):
         w_rel, w_ref = W[:, i + 1] - W[:, i], ref[:, i + 1] - ref[:, i]
         e = np.abs(w_rel - w_ref)
         speed.append((float(e.max() / np.ptp(w_ref)), float(t[np.argmax(e)])))
-    locks = []
-    for i, t_lock in ideal_locks(segments):
-        z = zero_crossings(t, W[:, i + 1] - W[:, i])
-        locks.append((i, t_lock, float(np.min(np.abs(z - t_lock))) if z.size else math.inf))
-    return speed, locks, r.stats
+    return speed, lock_errors(t, W, ref, ideal_locks(segments)), r.stats
 
 
 def report(label, speed, locks, stats):
@@ -77,12 +92,16 @@ def report(label, speed, locks, stats):
           + ("met" if ok else f"not met (worst {worst:.2e}, {lock_ms:.2f} ms)"), flush=True)
 
 
-VARIANTS = {
-    "shipped (z_max 1e-4, v_s 0.01, breakaway 0.95, stick_damping 0.7)": [],
-    "v_s 1e-3": ["clutchN.v_s=1e-3"],
-    "z_max 2.5e-5, v_s 1e-3": ["z_max=2.5e-5", "clutchN.v_s=1e-3"],
-    "z_max 1e-5, v_s 1e-3": ["z_max=1e-5", "clutchN.v_s=1e-3"],
-    "z_max 2.5e-6, v_s 1e-3": ["z_max=2.5e-6", "clutchN.v_s=1e-3"],
+B = "coupled_clutches_bristle"
+VARIANTS = {  # label: (model, overrides)
+    "shipped: ideal_clutch (v_stick 1e-4)": ("coupled_clutches", []),
+    "ideal_clutch, v_stick 1e-6": ("coupled_clutches", ["clutchN.v_stick=1e-6"]),
+    "bristle as shipped before (z_max 1e-4, v_s 0.01, breakaway 0.95, stick_damping 0.7)":
+        (B, ["clutchN.v_s=0.01"]),
+    "bristle, v_s 1e-3": (B, []),
+    "bristle, z_max 2.5e-5, v_s 1e-3": (B, ["z_max=2.5e-5"]),
+    "bristle, z_max 1e-5, v_s 1e-3": (B, ["z_max=1e-5"]),
+    "bristle, z_max 2.5e-6, v_s 1e-3": (B, ["z_max=2.5e-6"]),
 }
 
 
@@ -97,9 +116,9 @@ def expand(overrides):
 
 def main(argv):
     segments, _ = ideal.coupled_clutches_reference()
-    variants = {" ".join(argv): list(argv)} if argv else VARIANTS
-    for label, overrides in variants.items():
-        report(label, *measure(segments, expand(overrides)))
+    variants = {" ".join(argv[1:]): (argv[0], argv[1:])} if argv else VARIANTS
+    for label, (model, overrides) in variants.items():
+        report(f"{model}: {label}", *measure(segments, expand(overrides), model))
 
 
 if __name__ == "__main__":

@@ -196,3 +196,98 @@ class FrictionClutch(Block):
             return [0.0]
         mu = friction_coefficient(w, cls.pack(values))  # the kernel's mu(w)
         return [math.copysign(values["z_max"] * mu / values["mu_s"], w)]
+
+
+# --- the ideal Coulomb clutch: a stick state solved jointly (core/stick.py) ----------------
+@jit
+def kinetic_coefficient(aw, p):
+    """mu_kin(|w|): mu_k, or the table of |w| (linear, held at the ends)."""
+    n = int(p[P_NTAB])
+    return p[P_MU_K] if n == 0 else interp_table(aw, p, HEAD, n)
+
+
+@jit
+def ideal_clutch_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
+    """The clutch's own part: slip, clamp force, capacity, kinetic level and whether the
+    slip is in the stick band. Its torque comes from the stick solve (core/stick.py),
+    which runs after every kernel and fills the torque, locked, power and energy entries."""
+    a = ports[0]
+    b = ports[1]
+    w = omega[a] - omega[b]
+    Fn = p[P_FN] * max(u[0], 0.0)
+    lever = Fn * p[P_R] * p[P_N]
+    y[0] = 0.0
+    y[1] = w
+    y[2] = 0.0
+    y[3] = p[P_MU_S] * lever
+    y[4] = kinetic_coefficient(abs(w), p) * lever
+    y[5] = Fn
+    y[6] = 0.0
+    y[7] = 1.0 if (abs(w) < p[P_VSTICK] and Fn > 0.0) else 0.0
+    e[0] = 0.0
+    e[1] = 0.0
+    e[2] = 0.0
+
+
+# the ideal clutch packs the friction clutch's header with the stick band in the place of
+# the Stribeck speed (it has none: mu_s holds, mu_kin slides)
+P_VSTICK = P_V_S
+
+
+class IdealClutch(Block):
+    name = "ideal_clutch"
+    summary = ("Ideal Coulomb clutch (Modelica's Clutch): sticks exactly while it can hold, "
+               "breaks away at its static capacity, slides at the kinetic torque.")
+    equation = (
+        "w = omega_a - omega_b (slip),  F_n = normal_force * max(engagement, 0)\n"
+        "T_s = mu_s F_n R_eff n (static capacity),  T_k = mu_kin(|w|) F_n R_eff n\n"
+        "stuck (|w| < v_stick, F_n > 0, |T_c| <= T_s): T = T_c, the torque that makes the\n"
+        "    bodies it holds, with every other stuck clutch's, move as one (solved jointly:\n"
+        "    core/stick.py); the slip then stays constant (|w| < v_stick)\n"
+        "in the band but |T_c| > T_s (breakaway): T = T_k sign(T_c)\n"
+        "sliding (|w| >= v_stick): T = T_k sign(w);  free (F_n = 0): T = 0\n"
+        "torque -T on a, +T on b (T > 0: a drives b)\n"
+        "dissipated power T w (>= 0 sliding; stuck within T_s v_stick of 0)"
+    )
+    ports = FrictionClutch.ports
+    inputs = FrictionClutch.inputs
+    params = (
+        Param("mu_k", "1", "kinetic friction coefficient (or give mu_table)", default=None,
+              low=0.0, low_open=True, typical=(0.02, 1.5)),
+        Param("mu_table", "", "speed-dependent kinetic friction instead of mu_k, rows "
+              "[slip speed |w| (rad/s, or \"rpm\"), mu] from 0 up", default=None,
+              kind="table"),
+        Param("mu_s", "1", "static friction coefficient (breakaway), >= the kinetic one at "
+              "zero slip; default the kinetic one at zero slip", default=None, low=0.0,
+              low_open=True, typical=(0.02, 2.0)),
+        Param("v_stick", "rad/s", "stick band: a clamped clutch whose slip is below it "
+              "sticks if it can hold (Karnopp); the largest slip of a stuck clutch",
+              default=1e-4, low=0.0, low_open=True, typical=(1e-8, 0.1)),
+        Param("normal_force", "N", "full clamp force F_max of the pressure plate (diaphragm "
+              "spring), at engagement 1", low=0.0, typical=(1.0, 2e5)),
+        Param("R_eff", "m", "effective friction radius (uniform wear: (R_o + R_i) / 2)",
+              low=0.0, low_open=True, typical=(1e-3, 1.0)),
+        Param("n_surfaces", "1", "number of friction surfaces (2 for a single-plate dry "
+              "clutch)", default=2.0, low=1.0, typical=(1.0, 40.0)),
+    )
+    outputs = (
+        Output("torque", "N*m", "transmitted torque T (positive when a drives b)"),
+        Output("slip", "rad/s", "slip speed w = omega_a - omega_b"),
+        Output("locked", "1", "1 while the clutch sticks, else 0"),
+        Output("capacity", "N*m", "static capacity T_s = mu_s F_n R_eff n"),
+        Output("kinetic", "N*m", "kinetic torque level T_k = mu_kin(|w|) F_n R_eff n"),
+        Output("normal_force", "N", "clamp force F_n = normal_force * max(engagement, 0)"),
+        Output("power", "W", "dissipated power T w"),
+        Output("in_band", "1", "1 while the slip is in the stick band and the clutch clamped"),
+    )
+    kernel = ideal_clutch_kernel
+    stick_constraint = True
+
+    @classmethod
+    def resolve(cls, values):
+        v = dict(values, z_max=1.0, breakaway=0.5, stick_damping=0.0, v_s=values["v_stick"])
+        return FrictionClutch.resolve(v)
+
+    @classmethod
+    def pack(cls, values):
+        return FrictionClutch.pack(values)

@@ -201,6 +201,10 @@ class Block:
     #: port body must be the only body of its DOF and have one such block (core/system.py
     #: checks it)
     reads_port_torque = False
+    #: if True, the block is a clutch whose stick torque the system solves jointly with
+    #: every other such block's after all kernels (core/stick.py): its kernel writes the
+    #: outputs that solve reads (core.stick.Y_*) and applies no torque itself
+    stick_constraint = False
     #: if True, the layout appends (after any port inertias) the mass (kg) of the
     #: translational bodies in the degree of freedom of each port, reflected to the port's
     #: body: what weighs, without the J / r^2 of rotating bodies merged into that DOF

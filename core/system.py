@@ -19,6 +19,7 @@ import numpy as np
 from .block import Body, Constraint, ROT
 from .errors import ModelError
 from .ixtable import build_table, canonical_order, clearance_groups, kernel_groups
+from .stick import scratch_size
 
 
 @dataclass
@@ -84,6 +85,8 @@ class Layout:
     cgroups: list = field(default_factory=list)  # (clearance kernel, [kernel index])
     movable: list = field(default_factory=list)  # indices of the bodies a switch can move
     ix: np.ndarray = None  # the index table the generated system reads (ixtable.py)
+    sticks: list = field(default_factory=list)  # kernel indices of stick_constraint blocks
+    w_stick: int = 0  # W index of the stick solve's scratch
     #: seconds that checking its new plugin kernels took (kernelcheck.py; their compile)
     check_time: float = 0.0
 
@@ -172,6 +175,7 @@ def build_layout(sg):
             blk, out, _ = kb.spec.inputs[sig.name]
             kb.wires.append((kb.u_off + j, y_index[(blk, out)]))
     _check_port_torque_readers(sg, kernels)
+    _check_sticks(sg, kernels)
     ledger = x_off
     state_names += ["system.work_in", "system.dissipated"]
     state_units += ["J", "J"]
@@ -181,7 +185,10 @@ def build_layout(sg):
     w_U = w_Y + y_off
     w_E = w_U + u_off
     w_sys = w_E + e_off
-    nW = w_sys + 5  # the last slot: the number of a kernel that raised (see codegen)
+    sticks = [i for i, kb in enumerate(kernels) if kb.spec.cls.stick_constraint]
+    w_stick = w_sys + 4  # the stick solve's scratch (core/stick.py), if there are sticks
+    n_scratch = scratch_size(ndof, len(sticks)) if sticks else 0
+    nW = w_sys + 5 + n_scratch  # the last slot: the number of a kernel that raised (codegen)
     groups = kernel_groups(kernels, level)
     cgroups = clearance_groups(kernels, groups)
     clearances = [i for _, members in cgroups for i in members]
@@ -193,7 +200,8 @@ def build_layout(sg):
                  w_theta=w_theta, w_omega=w_omega, w_tau=w_tau, w_Y=w_Y, nY=y_off, w_U=w_U,
                  nU=u_off, w_E=w_E, nE=e_off, w_sys=w_sys, ledger=ledger, p_ratio=p_ratio,
                  p_invm=p_invm, p_mass=p_mass, groups=groups, cgroups=cgroups,
-                 movable=sorted(body_index[b] for b in sg.movable))
+                 movable=sorted(body_index[b] for b in sg.movable), sticks=sticks,
+                 w_stick=w_stick)
     lay.ix = build_table(lay)
     for kb in kernels:
         for j, out in enumerate(kb.spec.cls.outputs):
@@ -212,6 +220,20 @@ def build_layout(sg):
     return lay
 
 
+def _check_sticks(sg, kernels):
+    """The outputs of an ideal clutch (``stick_constraint``) are complete only after the
+    stick solve, which follows every kernel: no block may read them."""
+    sticks = {kb.name for kb in kernels if kb.spec.cls.stick_constraint}
+    for kb in kernels:
+        for sig, (blk, out, _) in kb.spec.inputs.items():
+            if blk in sticks:
+                raise ModelError(
+                    f"block {kb.name!r} reads {blk}.{out}: the outputs of an "
+                    f"{sg.model.blocks[blk].cls.name} are complete only after every block "
+                    f"(its stick solve) and cannot be wired", sg.model.file, kb.spec.line,
+                    f"blocks.{kb.name}.inputs.{sig}")
+
+
 def _check_port_torque_readers(sg, kernels):
     """A block that reads the torque at its ports (``reads_port_torque``: it solves its
     body's equation of motion) sees only what the other blocks put on that body: each port
@@ -221,6 +243,8 @@ def _check_port_torque_readers(sg, kernels):
     readers = [kb for kb in kernels if kb.spec.cls.reads_port_torque]
     if not readers:
         return
+    held = {kb.spec.connect[p.name]: kb.name for kb in kernels if kb.spec.cls.stick_constraint
+            for p in kb.spec.cls.ports}
     names = {kb.name for kb in readers}
     taken = {}
     for kb in kernels:
@@ -241,6 +265,9 @@ def _check_port_torque_readers(sg, kernels):
                 why = (f"shares its degree of freedom with {', '.join(b for b in d.bodies if b != body)}"
                        f" (joined rigidly): join them by a spring, or put the block on a body "
                        f"of its own DOF")
+            elif body in held:
+                why = (f"is held by the ideal clutch {held[body]!r}, whose stick torque "
+                       f"depends on the body's acceleration too")
             elif body in taken:
                 why = f"carries {taken[body]!r} already (one such block per body)"
             if why:

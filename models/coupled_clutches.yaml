@@ -7,18 +7,17 @@
 #
 # The Modelica clutch: fn = fn_max f_normalized, fn_max = 20 N, free while fn <= 0; sliding
 # tau = cgeo fn mu sign(w_rel) with cgeo = 1 and mu = 0.5; stuck while the torque it must
-# carry stays within peak cgeo mu fn, peak = 1.1. Here: R_eff = 1 m and one surface make
-# cgeo = 1; mu_s = peak mu = 0.55; the Stribeck speed v_s = 1e-3 rad/s (speeds are 1-10 rad/s)
-# makes the drop from mu_s to mu_k after breakaway nearly immediate, as in Modelica (with
-# 0.01 rad/s the slow slip after clutch 1's breakaway at 0.83 s stays near mu_s and locks
-# 5.4 ms late; with 1e-3 every lock is within 0.6 ms of the ideal one, for 7 % more steps:
-# benchmarks/clutch_exactness.py); z_max = 1e-4 rad bounds the twist of a stuck clutch.
+# carry stays within peak cgeo mu fn, peak = 1.1. Here the ideal_clutch, whose stuck torque
+# the system solves jointly for every group of bodies the stuck clutches hold together
+# (docs/physics.md section 15.1): R_eff = 1 m and one surface make cgeo = 1; mu_s = peak mu
+# = 0.55, mu_k = 0.5; a clamped clutch sticks while its slip is within v_stick = 1e-4 rad/s
+# (the default) and it can hold. Against the event-based solution every relative speed is
+# within 3e-5 of its range and every lock within 0.05 ms, in 497 steps
+# (benchmarks/clutch_exactness.py). models/coupled_clutches_bristle.yaml is the same
+# example with the elasto-plastic friction_clutch.
 rattle: 1
 name: coupled_clutches
-description: Modelica CoupledClutches, four inertias and three friction clutches
-
-parameters:
-  z_max: 1e-4 rad
+description: Modelica CoupledClutches, four inertias and three ideal Coulomb clutches
 
 blocks:
   J1: {type: inertia, J: 1 kg m^2}
@@ -75,16 +74,14 @@ blocks:
   f2: {type: signal_table, table: [[0, 0], [0.399999 s, 0], [0.4 s, 1], [1.5 s, 1]]}  # step at 0.4 s
   f3: {type: signal_table, table: [[0, 0], [0.899999 s, 0], [0.9 s, 1], [1.5 s, 1]]}  # step at 0.9 s
   clutch1: &clutch
-    type: friction_clutch
+    type: ideal_clutch
     connect: {a: J1, b: J2}
     inputs: {engagement: f1.value}
     normal_force: 20 N
     mu_k: 0.5
     mu_s: 0.55
-    v_s: 1e-3 rad/s
     R_eff: 1 m
     n_surfaces: 1
-    z_max: $z_max
   clutch2:
     <<: *clutch
     connect: {a: J2, b: J3}

@@ -6,12 +6,19 @@
 - a load below the static capacity is held with no plastic drift (the relative angle is the
   bristle deflection T z_max / T_s); raised above it, the clutch breaks away within 1 % of
   the static capacity and then slides at the kinetic torque;
-- Modelica's CoupledClutches (models/coupled_clutches.yaml): the first 0.4 s (one clutch
-  sliding) against its closed form; the whole run against an event-based solution of the
-  ideal Coulomb law (stuck / sliding / free, exact breakaway), the error falling under
-  refinement; the ledger gap within the bound of a changing clamp force;
+- Modelica's CoupledClutches with the bristle (models/coupled_clutches_bristle.yaml): the
+  first 0.4 s (one clutch sliding) against its closed form; the whole run against an
+  event-based solution of the ideal Coulomb law (stuck / sliding / free, exact breakaway),
+  the error falling under refinement; the ledger gap within the bound of a changing clamp
+  force; its lock times and relative speeds as far as the bristle allows;
+- the same with the ideal clutch (models/coupled_clutches.yaml, ideal_clutch: the stuck
+  torque solved jointly, core/stick.py): every relative speed within 1e-3 of its range of
+  the event-based solution, every lock within 1 ms, in fewer steps than the bristle; the
+  ledger closes; two inertias lock at the closed-form time and then turn as one; a held
+  load breaks away exactly at the static capacity; a clutch to the housing holds at rest;
 - the shipped launch model slips, locks and launches.
-Topologies compiled: two inertias with a load table; CoupledClutches; the launch model.
+Topologies compiled: two inertias with a load table (bristle, ideal); CoupledClutches
+(bristle, ideal); the launch model.
 """
 import math
 from pathlib import Path
@@ -240,8 +247,10 @@ def reference():
     return coupled_clutches_reference()
 
 
-def run_coupled(overrides=()):
-    r = simulate(load_model(MODELS / "coupled_clutches.yaml", overrides=list(overrides)))
+def run_coupled(overrides=(), model="coupled_clutches_bristle"):
+    """CoupledClutches with the bristle clutch (friction_clutch), or with ``model``
+    "coupled_clutches", the shipped one, the ideal clutch."""
+    r = simulate(load_model(MODELS / f"{model}.yaml", overrides=list(overrides)))
     return r, np.column_stack([r.states[f"J{i}.omega"] for i in range(1, 5)])
 
 
@@ -372,3 +381,134 @@ def test_a_slipping_start_sits_on_the_sliding_deflection(w):
                            np.array([1.0]), y, tau, e)
     assert abs(dx[0]) < 1e-14 * abs(w)
     assert y[0] == pytest.approx(math.copysign(mu * F_N * R * N_S, w), rel=1e-13)
+
+
+# --- the ideal clutch: the stuck torque solved jointly (core/stick.py) --------------------
+def falls_through(t, x, level):
+    """Times where |x| falls through ``level`` from above, linearly interpolated."""
+    g = np.abs(x) - level
+    k = np.nonzero((g[:-1] > 0.0) & (g[1:] <= 0.0))[0]
+    return t[k] - g[k] * (t[k + 1] - t[k]) / (g[k + 1] - g[k])
+
+
+def test_ideal_coupled_clutches_against_the_event_based_solution(reference):
+    """Issue 24 item 5: the shipped CoupledClutches (ideal_clutch) follows the ideal Coulomb
+    law: every relative speed within 1e-3 of its range (3e-5 measured: the 10 ms rows of
+    clutch 1's clamp-force table), every lock within 1 ms (0.05 ms measured: where |w_rel|
+    falls through 1e-3 of its range, against the ideal solution on the same samples), each
+    clutch stuck where the ideal one is, in fewer steps than the bristle model (497 against
+    5352); the ledger closes."""
+    segments, events = reference
+    r, W = run_coupled(model="coupled_clutches")
+    t = r.time
+    ref, stuck = on_segments(segments, t)
+    for i in range(3):
+        w_rel, w_ref = W[:, i + 1] - W[:, i], ref[:, i + 1] - ref[:, i]
+        assert np.abs(w_rel - w_ref).max() < 1e-4 * np.ptp(w_ref), i
+    locks = [(i, sol.t[-1]) for (sol, m), (_, m2) in zip(segments, segments[1:])
+             for i in range(3) if m[i] == SLIP and m2[i] == STUCK]
+    assert len(locks) == 4
+    for i, t_lock in locks:
+        w_ref = ref[:, i + 1] - ref[:, i]
+        level = 1e-3 * np.ptp(w_ref)
+        ideal_t = falls_through(t, w_ref, level)
+        ideal_t = ideal_t[np.argmin(np.abs(ideal_t - t_lock))]
+        model_t = falls_through(t, W[:, i + 1] - W[:, i], level)
+        assert np.min(np.abs(model_t - ideal_t)) < 1e-4, (i, t_lock)
+    near = np.zeros(len(t), bool)
+    for e in events:
+        near |= np.abs(t - e) < 1e-3
+    for i in range(3):
+        assert np.array_equal(r.signals[f"clutch{i + 1}.locked"][~near], stuck[~near, i])
+    assert r.stats["steps"] < 1000
+    s = r.signals
+    bal = (s["system.kinetic_energy"] + s["system.stored_energy"] + s["system.dissipated"]
+           - s["system.work_in"])
+    assert np.abs(bal - bal[0]).max() < 1e-6 * s["system.work_in"].max()
+
+
+def ideal_pair_text(table, w1, t_end, extra=""):
+    """Two inertias joined by an ideal clutch (mu_s above mu_k), a load table on b."""
+    return f"""
+rattle: 1
+name: ideal_pair
+blocks:
+  a: {{type: inertia, J: {J1}}}
+  b: {{type: inertia, J: {J2}}}
+  load: {{type: torque_source, mode: time_table, table: {table}, connect: {{flange: b}}}}
+  c:
+    type: ideal_clutch
+    connect: {{a: a, b: b}}
+    mu_k: {MU_K}
+    mu_s: {MU_S}
+    R_eff: {R}
+    n_surfaces: {N_S}
+    normal_force: {F_N}
+{extra}initial: {{a: {{omega: {w1}}}}}
+scenario: {{t_end: {t_end}, sample_rate: 100 kHz}}
+solver: {{rtol: 1e-9, ledger_error: in_norm}}
+"""
+
+
+def test_ideal_pair_locks_holds_and_breaks_away_at_its_capacity():
+    """a at 10 rad/s, b at rest: the kinetic torque T_k locks them at
+    t* = w_0 / (T_k (1/J_a + 1/J_b)); stuck, they turn as one and the clutch carries the
+    constraint torque -J_a L / (J_a + J_b) of the load L on b, exactly; the load ramp
+    0 -> -120 N m over 0.02-0.1 s makes that torque reach T_s at |L| = T_s (J_a + J_b) / J_a
+    = 90 N m, t = 0.08 s, where the clutch breaks away and slides at T_k."""
+    r = run_text(ideal_pair_text("[[0, 0], [0.02, 0], [0.1, -120], [0.2, -120]]", 10.0,
+                                 0.1))
+    s, t = r.signals, r.time
+    t_lock = 10.0 / (T_K * (1 / J1 + 1 / J2))
+    locked = s["c.locked"] > 0.5
+    first = t[np.argmax(locked)]
+    assert abs(first - t_lock) < 1e-4 / (T_K * (1 / J1 + 1 / J2)) + 2e-5  # band + a sample
+    hold = locked & (t > 0.01)
+    L = s["load.torque"][hold]
+    np.testing.assert_allclose(s["c.torque"][hold], -J1 * L / (J1 + J2), rtol=1e-9,
+                               atol=1e-9)
+    slip = s["c.slip"][hold][:-1]  # the last sample lies in the step of the breakaway
+    assert np.ptp(slip) < 1e-12 and np.abs(slip).max() < 1e-4  # constant, in the band
+    t_break = t[hold][-1]
+    assert t_break == pytest.approx(0.02 + 0.08 * T_S * (J1 + J2) / J1 / 120.0, abs=2e-5)
+    after = t > t_break + 1e-4
+    np.testing.assert_allclose(s["c.torque"][after], T_K, rtol=1e-12)
+    assert ledger_drift(s) < 1e-7
+
+
+def test_ideal_clutch_to_the_housing_stops_and_holds():
+    """A brake: an ideal clutch from a spinning body to the housing stops it at
+    t = J w_0 / T_k and then holds it at rest against a torque below its capacity."""
+    text = """
+rattle: 1
+name: ideal_brake
+blocks:
+  disc: {type: inertia, J: 0.2}
+  housing: {type: ground}
+  push: {type: torque_source, torque: 30, connect: {flange: disc}}
+  brake: {type: ideal_clutch, connect: {a: disc, b: housing}, mu_k: 0.3, mu_s: 0.36,
+          R_eff: 0.1, n_surfaces: 2, normal_force: 1000}
+initial: {disc: {omega: 10}}
+scenario: {t_end: 0.2, sample_rate: 10 kHz}
+solver: {rtol: 1e-9}
+"""
+    r = run_text(text)
+    s, t = r.signals, r.time
+    t_stop = 0.2 * 10.0 / (T_K - 30.0)  # T_k = 60 N m against the push of 30
+    assert t[np.argmax(s["brake.locked"] > 0.5)] == pytest.approx(t_stop, abs=2e-4)
+    held = t > t_stop + 1e-3
+    assert np.abs(s["disc.omega"][held]).max() < 1e-4
+    np.testing.assert_allclose(s["brake.torque"][held], 30.0, rtol=1e-12)
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("  gain: {type: engine, connect: {flange: a}, torque: 1, inputs: {throttle: c.locked}}\n",
+     "cannot be wired"),
+    ("  cpa: {type: pendulum_absorber, connect: {carrier: b}, mass: 0.1, radius: 0.05, "
+     "order: 2}\n", "is held by the ideal clutch"),
+])
+def test_ideal_clutch_refused_layouts(extra, message):
+    from rattle.core.run import prepare
+
+    with pytest.raises(ModelError, match=message):
+        prepare(model_from(ideal_pair_text("[[0, 0], [1, 0]]", 1.0, 0.1, extra)))
