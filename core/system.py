@@ -299,7 +299,60 @@ def _spread_speed(sg, body, omega0):
                 speeds[ba] = speeds[a] / r
                 stack.append(ba)
     fixed = {b for d in sg.dofs if d.index < 0 for b in d.bodies}
+    relations = [(spec, rel) for spec in model.blocks.values()
+                 if (rel := _speed_relation(spec)) is not None]
+    if relations:
+        speeds = _solve_relations(sg, speeds, relations, fixed)
     return {b: v for b, v in speeds.items() if b not in fixed}
+
+
+def _speed_relation(spec):
+    rel = getattr(spec.cls, "speed_relation", None)
+    return rel(spec.values) if rel is not None else None
+
+
+def _solve_relations(sg, speeds, relations, fixed):
+    """The speeds of steady motion where a block of three or more ports relates its bodies'
+    speeds linearly (``speed_relation``: coefficients c with sum_i c_i omega_i = 0, a planet
+    mesh's rolling): every such relation, every 2-port speed ratio and every merged DOF's
+    ratios as one linear system in the unknown speeds, the known ones (the spread and the
+    fixed bodies, at rest) on the right; a body is set where the system determines it."""
+    model = sg.model
+    known = {**speeds, **{b: 0.0 for b in fixed}}
+    rows = []
+    for spec, coeffs in relations:
+        rows.append({spec.connect[p.name]: c for p, c in zip(spec.cls.ports, coeffs)})
+    bodies = model.bodies()
+    for spec in model.blocks.values():
+        if len(spec.cls.ports) == 2 and spec.name not in bodies:
+            r = spec.cls.speed_ratio(spec.values)
+            a, b = (spec.connect[p.name] for p in spec.cls.ports)
+            if r is not None and a != b:
+                rows.append({b: 1.0, a: -r})
+    for d in sg.dofs:
+        for b in d.bodies[1:]:
+            rows.append({b: d.ratios[d.bodies[0]], d.bodies[0]: -d.ratios[b]})
+    unknown = sorted({b for row in rows for b in row if b not in known})
+    if not unknown:
+        return speeds
+    col = {b: j for j, b in enumerate(unknown)}
+    A = np.zeros((len(rows), len(unknown)))
+    rhs = np.zeros(len(rows))
+    for i, row in enumerate(rows):
+        for b, c in row.items():
+            if b in col:
+                A[i, col[b]] += c
+            else:
+                rhs[i] -= c * known[b]
+    sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    _, sv, vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > 1e-12 * max(sv.max(initial=0.0), 1.0)))
+    null = vt[rank:]
+    out = dict(speeds)
+    for b, j in col.items():
+        if null.size == 0 or np.max(np.abs(null[:, j])) < 1e-9:
+            out[b] = float(sol[j])
+    return out
 
 
 def tolerances(lay, solver):
@@ -356,7 +409,7 @@ def contact_durations(lay):
             d = lay.body_dof[bi]
             r = lay.body_ratio[bi]
             inert.append(lay.dofs[d].inertia / r**2 if d >= 0 else math.inf)
-        dur = kb.spec.cls.contact_duration(kb.spec.values, *inert[:2])
+        dur = kb.spec.cls.contact_duration(kb.spec.values, *inert)
         if dur:
             out[kb.name] = dur
     return out
@@ -400,12 +453,14 @@ def pair_masses(layout):
     for i in layout.clearances:
         kb = layout.kernels[i]
         inv = 0.0
-        for bi, key in zip(kb.ports, ("base_radius_a", "base_radius_b")):
+        arms = getattr(kb.spec.cls, "lever_arms", None)  # |dX/dtheta| per port, if declared
+        arms = (arms(kb.spec.values) if arms else
+                [kb.spec.values.get(key, 1.0) for key in ("base_radius_a", "base_radius_b")])
+        for bi, R in zip(kb.ports, arms):
             d = layout.body_dof[bi]
             if d < 0:
                 continue
             J = layout.dofs[d].inertia / layout.body_ratio[bi] ** 2
-            R = kb.spec.values.get(key, 1.0)
             inv += R * R / J
         out[kb.name] = 1.0 / inv if inv > 0 else math.nan
     return out
