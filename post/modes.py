@@ -138,9 +138,11 @@ def operating_point(model, at=None):
 def linear_model(model, engines=()):
     """The model as it is linearised: every ``gear_mesh``'s tooth-passing variation off
     (``stiffness_harmonics`` and ``te_amplitude`` zeroed: the mean k_m, no TE, so that the
-    Jacobian does not see k(theta_a) at the operating angle) and the harmonics of the
-    ``engines`` (block specs) at zero amplitude; reloaded from the model's text with these
-    overrides after its own, or the model itself when nothing changes."""
+    Jacobian does not see k(theta_a) at the operating angle), the harmonics of the
+    ``engines`` (block specs) at zero amplitude and the overrides that a block type's
+    ``linearised_overrides(name, values)`` gives (an electric machine's ripple off);
+    reloaded from the model's text with these overrides after its own, or the model itself
+    when nothing changes."""
     from ..blocks.mesh import varies
     from ..core.model import load_model
 
@@ -151,6 +153,9 @@ def linear_model(model, engines=()):
             if eps:
                 extra.append(f"{name}.stiffness_harmonics=[{', '.join('0' for _ in eps)}]")
             extra.append(f"{name}.te_amplitude=0")
+        hook = getattr(spec.cls, "linearised_overrides", None)  # a block's own excitation
+        if hook is not None:
+            extra += hook(name, spec.values)
     for spec in engines:
         n = len(spec.values["_orders"])
         extra += [f"{spec.name}.amplitude_table=null",
