@@ -51,7 +51,8 @@ def machine_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     a = ports[0]
     w = omega[a]
     T_lim = envelope(w, p[M_TMAX], p[M_PMAX])
-    T_dem = min(max(u[0], -T_lim), T_lim)
+    T_cmd = u[0] + u[1] * p[M_TMAX]
+    T_dem = min(max(T_cmd, -T_lim), T_lim)
     T_air = x[0]
     dx[0] = (T_dem - T_air) / p[M_TAU]
     T = T_air * (1.0 + ripple(theta[a], p))
@@ -78,6 +79,7 @@ class ElectricMachine(Block):
     equation = (
         "envelope: T_lim(omega) = T_max for |omega| <= omega_b = P_max / T_max,\n"
         "          P_max / |omega| above (constant power); the same when generating\n"
+        "command:  T_cmd = torque_command + fraction T_max (either input, or both)\n"
         "demand:   T_dem = clamp(T_cmd, -T_lim, T_lim)\n"
         "current loop: dT_air/dt = (T_dem - T_air) / tau   (state T_air)\n"
         "ripple:   T = T_air (1 + sum_k a_k cos(p k_k theta + phi_k)), k_k the electrical\n"
@@ -87,9 +89,12 @@ class ElectricMachine(Block):
         "electrical power P_el = P / eta motoring (P >= 0), eta P generating; loss P_el - P\n"
         "    (the electrical side is outside the mechanical energy ledger)"
     )
-    ports = (Flange("rotor", "the rotor's body"),)
-    inputs = (Signal("torque_command", "N*m", "torque command T_cmd (a constant, or wired "
-                     "from e.g. a signal_table of the driver's pedal map)"),)
+    ports = (Flange("flange", "the rotor's body"),)
+    inputs = (Signal("torque_command", "N*m", "torque command (N m): a constant, or a "
+                     "torque signal", default=0.0),
+              Signal("fraction", "1", "torque command as a fraction of T_max, e.g. from a "
+                     "signal_table of the driver's pedal map (> 1 asks past the peak, < 0 "
+                     "regenerates)", default=0.0))
     params = (
         Param("T_max", "N*m", "peak torque below the base speed", low=0.0, low_open=True,
               typical=(0.1, 5000.0)),

@@ -314,9 +314,11 @@ def _speed_relation(spec):
 def _solve_relations(sg, speeds, relations, fixed):
     """The speeds of steady motion where a block of three or more ports relates its bodies'
     speeds linearly (``speed_relation``: coefficients c with sum_i c_i omega_i = 0, a planet
-    mesh's rolling): every such relation, every 2-port speed ratio and every merged DOF's
-    ratios as one linear system in the unknown speeds, the known ones (the spread and the
-    fixed bodies, at rest) on the right; a body is set where the system determines it."""
+    mesh's rolling): every such relation, every 2-port speed ratio between free bodies and
+    every merged DOF's ratios as one linear system in the unknown speeds, the known ones
+    (the spread and the fixed bodies, at rest) on the right; a body is set where the system
+    determines it. A 2-port block to a fixed body (a drag's spring-damper to the housing)
+    is no relation: it does not hold its body in steady motion."""
     model = sg.model
     known = {**speeds, **{b: 0.0 for b in fixed}}
     rows = []
@@ -327,7 +329,8 @@ def _solve_relations(sg, speeds, relations, fixed):
         if len(spec.cls.ports) == 2 and spec.name not in bodies:
             r = spec.cls.speed_ratio(spec.values)
             a, b = (spec.connect[p.name] for p in spec.cls.ports)
-            if r is not None and a != b:
+            # a coupling to the housing (a drag's spring-damper) does not hold its body
+            if r is not None and a != b and a not in fixed and b not in fixed:
                 rows.append({b: 1.0, a: -r})
     for d in sg.dofs:
         for b in d.bodies[1:]:

@@ -23,8 +23,9 @@ of a spring, a mesh, a coupling), walked over the graph from the mesh's body, no
 speeds of the operating point: a driveline at rest (a launch from standstill) is placed as
 well as one at speed.
 
-The driving body is the flange of the model's one ``engine`` (or ``crank_engine``) block,
-else the ``initial.steady`` body; the drive flank assumes that it drives (no overrun).
+The driving body is the flange of the model's one ``engine`` (or ``crank_engine``, or
+``electric_machine``) block, else the ``initial.steady`` body; the drive flank assumes that
+it drives (no overrun).
 """
 from dataclasses import dataclass, field
 import math
@@ -36,7 +37,7 @@ from ..core.system import initial_work
 
 LOADED_DEPTH = 1e-3  # how far inside its contact a loaded mesh is placed, in units of b/2
 CLOSED_NO_BACKLASH = 1e-9  # m: the same for a mesh without backlash (off its kink)
-ENGINE_TYPES = ("engine", "crank_engine")
+ENGINE_TYPES = ("engine", "crank_engine", "electric_machine")
 IDLE_CHOICES = ("locked", "free")
 
 
@@ -77,7 +78,8 @@ class Placement:
 
 
 def driving_body(model):
-    """The flange of the model's one engine block, else the initial.steady body, else None."""
+    """The flange of the model's one engine block (or electric machine), else the
+    initial.steady body, else None."""
     engines = [s for s in model.blocks.values() if s.cls.name in ENGINE_TYPES]
     if len(engines) == 1:
         return engines[0].connect["flange"]
@@ -99,12 +101,26 @@ def kinematic_blocks(model):
     return out
 
 
+def relation_blocks(model):
+    """Blocks of three or more ports whose bodies' speeds are related linearly in steady
+    motion (``speed_relation``: a planet mesh, a differential): {name: coefficients}, the
+    coefficients c of sum_i c_i omega_i = 0 in port order, also dX/dtheta of a clearance
+    block's X."""
+    out = {}
+    for name, spec in model.blocks.items():
+        rel = getattr(spec.cls, "speed_relation", None)
+        if rel is not None and len(spec.cls.ports) > 2:
+            out[name] = tuple(rel(spec.values))
+    return out
+
+
 def idle_gears(model, engine_body):
     """The idle gears: a body other than the engine's whose only kinematic coupling (a
-    2-port block with a speed ratio) is one backlash gear_mesh (port b first)."""
+    2-port block with a speed ratio, or a block with a speed relation) is one backlash
+    gear_mesh (port b first)."""
     kin = kinematic_blocks(model)
     count = {}
-    for name in kin:
+    for name in kin + list(relation_blocks(model)):
         for b in model.blocks[name].connect.values():
             count[b] = count.get(b, 0) + 1
     out = []
@@ -166,13 +182,19 @@ class Point:
 def kinematic_ratios(model, G, base):
     """{body: omega_body / omega_base} of every body reached from ``base`` over the edges
     of ``G`` (a graph of bodies whose edges are keyed by kinematic block name), from each
-    block's ``speed_ratio`` (omega of its second port over its first's)."""
+    block's ``speed_ratio`` (omega of its second port over its first's). Where the group
+    holds a block with a speed relation (a differential: one equation among three bodies),
+    the ratios are the least-norm solution of all the group's relations with the base at 1
+    (a differential's two sides turn alike when nothing else tells them apart)."""
+    relations = relation_blocks(model)
+    if any(key in relations for _, _, key in G.edges(nx_component(G, base), keys=True)):
+        return _solved_ratios(model, G, base, relations)
     ratios = {base: 1.0}
     stack = [base]
     while stack:
         a = stack.pop()
         for _, nb, key in G.edges(a, keys=True):
-            if nb in ratios:
+            if nb in ratios or key in relations:
                 continue
             spec = model.blocks[key]
             r = spec.cls.speed_ratio(spec.values)
@@ -184,6 +206,36 @@ def kinematic_ratios(model, G, base):
     return ratios
 
 
+def nx_component(G, base):
+    import networkx as nx
+
+    return nx.node_connected_component(G, base)
+
+
+def _solved_ratios(model, G, base, relations):
+    comp = sorted(nx_component(G, base))
+    col = {b: j for j, b in enumerate(comp)}
+    rows = []
+    for key in {k for _, _, k in G.edges(comp, keys=True)}:
+        spec = model.blocks[key]
+        bodies = [spec.connect[p.name] for p in spec.cls.ports]
+        if key in relations:
+            rows.append(dict(zip(bodies, relations[key])))
+        else:
+            r = spec.cls.speed_ratio(spec.values)
+            if r:
+                rows.append({bodies[1]: 1.0, bodies[0]: -r})
+    rows.append({base: 1.0})
+    A = np.zeros((len(rows), len(comp)))
+    rhs = np.zeros(len(rows))
+    rhs[-1] = 1.0
+    for i, row in enumerate(rows):
+        for b, c in row.items():
+            A[i, col[b]] += c
+    sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    return {b: float(sol[j]) for b, j in col.items()}
+
+
 def mesh_X(pt, spec):
     v = spec.values
     return (v["base_radius_a"] * pt.theta(spec.connect["a"])
@@ -191,17 +243,24 @@ def mesh_X(pt, spec):
 
 
 def close_loaded_meshes(model, pt, engine_body, idle_meshes):
-    """Put every gear_mesh that is not an idle gear's on the flank on which the engine's
-    side drives; returns the meshes in a kinematic loop, left as they are."""
+    """Put every gear_mesh that is not an idle gear's, and every clearance block with a
+    speed relation (a differential's spider mesh, a planet mesh), on the flank on which the
+    engine's side drives; returns those in a kinematic loop, left as they are."""
     import networkx as nx
 
     kin = kinematic_blocks(model)
+    relations = relation_blocks(model)
     G = nx.MultiGraph()
     G.add_nodes_from(model.bodies())
     for name in kin:
         spec = model.blocks[name]
         G.add_edge(spec.connect[spec.cls.ports[0].name], spec.connect[spec.cls.ports[1].name],
                    key=name)
+    for name in relations:
+        spec = model.blocks[name]
+        bodies = [spec.connect[p.name] for p in spec.cls.ports]
+        for b in bodies[1:]:  # a star: the block joins all its bodies
+            G.add_edge(bodies[0], b, key=name)
     left = []
     for name in kin:
         spec = model.blocks[name]
@@ -223,7 +282,44 @@ def close_loaded_meshes(model, pt, engine_body, idle_meshes):
             pt.turn(kinematic_ratios(model, H, a), (target - X) / v["base_radius_a"])
         else:
             left.append(name)
+    for name, grad in relations.items():
+        spec = model.blocks[name]
+        if spec.cls.clearance_kernel is None:
+            continue
+        if not close_relation_block(model, pt, G, engine_body, name, grad):
+            left.append(name)
     return left
+
+
+def close_relation_block(model, pt, G, engine_body, name, grad):
+    """Close one clearance block with a speed relation (X = sum_i g_i theta_i, g its
+    coefficients) on the flank its engine side drives: X = +(b/2 + depth) when the sum of
+    g over the ports on the engine's side is positive, else -(b/2 + depth), by turning the
+    other side kinematically. False where it cannot (a kinematic loop: the block's other
+    ports are not one group apart from the engine)."""
+    import networkx as nx
+
+    spec = model.blocks[name]
+    bodies = [spec.connect[p.name] for p in spec.cls.ports]
+    H = G.copy()
+    H.remove_edges_from([(u, w, k) for u, w, k in G.edges(keys=True) if k == name])
+    side = nx.node_connected_component(H, engine_body)
+    near = [i for i, b in enumerate(bodies) if b in side]
+    far = [i for i, b in enumerate(bodies) if b not in side]
+    if not near or not far:
+        return False
+    ratios = kinematic_ratios(model, H, bodies[far[0]])
+    if any(bodies[i] not in ratios for i in far):
+        return False  # the far ports are not one group
+    slope = sum(grad[i] * ratios[bodies[i]] for i in far)
+    if slope == 0.0:
+        return False
+    half = 0.5 * spec.values.get("backlash", 0.0)
+    depth = LOADED_DEPTH * half if half > 0 else CLOSED_NO_BACKLASH
+    target = math.copysign(half + depth, sum(grad[i] for i in near))
+    X = sum(g * pt.theta(b) for g, b in zip(grad, bodies))
+    pt.turn(ratios, (target - X) / slope)
+    return True
 
 
 def set_idle_X(pt, g, spec, X_target):

@@ -17,7 +17,7 @@ parameters: {{cmd: 400, c: 2, J: 0.05, a6: 0, a12: 0}}
 blocks:
   housing: {{type: ground}}
   rotor: {{type: inertia, J: $J}}
-  motor: {{type: electric_machine, connect: {{rotor: rotor}}, T_max: {T_MAX}, P_max: {P_MAX},
+  motor: {{type: electric_machine, connect: {{flange: rotor}}, T_max: {T_MAX}, P_max: {P_MAX},
           tau: {TAU}, efficiency: 0.9, pole_pairs: {P}, ripple_orders: [6, 12],
           ripple_amplitudes: [$a6, $a12], inputs: {{torque_command: $cmd}}}}
   brake: {{type: spring_damper, connect: {{a: rotor, b: housing}}, k: 0, c: $c}}
