@@ -1,9 +1,9 @@
 # Tip-in / tip-out of an electric car with a single-speed reducer: a permanent-magnet
 # machine drives a two-stage helical reducer (both stages with backlash), an open
 # differential and two half shafts to the front wheels, each on its own LuGre tyre. The car
-# cruises at 30 km/h on the road-load torque; the driver asks for 300 N m within 50 ms
-# (tip-in: the machine gives its 250 N m peak, below its base speed), holds it, then lifts
-# into light regeneration, -30 N m (tip-out): the torque reverses, the reducer's meshes and
+# cruises at 30 km/h (the machine at 2550 rpm) on the road-load torque; the driver asks
+# for 300 N m within 50 ms (tip-in: the machine gives its 250 N m peak, below its base
+# speed), holds it, then lifts into light regeneration, -30 N m (tip-out): the torque reverses, the reducer's meshes and
 # the differential cross their backlash to the coast flank (clunk) and the surge mode rings.
 # The machine's torque ripple (electrical orders 6 and 12 of a 4-pole-pair machine: orders
 # 24 and 48 of the rotor) excites the reducer throughout.
@@ -116,8 +116,11 @@ blocks:
   rear_rolling: {type: road_load, connect: {body: car}, f_r: 0.012, m: 748 kg}  # 44 % on the rear
 
 initial:
-  steady: {body: car, omega: 30 km/h}   # every body at its kinematic speed
-  body: {v_f: 30 km/h}
+  # every body at its kinematic speed: the machine at 2550 rpm is the car at 29.97 km/h
+  # (rattle modes --at and rattle campbell --speed then take the machine's speed, and the
+  # ripple's orders 24 and 48 are orders of it)
+  steady: {body: rotor, omega: 2550 rpm}
+  body: {v_f: 8.325 m/s}
   motor: {T_air: 7 N m}                 # the machine already gives the road-load torque
 
 scenario: {t_end: 1.2 s, sample_rate: 10 kHz}

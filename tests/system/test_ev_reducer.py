@@ -16,7 +16,7 @@ from rattle.core.run import simulate
 MODEL = Path(__file__).resolve().parents[2] / "models" / "ev_reducer_tip_in_out.yaml"
 I_TOTAL = (58.0 / 20.0) * (73.0 / 22.0)  # 9.62
 R_TYRE = 0.30
-V0 = 30.0 / 3.6
+W0 = 2550.0 * 2 * np.pi / 60  # the machine's initial speed (initial.steady)
 T_MAX, P_MAX, POLES = 250.0, 1.0e5, 4
 TIP_OUT = 0.70  # the command starts falling
 
@@ -28,10 +28,13 @@ def run():
 
 def test_kinematic_start(run):
     s = run.signals
-    w_wheel = V0 / R_TYRE
-    assert s["wheel_l.omega"][0] == pytest.approx(w_wheel, rel=1e-12)
-    assert s["crown.omega"][0] == pytest.approx(w_wheel, rel=1e-12)  # the mean of the sides
-    assert s["rotor.omega"][0] == pytest.approx(w_wheel * I_TOTAL, rel=1e-12)
+    w_wheel = W0 / I_TOTAL
+    assert s["rotor.omega"][0] == pytest.approx(W0, rel=1e-12)
+    assert s["crown.omega"][0] == pytest.approx(w_wheel, rel=1e-12)
+    for side in ("l", "r"):  # through the differential's mean-speed relation and the tyres
+        assert s[f"side_{side}.omega"][0] == pytest.approx(w_wheel, rel=1e-12)
+        assert s[f"wheel_{side}.omega"][0] == pytest.approx(w_wheel, rel=1e-12)
+    assert s["car.v"][0] == pytest.approx(w_wheel * R_TYRE, rel=1e-12)
 
 
 def test_reducer_ratio_and_differential_mean(run):
