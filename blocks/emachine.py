@@ -9,10 +9,13 @@ import numpy as np
 
 from ..core.block import Block, Flange, Output, Param, ParamError, Signal, State
 from ..core.jit import jit
+from .engine import bracket
 
-# packed head: peak torque, peak power, time constant, efficiency, pole pairs, harmonics
-M_TMAX, M_PMAX, M_TAU, M_ETA, M_POLES, M_N = range(6)
-M_HEAD = 6
+# packed head: peak torque, peak power, time constant, efficiency, pole pairs, harmonics,
+# the efficiency map's speeds and torques; then the ripple (orders, amplitudes, phases),
+# then the map (speeds, torques, efficiencies row by row: one row per speed)
+M_TMAX, M_PMAX, M_TAU, M_ETA, M_POLES, M_N, M_NW, M_NT = range(8)
+M_HEAD = 8
 
 
 @jit
@@ -39,6 +42,26 @@ def ripple(theta, p):
 
 
 @jit
+def efficiency(omega, T_air, p):
+    """eta: the constant, or the map's bilinear interpolation at (|omega|, |T_air|), held
+    at its edges."""
+    nw = int(p[M_NW])
+    if nw == 0:
+        return p[M_ETA]
+    nt = int(p[M_NT])
+    o_w = M_HEAD + 3 * int(p[M_N])
+    o_t = o_w + nw
+    o_e = o_t + nt
+    i, a = bracket(abs(omega), p, o_w, nw)
+    j, b = bracket(abs(T_air), p, o_t, nt)
+    e00 = p[o_e + i * nt + j]
+    e01 = p[o_e + i * nt + j + 1]
+    e10 = p[o_e + (i + 1) * nt + j]
+    e11 = p[o_e + (i + 1) * nt + j + 1]
+    return (1.0 - a) * ((1.0 - b) * e00 + b * e01) + a * ((1.0 - b) * e10 + b * e11)
+
+
+@jit
 def electrical_power(P, eta):
     """Electrical power drawn (W): P / eta motoring (P > 0), eta P generating."""
     if P >= 0.0:
@@ -58,7 +81,7 @@ def machine_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     T = T_air * (1.0 + ripple(theta[a], p))
     tau[a] += T
     P = T * w
-    P_el = electrical_power(P, p[M_ETA])
+    P_el = electrical_power(P, efficiency(w, T_air, p))
     y[0] = T
     y[1] = T_air
     y[2] = T_dem
@@ -87,6 +110,7 @@ class ElectricMachine(Block):
         "          p k_k per rotor revolution, frequencies p k_k omega / 2 pi\n"
         "torque +T on the rotor (reaction on the housing); power supplied P = T omega\n"
         "electrical power P_el = P / eta motoring (P >= 0), eta P generating; loss P_el - P\n"
+        "    eta constant, or a map eta(|omega|, |T_air|), bilinear, held at its edges\n"
         "    (the electrical side is outside the mechanical energy ledger)"
     )
     ports = (Flange("flange", "the rotor's body"),)
@@ -114,6 +138,11 @@ class ElectricMachine(Block):
               default=None, kind="list", typical=(-0.3, 0.3)),
         Param("ripple_phases", "rad", "phases phi_k of the ripple, one per order "
               "(default 0)", default=None, kind="list"),
+        Param("efficiency_map", "", "efficiency eta(|omega|, |T_air|) instead of the "
+              "constant: {speed: [...] (rad/s, or \"rpm\"), torque: [...] (N m), "
+              "efficiency: [[...], ...] one row per speed, one column per torque}, both "
+              "axes increasing from >= 0; bilinear, held at the edges", default=None,
+              kind="table"),
     )
     states = (State("T_air", "N*m", "air-gap torque T_air (before the ripple)", scale=100.0),)
     outputs = (
@@ -156,18 +185,58 @@ class ElectricMachine(Block):
         v["_phases"] = [float(f) for f in phases]
         v["_relative_amplitudes"] = [float(a) for a in amps]
         v["_base_speed"] = v["P_max"] / v["T_max"]
+        v["_map"] = efficiency_map(v.get("efficiency_map"))
         return v
 
     @classmethod
     def pack(cls, values):
         n = len(values["_orders"])
+        w, T, eta = values["_map"]
         head = [values["T_max"], values["P_max"], values["tau"], values["efficiency"],
-                float(values["pole_pairs"]), float(n)]
-        return np.array(head + values["_orders"] + values["_relative_amplitudes"]
-                        + values["_phases"], dtype=np.float64)
+                float(values["pole_pairs"]), float(n), float(len(w)), float(len(T))]
+        return np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in (
+            head, values["_orders"], values["_relative_amplitudes"], values["_phases"],
+            w, T, eta)])
 
     @classmethod
     def linearised_overrides(cls, name, values):
         """--set overrides that switch the ripple off for a linearisation (rattle modes)."""
         n = len(values["_orders"])
         return [f"{name}.ripple_amplitudes=[{', '.join('0' for _ in range(n))}]"] if n else []
+
+
+def efficiency_map(raw):
+    """(speeds rad/s, torques N m, eta grid) of an efficiency map, empty arrays without
+    one; ParamError for a malformed map."""
+    from ..core.units import to_si
+
+    field = "efficiency_map"
+    if raw is None:
+        return np.zeros(0), np.zeros(0), np.zeros((0, 0))
+    if not isinstance(raw, dict) or set(raw) != {"speed", "torque", "efficiency"}:
+        raise ParamError(field, "expected {speed: [...], torque: [...], efficiency: "
+                         "[[...], ...]}")
+    axes = []
+    for key, unit in (("speed", "rad/s"), ("torque", "N*m")):
+        vals = raw[key]
+        if not isinstance(vals, (list, tuple)) or len(vals) < 2:
+            raise ParamError(f"{field}.{key}", "expected a list of at least two values")
+        try:
+            x = np.array([to_si(a, unit) for a in vals])
+        except ValueError as exc:
+            raise ParamError(f"{field}.{key}", str(exc)) from None
+        if x[0] < 0.0 or np.any(np.diff(x) <= 0.0):
+            raise ParamError(f"{field}.{key}", "values must start at >= 0 and increase "
+                             "strictly (the map is of |omega| and |T|)")
+        axes.append(x)
+    try:
+        eta = np.array(raw["efficiency"], dtype=float)
+    except (TypeError, ValueError):
+        raise ParamError(f"{field}.efficiency", "expected rows of numbers") from None
+    shape = (len(axes[0]), len(axes[1]))
+    if eta.shape != shape:
+        raise ParamError(f"{field}.efficiency", f"expected {shape[0]} rows (one per speed) "
+                         f"of {shape[1]} values (one per torque), got shape {eta.shape}")
+    if not (np.all(eta > 0.0) and np.all(eta <= 1.0)):
+        raise ParamError(f"{field}.efficiency", "every efficiency must lie in (0, 1]")
+    return axes[0], axes[1], eta

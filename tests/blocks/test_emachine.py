@@ -118,3 +118,38 @@ def test_modes_ignore_the_ripple_and_see_the_lag():
     assert np.any(np.isclose(res.real, -1.0 / TAU, rtol=1e-7))
     assert np.any(np.isclose(res.real, -2.0 / 0.05, rtol=1e-7))  # the drag: -c / J
     assert len(res.f_n) == 0
+
+
+MAP = ("motor.efficiency_map={speed: [0, 150, 400 rad/s], torque: [0, 100 N m, 300], "
+       "efficiency: [[0.70, 0.80, 0.85], [0.80, 0.90, 0.95], [0.75, 0.88, 0.92]]}")
+
+
+def test_efficiency_map():
+    """The map's bilinear efficiency: at the steady point (150 rad/s, 300 N m) its grid
+    value 0.95; over the run's start (speed and torque rising through the cells) the
+    electrical power is P / eta(|omega|, |T_air|) of scipy's independent interpolation."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    res = run_text(MODEL, overrides=[MAP])
+    s = res.signals
+    assert s["rotor.omega"][-1] == pytest.approx(150.0, rel=1e-7)
+    P = s["motor.mechanical_power"]
+    assert s["motor.electrical_power"][-1] == pytest.approx(P[-1] / 0.95, rel=1e-7)
+    grid = RegularGridInterpolator(([0.0, 150.0, 400.0], [0.0, 100.0, 300.0]),
+                                   [[0.70, 0.80, 0.85], [0.80, 0.90, 0.95], [0.75, 0.88, 0.92]])
+    eta = grid(np.column_stack([np.abs(s["rotor.omega"]), np.abs(s["motor.air_gap_torque"])]))
+    moving = P > 0
+    assert np.count_nonzero(moving) > 100
+    assert np.allclose(s["motor.electrical_power"][moving], P[moving] / eta[moving],
+                       rtol=1e-12)
+    assert np.min(eta[moving]) < 0.8 < 0.9 < np.max(eta[moving])  # it crossed the cells
+
+
+def test_efficiency_map_is_checked():
+    from rattle.core.errors import ModelError
+
+    bad = MAP.replace("[0.75, 0.88, 0.92]]", "[0.75, 0.88]]")
+    with pytest.raises(ModelError, match="efficiency_map.efficiency"):
+        model_from(MODEL, overrides=[bad])
+    with pytest.raises(ModelError, match=r"\(0, 1\]"):
+        model_from(MODEL, overrides=[MAP.replace("0.95", "1.2")])
