@@ -306,13 +306,14 @@ def onset_ratio(result, pair, drag_torque=None):
 #: what ``rattle run`` stores of the windowed metrics (the issue's per-window quantities)
 STORED = ("entries", "impacts", "impact_rate", "force_rms", "force_peak",
           "contact_force_peak", "rattle_power", "impact_energy")
-ENGINE_TYPES = ("engine", "crank_engine", "speed_source")
+ENGINE_TYPES = ("engine", "crank_engine", "speed_source", "electric_machine")
 ENGINE_NAMES = ("flywheel", "engine", "crank")
 
 
 def engine_body(layout):
-    """The body an engine (or speed source) block drives; else the first body named like an
-    engine's (flywheel, engine, crank); else the first body of a rotational DOF; or None."""
+    """The body an engine (or speed source, or electric machine) block drives; else the first
+    body named like an engine's (flywheel, engine, crank); else the first body of a
+    rotational DOF; or None."""
     for kb in layout.kernels:
         if kb.spec.cls.name in ENGINE_TYPES and kb.ports:
             return layout.bodies[kb.ports[0]]
