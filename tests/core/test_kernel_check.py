@@ -132,6 +132,19 @@ blocks:
   car: {type: mass, m: 1200}
   road: {type: road_load, f_r: 0.012, m: 1200, grade: 0.05, connect: {body: car}}
 initial: {car: {omega: 3.0}}
+""", """\
+rattle: 1
+blocks:
+  housing: {type: ground}
+  sun: {type: inertia, J: 2e-4}
+  carrier: {type: inertia, J: 4e-3}
+  planet: {type: inertia, J: 5e-5}
+  sun_mesh: {type: planet_mesh, member: sun, connect: {gear: sun, planet: planet,
+             carrier: carrier}, base_radius_gear: 0.02, base_radius_planet: 0.015, k: 2e8,
+             backlash: 1e-5}
+  ring_mesh: {type: planet_mesh, member: ring, connect: {gear: housing, planet: planet,
+              carrier: carrier}, base_radius_gear: 0.05, base_radius_planet: 0.015, k: 2e8}
+initial: {steady: {body: sun, omega: 10.0}}
 """]
 
 
