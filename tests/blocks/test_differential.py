@@ -49,10 +49,10 @@ def ledger_drift(res):
 def test_open_equal_split_and_mean_speed():
     res = run_text(MODEL)
     w_l, w_r, w_c = (final(res, f"{b}.omega") for b in ("left", "right", "crown"))
-    assert w_l == pytest.approx(T / (2 * C_L), rel=1e-6)  # each side takes T / 2
-    assert w_r == pytest.approx(T / (2 * C_R), rel=1e-6)
+    assert w_l == pytest.approx(T / (2 * C_L), rel=1e-9)  # each side takes T / 2
+    assert w_r == pytest.approx(T / (2 * C_R), rel=1e-9)
     assert w_c == pytest.approx(0.5 * (w_l + w_r), rel=1e-9)
-    assert final(res, "diff.torque") == pytest.approx(T, rel=1e-6)
+    assert final(res, "diff.torque") == pytest.approx(T, rel=1e-9)
     assert ledger_drift(res) < 1e-7
 
 
@@ -62,9 +62,9 @@ def test_viscous_limited_slip_closed_form():
     # T/2 - c_v (w_l - w_r) = C_L w_l,  T/2 + c_v (w_l - w_r) = C_R w_r
     A = np.array([[C_L + c_v, -c_v], [-c_v, C_R + c_v]])
     w_l, w_r = np.linalg.solve(A, [T / 2, T / 2])
-    assert final(res, "left.omega") == pytest.approx(w_l, rel=1e-6)
-    assert final(res, "right.omega") == pytest.approx(w_r, rel=1e-6)
-    assert final(res, "diff.lsd_torque") == pytest.approx(c_v * (w_l - w_r), rel=1e-6)
+    assert final(res, "left.omega") == pytest.approx(w_l, rel=1e-9)
+    assert final(res, "right.omega") == pytest.approx(w_r, rel=1e-9)
+    assert final(res, "diff.lsd_torque") == pytest.approx(c_v * (w_l - w_r), rel=1e-9)
     assert ledger_drift(res) < 1e-7
 
 
@@ -78,12 +78,12 @@ def test_friction_limited_slip_bias_and_lock(Fn, locked):
     w_l, w_r = final(res, "left.omega"), final(res, "right.omega")
     if locked:
         w = T / (C_L + C_R)
-        assert w_l == pytest.approx(w, rel=1e-6) and w_r == pytest.approx(w, rel=1e-6)
-        assert final(res, "lsd.torque") == pytest.approx(T / 2 - C_L * w, rel=1e-6)  # left drives right
+        assert w_l == pytest.approx(w, rel=1e-9) and w_r == pytest.approx(w, rel=1e-9)
+        assert final(res, "lsd.torque") == pytest.approx(T / 2 - C_L * w, rel=1e-9)  # left drives right
     else:
-        assert C_L * w_l == pytest.approx(T / 2 - T_k, rel=1e-6)
-        assert C_R * w_r == pytest.approx(T / 2 + T_k, rel=1e-6)
-        assert (C_R * w_r) / (C_L * w_l) == pytest.approx(130.0 / 70.0, rel=1e-6)
+        assert C_L * w_l == pytest.approx(T / 2 - T_k, rel=1e-9)
+        assert C_R * w_r == pytest.approx(T / 2 + T_k, rel=1e-9)
+        assert (C_R * w_r) / (C_L * w_l) == pytest.approx(130.0 / 70.0, rel=1e-9)
     assert final(res, "crown.omega") == pytest.approx(0.5 * (w_l + w_r), rel=1e-9)
     assert ledger_drift(res) < 1e-7
 

@@ -30,16 +30,16 @@ def test_envelope_below_and_above_base_speed():
     # below: T_max / c = 150 rad/s < omega_b, the torque is T_max
     res = run_text(MODEL)
     s = res.signals
-    assert s["rotor.omega"][-1] == pytest.approx(T_MAX / 2.0, rel=1e-7)
-    assert s["motor.torque"][-1] == pytest.approx(T_MAX, rel=1e-7)
+    assert s["rotor.omega"][-1] == pytest.approx(T_MAX / 2.0, rel=1e-9)
+    assert s["motor.torque"][-1] == pytest.approx(T_MAX, rel=1e-9)
     assert s["motor.limit"][-1] == T_MAX
     # above: P_max / omega = c omega at omega = sqrt(P_max / c) = 447 rad/s > omega_b
     res = run_text(MODEL, overrides=["c=0.5", "scenario.t_end=2.5"])
     s = res.signals
     w = np.sqrt(P_MAX / 0.5)
-    assert s["rotor.omega"][-1] == pytest.approx(w, rel=1e-7)
-    assert s["motor.torque"][-1] == pytest.approx(P_MAX / w, rel=1e-7)
-    assert s["motor.mechanical_power"][-1] == pytest.approx(P_MAX, rel=1e-7)
+    assert s["rotor.omega"][-1] == pytest.approx(w, rel=1e-9)
+    assert s["motor.torque"][-1] == pytest.approx(P_MAX / w, rel=1e-9)
+    assert s["motor.mechanical_power"][-1] == pytest.approx(P_MAX, rel=1e-9)
 
 
 def test_first_order_step_response():

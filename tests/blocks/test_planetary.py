@@ -122,7 +122,7 @@ def test_rigid_and_elastic_held_ring_agree_with_willis():
     # the mesh vibration of the torque step decays by e every ~2 ms: 1e-8 of the speed
     # after 35 ms (6e-5 after 10 ms, 1e-10 after 45 ms)
     late = el.time >= 0.035
-    assert np.allclose(e["sun.omega"][late], w_s[late], rtol=1e-7, atol=0)
+    assert np.allclose(e["sun.omega"][late], w_s[late], rtol=3e-8, atol=0)  # measured 3.8e-9
     residual = e["sun.omega"] - (1 + I0) * e["carrier.omega"]  # omega_r = 0
     assert np.max(np.abs(residual[late])) < 1e-7 * np.max(e["sun.omega"])
     rel = (e["p1.omega"] - e["carrier.omega"]) + R_S / R_P * (e["sun.omega"] - e["carrier.omega"])
@@ -144,7 +144,8 @@ def test_free_set_follows_two_dof_willis_closed_form():
     late = res.time > 0.02
     t = res.time[late]
     for name, a in zip(("sun", "ring", "carrier", "p1"), speeds):
-        assert np.allclose(s[f"{name}.omega"][late], a * t, rtol=1e-5, atol=1e-6 * abs(speeds[0]) * t[-1]), name
+        assert np.allclose(s[f"{name}.omega"][late], a * t, rtol=1e-8,
+                           atol=1e-8 * abs(speeds[0]) * t[-1]), name
     willis = s["sun.omega"] + I0 * s["ring.omega"] - (1 + I0) * s["carrier.omega"]
     assert np.max(np.abs(willis[late])) < 1e-6 * np.max(np.abs(s["sun.omega"]))
 
@@ -157,10 +158,10 @@ def test_static_torque_split_and_energy_ledger():
     s = res.signals
     T_r = -s["ring_mount.torque"][-1]  # the mount's torque on the ring
     T_c = -s["carrier_mount.torque"][-1]
-    assert T_r == pytest.approx(I0 * T_SUN, rel=1e-7)
-    assert T_c == pytest.approx(-(1 + I0) * T_SUN, rel=1e-7)
-    for m in ("sm1", "rm1", "sm2", "rm2"):
-        assert s[f"{m}.force"][-1] == pytest.approx(T_SUN / (2 * R_S), rel=1e-7)
+    assert T_r == pytest.approx(I0 * T_SUN, rel=1e-8)  # measured 2.5e-10
+    assert T_c == pytest.approx(-(1 + I0) * T_SUN, rel=1e-8)
+    for m in ("sm1", "rm1", "sm2", "rm2"):  # measured 2.6e-9: the mounts' last settling
+        assert s[f"{m}.force"][-1] == pytest.approx(T_SUN / (2 * R_S), rel=3e-8)
     _ledger_closes(res)
 
 
