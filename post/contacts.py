@@ -73,7 +73,8 @@ class Placement:
             text += ("; idle gears locked on the flank their drag presses them against: "
                      if self.idle == "locked" else "; idle gears free, mid-gap: ") + names
         if self.in_loop:
-            text += "; in a kinematic loop, left as they were: " + ", ".join(self.in_loop)
+            text += ("; in a kinematic loop (or beyond a held member), left as they were: "
+                     + ", ".join(self.in_loop))
         return text
 
 
@@ -245,7 +246,8 @@ def mesh_X(pt, spec):
 def close_loaded_meshes(model, pt, engine_body, idle_meshes):
     """Put every gear_mesh that is not an idle gear's, and every clearance block with a
     speed relation (a differential's spider mesh, a planet mesh), on the flank on which the
-    engine's side drives; returns those in a kinematic loop, left as they are."""
+    engine's side drives; returns those in a kinematic loop (or that cannot be placed, see
+    :func:`close_relation_block`), left as they are."""
     import networkx as nx
 
     kin = kinematic_blocks(model)
@@ -293,10 +295,13 @@ def close_loaded_meshes(model, pt, engine_body, idle_meshes):
 
 def close_relation_block(model, pt, G, engine_body, name, grad):
     """Close one clearance block with a speed relation (X = sum_i g_i theta_i, g its
-    coefficients) on the flank its engine side drives: X = +(b/2 + depth) when the sum of
-    g over the ports on the engine's side is positive, else -(b/2 + depth), by turning the
-    other side kinematically. False where it cannot (a kinematic loop: the block's other
-    ports are not one group apart from the engine)."""
+    coefficients) on the flank its engine side drives, by turning the other side
+    kinematically. The engine's side drives on X > 0 when the power it gives the block in
+    forward motion, F sum_near g_i omega_i (omega_i by the speed ratios from the engine),
+    is positive for F > 0. False where it cannot say or do it: a kinematic loop (the
+    block's other ports are not one group apart from the engine), a far side that is held
+    (a planet mesh with a fixed ring: turned kinematically, the engine's side keeps its X),
+    or no power through it at the ratios (a held member's mesh)."""
     import networkx as nx
 
     spec = model.blocks[name]
@@ -311,12 +316,17 @@ def close_relation_block(model, pt, G, engine_body, name, grad):
     ratios = kinematic_ratios(model, H, bodies[far[0]])
     if any(bodies[i] not in ratios for i in far):
         return False  # the far ports are not one group
-    slope = sum(grad[i] * ratios[bodies[i]] for i in far)
-    if slope == 0.0:
+    slope = sum(grad[i] * ratios[bodies[i]] for i in far
+                if pt.lay.body_dof[pt.lay.body_index[bodies[i]]] >= 0)
+    drive = kinematic_ratios(model, H, engine_body)
+    terms = [grad[i] * drive.get(bodies[i], math.nan) for i in near]
+    power = sum(terms)
+    scale = max(abs(a) for a in terms)
+    if slope == 0.0 or not math.isfinite(power) or not abs(power) > 1e-9 * scale:
         return False
     half = 0.5 * spec.values.get("backlash", 0.0)
     depth = LOADED_DEPTH * half if half > 0 else CLOSED_NO_BACKLASH
-    target = math.copysign(half + depth, sum(grad[i] for i in near))
+    target = math.copysign(half + depth, power)
     X = sum(g * pt.theta(b) for g, b in zip(grad, bodies))
     pt.turn(ratios, (target - X) / slope)
     return True

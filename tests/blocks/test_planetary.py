@@ -225,3 +225,17 @@ def test_modes_of_the_planetary_set():
     assert len(res.f_n) == len(f)
     assert np.allclose(np.sort(res.f_n), f, rtol=1e-6)
     assert {"sm1", "rm1", "ring_mount"} <= set(res.strain_blocks)
+
+
+def test_modes_place_the_sun_mesh_and_report_the_held_ring_mesh():
+    """Contact placement with backlash (ring held, the sun the steady body): the sun mesh is
+    closed on its drive flank by turning planet and carrier; the ring mesh cannot be closed
+    kinematically (the ring is the housing: turned through the closed sun mesh, the planet
+    and carrier keep its X) and is reported as left where it was."""
+    from rattle.post.modes import analyse
+
+    res = analyse(model_from(HELD_ELASTIC.replace("k: 2e8, c: 500}",
+                                                  "k: 2e8, c: 500, backlash: 5e-5}")))
+    assert res.contacts["sm1"] == "closed (drive flank)"
+    assert res.placement.in_loop == ["rm1"]
+    assert "rm1" in res.placement.describe()
