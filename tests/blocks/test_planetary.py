@@ -239,3 +239,23 @@ def test_modes_place_the_sun_mesh_and_report_the_held_ring_mesh():
     assert res.contacts["sm1"] == "closed (drive flank)"
     assert res.placement.in_loop == ["rm1"]
     assert "rm1" in res.placement.describe()
+
+
+@pytest.mark.parametrize("held, ratio", [("ring", 1 / (1 + I0)), ("sun", I0 / (1 + I0)),
+                                         ("carrier", -1 / I0)])
+def test_ideal_planetary_merges_with_willis_ratio(held, ratio):
+    """Each held member: omega_b / omega_a from Willis' equation with that member at rest
+    (held carrier: a fixed-axis gear of ratio -i0), and the reflected inertia of the DOF."""
+    from rattle.core.graph import build_graph
+
+    sg = build_graph(model_from(f"""
+        rattle: 1
+        blocks:
+          a: {{type: inertia, J: 0.2}}
+          b: {{type: inertia, J: 0.3}}
+          set: {{type: ideal_planetary, i0: {I0}, held: {held}, connect: {{a: a, b: b}}}}
+          drive: {{type: torque_source, connect: {{flange: a}}, torque: 1}}
+        """))
+    (dof,) = sg.free_dofs
+    assert dof.ratios["b"] / dof.ratios["a"] == pytest.approx(ratio, rel=1e-15)
+    assert dof.inertia == pytest.approx(0.2 + 0.3 * ratio ** 2, rel=1e-15)
