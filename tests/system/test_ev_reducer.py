@@ -112,3 +112,17 @@ def test_modes_place_the_differential():
     for pair in ("stage1", "stage2", "diff"):
         assert res.contacts[pair] == "closed (drive flank)"
     assert "diff" in res.strain_blocks
+
+
+def test_cornering_equal_half_shaft_torques():
+    """The left tyre's radius 0.29 m against 0.30 m (the outer wheel of a curve turns
+    faster): the open differential lets the wheels turn 3.4 % (cruise) to 4.4 % (tip-in:
+    more slip on the smaller tyre) apart while the half shafts carry equal torques, to
+    the side gears' inertia torque J_s (alpha_r - alpha_l): 5e-7 and 1.2e-6 of them."""
+    res = simulate(load_model(str(MODEL), overrides=["tire_l.r=0.29"]), t_end=0.6)
+    s, t = res.signals, res.time
+    for t0, t1 in ((0.05, 0.2), (0.35, 0.6)):
+        w = (t >= t0) & (t < t1)
+        T_l, T_r = np.mean(s["halfshaft_l.torque"][w]), np.mean(s["halfshaft_r.torque"][w])
+        assert T_l == pytest.approx(T_r, rel=1e-5)
+        assert np.mean(s["wheel_l.omega"][w]) / np.mean(s["wheel_r.omega"][w]) > 1.03
