@@ -572,6 +572,75 @@ def _series(chunks, out, lay, recorded, keep_signals, keep_states):
     return tt, signals, states
 
 
+def _scenario(model, t_end, max_samples):
+    """The effective scenario (``--t-end`` applied), checked: t_end after t_start, no more
+    samples than ``max_samples``; an error names the --t-end or the model's scenario."""
+    sc = dict(model.scenario)
+    if t_end is not None:
+        sc["t_end"] = t_end
+    t0, t1 = sc["t_start"], sc["t_end"]
+    where = (("--t-end", None, None) if t_end is not None else
+             (model.file, model.lines.get("scenario"), "scenario.t_end"))
+    if not t1 > t0:
+        raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", *where)
+    too_many = check_samples(sc, max_samples)
+    if too_many:
+        raise ModelError(too_many, *where)
+    return sc
+
+
+def _compile(lay, mod, method):
+    """(loop, compile time, cache hit) of the system; a plugin kernel that numba cannot
+    compile is reported as the plugin's error (block, file, numba's first lines)."""
+    try:
+        loop, compile_s, cached = compile_model(mod, method)
+    except Exception as exc:
+        culprit = plugin_kernel_failure(lay, exc)
+        if culprit is None:
+            raise
+        raise culprit from None
+    return loop, compile_s + lay.check_time, cached
+
+
+def _open_writer(part, model, lay, recorded, version, compression, sc, run):
+    """The result writer of ``part``, its thread started with a queue of at most
+    QUEUE_BYTES of chunks (and 4)."""
+    from .results import DiskFull, ResultWriter
+
+    try:
+        writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
+                              compression, scenario=sc, n_samples=run.n_samples)
+    except OSError as exc:  # DiskFull before the header, or the file refused
+        raise (_write_failure(part, exc, run) if isinstance(exc, DiskFull) else
+               SolverError(f"cannot create {part}: {exc}")) from None
+    chunk_bytes = run.out_t.size * 8 * (1 + lay.n_states + len(recorded))
+    writer.start(depth=max(1, min(4, QUEUE_BYTES // chunk_bytes)))
+    return writer
+
+
+def _close_file(writer, part, out, failure, run, stats, peaks, recorded, ev, finalize):
+    """Finish ``part`` (its last samples, the run's attributes, complete or not) and, if
+    the run completed, the caller's finishing step and the rename to ``out``; returns the
+    run's failure (a file that cannot take its last attributes is one)."""
+    lay = run.lay
+    complete = failure is None
+    status = ("complete" if complete else
+              f"interrupted at t = {run.t_stored:.6g} s"
+              if isinstance(failure, KeyboardInterrupt) else f"failed: {failure}")
+    try:
+        if writer.broken:
+            raise writer.error  # HDF5 failed: touch the file no more
+        writer.finish(status, stats, [peaks.get(s.name, (None, None)) for s in recorded],
+                      [_counts(ev[lay.kernels[i].name]) for i in lay.clearances], complete)
+    except Exception as exc:  # the file cannot take its last attributes (disk)
+        return failure or _write_failure(part, exc, run)
+    if complete:
+        if finalize is not None:
+            _finalize(finalize, part, lay)
+        os.replace(part, out)
+    return failure
+
+
 def simulate(model: Model, out: str | os.PathLike[str] | None = None, progress: bool = False,
              t_end: float | None = None, version: str | None = None,
              keep: bool | Literal["signals"] = True,
@@ -601,50 +670,24 @@ def simulate(model: Model, out: str | os.PathLike[str] | None = None, progress: 
     keep_signals = keep is not False or out is None
     keep_states = keep is True or (keep is False and out is None)
     t_wall0 = time.perf_counter()
-    sc = dict(model.scenario)
+    sc = _scenario(model, t_end, max_samples)
     sv = model.solver
-    if t_end is not None:
-        sc["t_end"] = t_end
     t0, t1 = sc["t_start"], sc["t_end"]
-    where = ("--t-end", None) if t_end is not None else (model.file, model.lines.get("scenario"))
-    if not t1 > t0:
-        raise ModelError(f"t_end ({t1:g} s) must be after t_start ({t0:g} s)", *where,
-                         None if t_end is not None else "scenario.t_end")
-    too_many = check_samples(sc, max_samples)
-    if too_many:
-        raise ModelError(too_many, *where, None if t_end is not None else "scenario.t_end")
     lay, mod = prepare(model)
     recorded = (recorded_signals(lay, model.record) if record is None
                 else [lay.signals[n] for n in record if n in lay.signals])
-    try:
-        loop, compile_s, cached = compile_model(mod, sv["method"])
-        compile_s += lay.check_time
-    except Exception as exc:
-        culprit = plugin_kernel_failure(lay, exc)
-        if culprit is None:
-            raise
-        raise culprit from None
+    loop, compile_s, cached = _compile(lay, mod, sv["method"])
     run = Integration(lay, mod, loop, sv, t0, t1, 1.0 / sc["sample_rate"], recorded)
-    ncl = len(lay.clearances)
 
     writer = part = None
     chunks: list[Any] = []
-    events: list[list[Any]] = [[] for _ in range(ncl)]
+    events: list[list[Any]] = [[] for _ in lay.clearances]
     failure = None
     t_solve = write_s = 0.0
     try:
         if out is not None:
-            from .results import DiskFull, ResultWriter
-
             part = str(out) + ".part"
-            try:
-                writer = ResultWriter(part, model, lay, recorded, version, run.out_t.size,
-                                      compression, scenario=sc, n_samples=run.n_samples)
-            except OSError as exc:  # DiskFull before the header, or the file refused
-                raise (_write_failure(part, exc, run) if isinstance(exc, DiskFull) else
-                       SolverError(f"cannot create {part}: {exc}")) from None
-            chunk_bytes = run.out_t.size * 8 * (1 + lay.n_states + len(recorded))
-            writer.start(depth=max(1, min(4, QUEUE_BYTES // chunk_bytes)))
+            writer = _open_writer(part, model, lay, recorded, version, compression, sc, run)
         for w in run.warnings:
             log.warning(f"warning: {w}")
         t_solve, failure = _integrate(run, model, t0, t1, progress, keep_signals,
@@ -663,24 +706,8 @@ def simulate(model: Model, out: str | os.PathLike[str] | None = None, progress: 
                                  else "; ".join(flags) or "ok")
         peaks = run.peaks()
         if writer:
-            complete = failure is None
-            status = ("complete" if complete else
-                      f"interrupted at t = {run.t_stored:.6g} s"
-                      if isinstance(failure, KeyboardInterrupt) else f"failed: {failure}")
-            try:
-                if writer.broken:
-                    raise writer.error  # HDF5 failed: touch the file no more
-                writer.finish(status, stats,
-                              [peaks.get(s.name, (None, None)) for s in recorded],
-                              [_counts(ev[lay.kernels[i].name]) for i in lay.clearances],
-                              complete)
-            except Exception as exc:  # the file cannot take its last attributes (disk)
-                failure = failure or _write_failure(part, exc, run)
-                complete = False
-            if complete:
-                if finalize is not None:
-                    _finalize(finalize, part, lay)
-                os.replace(part, out)  # type: ignore[arg-type]  # both set with the writer
+            failure = _close_file(writer, part, out, failure, run, stats, peaks, recorded,
+                                  ev, finalize)
     finally:
         if writer is not None:
             writer.close()
