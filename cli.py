@@ -4,6 +4,7 @@
     rattle validate MODEL [--set ...]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
+    rattle models
     rattle modes MODEL [--set ...] [--at SPEED] [--idle locked|free] [-o OUT.h5]
     rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [--engine NAME]
                     [-o OUT.h5] [--plot OUT.png] [--set ...]
@@ -28,18 +29,22 @@ DEFAULT_MODEL = "reference"
 
 
 def _model_path(arg):
-    """The model file: ``arg`` if it names a file; else, if ``arg`` is the name of a model
-    shipped with rattle (``creep_1st``, ``coast_3rd.yaml``: an installed rattle has them
-    without the repository), that one; no ``arg``: the reference model."""
-    from .models import builtin
+    """The model file: ``arg`` as :func:`rattle.models.find` finds it (a file, else a
+    shipped model's name such as ``creep_1st``; a wrong name lists the shipped ones); no
+    ``arg``: the reference model."""
+    from .models import builtin, find
 
     if not arg:
         return builtin(DEFAULT_MODEL)
-    path = Path(arg)
-    if not path.exists() and path.parent == Path(".") and builtin(path.stem).is_file() \
-            and path.suffix in ("", ".yaml"):
-        return builtin(path.stem)
-    return path
+    return find(arg, "model", "MODEL")
+
+
+def cmd_models(args):
+    """``rattle models``: the shipped models and studies, one line each."""
+    from .models import catalogue
+
+    print(catalogue())
+    return 0
 
 
 def _load(args, t_end=None):
@@ -504,6 +509,10 @@ def build_parser():
     _add_set(p)
     add_max_samples(p)
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("models", help="list the shipped models and studies (run them by "
+                                      "name: rattle run demo, rattle sweep demo_sweep)")
+    p.set_defaults(func=cmd_models)
 
     p = sub.add_parser("validate", help="check a model file without running it")
     p.add_argument("model")

@@ -1,3 +1,4 @@
+# The reference car with a crank_engine (cylinder pressure and slider-crank) for its engine:
 # The seed's car (Wu & Wu 2016, Fig. 7): a front-wheel-drive passenger car with a two-shaft
 # five-speed manual transmission, fully coupled, launched at wide-open throttle in 1st gear
 # right after full clutch engagement (seed section 4.1).

@@ -407,7 +407,9 @@ def _cmd_sweep(args, check_output, default_output, where):
     if args.output:  # before the study is read: a bad -o fails at once
         check_output(args.output, "-o")
     max_runs = MAX_RUNS if args.max_runs is None else args.max_runs
-    study = load_study(args.study, max_runs=max_runs)
+    from ..models import find
+
+    study = load_study(find(args.study, "study", "STUDY"), max_runs=max_runs)
     out = Path(args.output) if args.output else default_output(study.name)
     check_output(out, "-o")
     where["out"] = out
