@@ -58,3 +58,22 @@ def test_rattle_blocks_documents_every_type(name, capsys):
     assert main(["blocks", name]) == 0
     out = capsys.readouterr().out
     assert out.startswith(f"{name}: ") and "Equation:" in out
+
+
+def test_the_paths_the_docs_name_exist():
+    """A path such as `core/block.py` or `models/demo.yaml` in the README or docs/ is a file
+    of the repository (whose root is the package: no `rattle/` in front)."""
+    path = re.compile(r"`((?:rattle/)?(?:core|post|studies|blocks|models|docs|benchmarks|tests)"
+                      r"/[\w/.-]+\.(?:py|yaml|md))")
+    files = [ROOT / "README.md", *ROOT.glob("docs/*.md")]
+    missing = [f"{f.name}: {m}" for f in files for m in path.findall(f.read_text())
+               if not (ROOT / m).is_file()]
+    assert not missing, missing
+
+
+def test_docs_readme_lists_every_physics_section():
+    sections = re.findall(r"^## (\d+)\. ", (ROOT / "docs/physics.md").read_text(), re.M)
+    listed = (ROOT / "docs/README.md").read_text()
+    assert len(sections) >= 16
+    for n in sections:
+        assert re.search(rf"\b{n} [a-z]", listed), f"section {n} not listed"
