@@ -9,7 +9,7 @@
     rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [--engine NAME]
                     [-o OUT.h5] [--plot OUT.png] [--set ...]
     rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
-                    [--plot OUT.png] [--idle locked|free] [--set ...]
+                    [--plot OUT.png] [--fmax FREQ] [--log] [--idle locked|free] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle export RESULT.h5 --to csv|mdf [--signals NAME|PATTERN ...] [--states] [-o OUT]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
@@ -256,12 +256,26 @@ def cmd_campbell(args):
     _check_outputs(args)
     orders = _orders(args.orders)
     omega = _speed_grid(args.speed, args.points, low_zero=True)  # modes at rest: defined
+    fmax = _positive_quantity(args.fmax, "Hz", "--fmax")
     model = _load(args)
     startup_done()
     res = campbell(model, omega, orders, idle=args.idle)
     print(table(res))
-    _write_outputs(args, res, write_h5, "campbell", plot)
+    _write_outputs(args, res, write_h5, "campbell",
+                   lambda r, path: plot(r, path, fmax=fmax, log=args.log))
     return 0
+
+
+def _positive_quantity(text, unit, option):
+    """An optional positive finite quantity in ``unit`` (None if not given); exit 2 else."""
+    import math
+
+    if text is None:
+        return None
+    v = _quantity(text, unit, option)
+    if not (v > 0 and math.isfinite(v)):
+        raise ModelError(f"must be a positive {unit} value, got {text!r}", None, None, option)
+    return v
 
 
 def _check_outputs(args):
@@ -375,6 +389,9 @@ def add_campbell_parser(subparsers):
     p.add_argument("--orders", default="2,4,6,8",
                    help="order lines per revolution, e.g. 2,4,6,8 (the default)")
     _add_outputs(p, "the diagram", "campbell", "frequency vs engine speed with the order lines")
+    p.add_argument("--fmax", metavar="FREQ", help="top of the plot's frequency axis, e.g. "
+                   "1000Hz or 1kHz (default: the highest order at the highest speed, +20 %%)")
+    p.add_argument("--log", action="store_true", help="logarithmic frequency axis in the plot")
     _add_set(p)
     add_idle_option(p)
     p.set_defaults(func=cmd_campbell)

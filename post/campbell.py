@@ -65,6 +65,7 @@ class Campbell:
     crossings: list = field(default_factory=list)
     contacts: dict = field(default_factory=dict)  # at the first speed
     idle: str = "locked"  # idle gears locked on a flank or free (post/contacts.py)
+    dominant: list = field(default_factory=list)  # per mode: its block of most strain
 
     @property
     def rpm(self):
@@ -77,8 +78,8 @@ def order_frequency(order, omega):
 
 
 def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
-    """(f_n, f_d, zeta, contacts at the first speed): the modes of ``model`` linearised at
-    each steady speed in ``omega`` (rad/s), its contacts placed as ``rattle modes --idle``
+    """(f_n, f_d, zeta, contacts at the first speed, dominant block per mode): the modes
+    of ``model`` linearised at each steady speed in ``omega`` (rad/s), its contacts placed as ``rattle modes --idle``
     places them, sorted by f_n, NaN-padded to a common count."""
     if not model.initial.get("steady"):
         raise ModelError("a Campbell diagram needs a model with initial.steady (the speed "
@@ -90,7 +91,7 @@ def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
     lay, mod = prepare(model)
     compile_system(mod)  # once: the operating point is only the initial state
     t = float(model.scenario.get("t_start", 0.0)) if hasattr(model, "scenario") else 0.0
-    rows, contacts = [], {}
+    rows, contacts, blocks = [], {}, []
     for s, w in enumerate(omega):
         operating_point(model, float(w))
         y0, placement = place_contacts(model, lay, mod, t, initial_state(lay), idle)
@@ -100,12 +101,25 @@ def natural_frequencies(model, omega, zero_tol=ZERO_TOL, idle="locked"):
             contacts = c
         res = modes_of(model, lay, mod, y0, A, h, c, zero_tol, t, placement)
         rows.append((res.f_n, res.f_d, res.zeta))
+        blocks.append([res.dominant_block(m) for m in range(len(res.f_n))])
     width = max((len(r[0]) for r in rows), default=0)
     out = [np.full((len(rows), width), np.nan) for _ in range(3)]
     for s, r in enumerate(rows):
         for arr, vals in zip(out, r):
             arr[s, :len(vals)] = vals
-    return (*out, contacts)
+    return (*out, contacts, dominant_blocks(blocks, width))
+
+
+def dominant_blocks(per_speed, width):
+    """Per sorted mode, the block that stores most of its strain energy at the most speeds
+    of the grid ('-' where none does)."""
+    from collections import Counter
+
+    out = []
+    for m in range(width):
+        seen = Counter(row[m] for row in per_speed if m < len(row) and row[m] != "-")
+        out.append(seen.most_common(1)[0][0] if seen else "-")
+    return out
 
 
 def crossings(omega, f_n, orders):
@@ -147,10 +161,11 @@ def campbell(model, omega, orders=DEFAULT_ORDERS, zero_tol=ZERO_TOL, idle="locke
     if omega.ndim != 1 or omega.size < 2 or not np.all(np.diff(omega) > 0):
         raise ValueError("the speed grid must increase, with at least two speeds")
     orders = np.asarray(orders, dtype=float)
-    f_n, f_d, zeta, contacts = natural_frequencies(model, omega, zero_tol, idle)
+    f_n, f_d, zeta, contacts, dominant = natural_frequencies(model, omega, zero_tol, idle)
     return Campbell(model=model, body=model.initial["steady"][0], omega=omega, f_n=f_n,
                     f_d=f_d, zeta=zeta, orders=orders,
-                    crossings=crossings(omega, f_n, orders), contacts=contacts, idle=idle)
+                    crossings=crossings(omega, f_n, orders), contacts=contacts, idle=idle,
+                    dominant=dominant)
 
 
 def table(res):
@@ -164,11 +179,12 @@ def table(res):
         lines.append(f"idle gears {res.idle}; clearance elements at the first speed: {states}")
     lines.append("modes (tracked by sorting f_n at each speed):")
     lines.append(f"{'mode':>4}  {'f_n min Hz':>12}  {'f_n max Hz':>12}  {'zeta min':>10}  "
-                 f"{'zeta max':>10}")
+                 f"{'zeta max':>10}  dominant block (strain, at most speeds)")
     for m in range(res.f_n.shape[1]):
         f, z = res.f_n[:, m], res.zeta[:, m]
+        db = res.dominant[m] if m < len(res.dominant) else "-"
         lines.append(f"{m + 1:>4}  {np.nanmin(f):12.6g}  {np.nanmax(f):12.6g}  "
-                     f"{np.nanmin(z):10.4g}  {np.nanmax(z):10.4g}")
+                     f"{np.nanmin(z):10.4g}  {np.nanmax(z):10.4g}  {db}")
     if not res.f_n.shape[1]:
         lines.append("  no oscillatory mode at any speed")
     lines.append(f"crossings (order line f = o n / 60 meets f_n; linear interpolation): "
@@ -185,7 +201,7 @@ def write_h5(res, path, group="campbell"):
     """Write the diagram to ``path`` (HDF5), group ``group``, with units attributes, on the
     dimensions ``speed`` (rad/s), ``order`` and ``mode`` (numbered from 1, by increasing
     f_n), and the group ``crossings`` on its dimension ``crossing``."""
-    from .h5out import axis, dataset as ds, group as h5group, numbered
+    from .h5out import axis, dataset as ds, group as h5group, numbered, strings
 
     cr = res.crossings
     with h5group(path, group) as g:
@@ -202,6 +218,9 @@ def write_h5(res, path, group="campbell"):
            sm)
         ds(g, "f_d", res.f_d, "Hz", "damped natural frequency (speed, mode)", sm)
         ds(g, "zeta", res.zeta, "1", "damping ratio (speed, mode)", sm)
+        if len(res.dominant) == res.f_n.shape[1]:
+            strings(g, "dominant_block", res.dominant, "block that stores most of the "
+                    "mode's strain energy, at most speeds of the grid", ("mode",))
         c = g.create_group("crossings")
         numbered(c, "crossing", len(cr), "number of the crossing")
         # names of their own: a variable named as a coordinate of /campbell (speed, order,
@@ -219,32 +238,10 @@ def write_h5(res, path, group="campbell"):
            "frequency of the crossing, o n / 60", dim)
 
 
-def plot(res, path):
-    """Natural frequencies and order lines vs engine speed, crossings marked (PNG)."""
-    from .report import require_matplotlib
+def plot(res, path, fmax=None, log=False):
+    """The diagram as a PNG (post/campbell_plot.py): ``fmax`` (Hz) the top of the frequency
+    axis (default: the orders' reach over the speed range, with a margin), ``log`` a
+    logarithmic frequency axis."""
+    from .campbell_plot import draw
 
-    Figure, Canvas = require_matplotlib()
-    fig = Figure(figsize=(8.0, 5.0), layout="constrained")
-    Canvas(fig)
-    ax = fig.add_subplot()
-    rpm = res.rpm
-    for m in range(res.f_n.shape[1]):
-        ax.plot(rpm, res.f_n[:, m], "-", lw=1.5, color=f"C{m % 10}", label=f"mode {m + 1}")
-    top = np.nanmax(res.f_n) * 1.15 if res.f_n.size and np.any(np.isfinite(res.f_n)) \
-        else order_frequency(res.orders.max(), res.omega[-1])
-    for o in res.orders:
-        line = order_frequency(o, res.omega)
-        ax.plot(rpm, line, "--", lw=0.8, color="0.4")
-        # label the line near the top of the axes, or at its right end if it stays low
-        k = int(np.clip(np.searchsorted(line, 0.9 * top) - 1, 0, len(rpm) - 1))
-        ax.annotate(f"order {o:g}", (rpm[k], line[k]), fontsize=8, color="0.3",
-                    xytext=(-3, 3), textcoords="offset points", ha="right")
-    if res.crossings:
-        ax.plot([c.rpm for c in res.crossings], [c.frequency for c in res.crossings], "o",
-                mfc="none", mec="k", ms=6, label="crossings")
-    ax.set(xlim=(rpm[0], rpm[-1]), ylim=(0.0, top), xlabel="engine speed n (rpm)",
-           ylabel="frequency f (Hz)",
-           title=f"{res.model.name}: Campbell diagram (engine speed of {res.body})")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.savefig(path, dpi=120)
+    draw(res, path, fmax=fmax, log=log)
