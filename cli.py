@@ -6,6 +6,7 @@
     rattle blocks [NAME]
     rattle models
     rattle modes MODEL [--set ...] [--at SPEED] [--idle locked|free] [-o OUT.h5]
+                 [--plot SHAPES.png] [--modes 10,12-14] [--band 100Hz..2kHz] [--block NAMES]
     rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [--engine NAME]
                     [-o OUT.h5] [--plot OUT.png] [--set ...]
     rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
@@ -219,16 +220,38 @@ def cmd_modes(args):
     --plot the mode shapes along the driveline (PNG)."""
     from .post.modes import analyse, plot, table, write_h5
 
+    from .post.mode_select import parse_numbers, select
+
     _check_outputs(args)
     at = None
     if args.at is not None:
         at = _quantity(args.at, "rad/s", "--at")
+    if args.modes is not None:
+        parse_numbers(args.modes, 10 ** 9)  # its form, before anything is computed
+    band = _band(args.band)
+    block = [b.strip() for b in args.block.split(",") if b.strip()] if args.block else None
     model = _load(args)
     startup_done()
     res = analyse(model, at=at, idle=args.idle)
+    chosen = select(res, modes=args.modes, band=band, block=block)  # bad input: exit 2 now
     print(table(res))
-    _write_outputs(args, res, write_h5, "modes", plot)
+    _write_outputs(args, res, write_h5, "modes",
+                   lambda r, path: plot(r, path, selection=chosen))
     return 0
+
+
+def _band(text, option="--band"):
+    """--band LOW..HIGH of rattle modes (Hz; quantities such as 100Hz..2kHz), or None."""
+    if text is None:
+        return None
+    lo, sep, hi = text.partition("..")
+    if not sep:
+        raise ModelError(f"expected a band LOW..HIGH such as 100Hz..2kHz, got {text!r}",
+                         None, None, option)
+    f0, f1 = _quantity(lo, "Hz", option), _quantity(hi, "Hz", option)
+    if not 0 <= f0 < f1:
+        raise ModelError(f"need 0 <= LOW < HIGH, got {text!r}", None, None, option)
+    return f0, f1
 
 
 def cmd_response(args):
@@ -557,7 +580,13 @@ def build_parser():
     p.add_argument("--at", metavar="SPEED",
                    help="speed of the steady motion (initial.steady), e.g. 2000rpm; a bare "
                         "number is rad/s; 0 (at rest) is allowed")
-    _add_outputs(p, "the modes", "modes", "the shapes of the first modes along the driveline")
+    _add_outputs(p, "the modes", "modes", "the mode shapes along the driveline (by default "
+                 "the modes in which the gearbox takes part, at most 8)")
+    p.add_argument("--modes", metavar="LIST", help="plot these modes, by number: 10,12-14")
+    p.add_argument("--band", metavar="LOW..HIGH", help="plot the modes with f_n in this "
+                   "band, e.g. 100Hz..2kHz")
+    p.add_argument("--block", metavar="NAMES", help="plot the modes dominated by these blocks "
+                   "or bodies (names or patterns: mesh*,clutch), or 'gearbox'")
     add_idle_option(p)
     _add_set(p)
     p.set_defaults(func=cmd_modes)

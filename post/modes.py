@@ -480,7 +480,7 @@ def write_h5(res, path, group="modes"):
             c.attrs[n] = s
 
 
-PLOT_MODES = 8  # mode shapes drawn by rattle modes --plot
+PLOT_MODES = 8  # mode shapes drawn at most by rattle modes --plot (post/mode_select.py)
 
 
 def shape_along(res, m):
@@ -493,31 +493,13 @@ def shape_along(res, m):
     return np.abs(s) * np.where(rel.real >= 0.0, 1.0, -1.0)
 
 
-def plot(res, path, n_modes=PLOT_MODES):
-    """The shapes of the first ``n_modes`` oscillatory modes along the driveline (PNG): one
-    panel per mode, the normalised amplitude of every DOF in the layout's order (the
-    order of the model's bodies), the natural frequency, damping ratio and the block that
-    stores most of the mode's strain energy in the title."""
-    from .report import require_matplotlib
+def plot(res, path, modes=None, band=None, block=None, selection=None):
+    """The mode shapes along the driveline (PNG, post/mode_plot.py) of the modes chosen by
+    number, band (Hz) or dominant block (post/mode_select.py; by default those in which
+    the gearbox takes part); ``selection``: (indices, caption) chosen beforehand."""
+    from .mode_plot import draw
+    from .mode_select import select
 
-    Figure, Canvas = require_matplotlib()
-    n = min(n_modes, len(res.f_n))
-    fig = Figure(figsize=(9.0, 1.0 + 1.6 * max(n, 1)), layout="constrained")
-    Canvas(fig)
-    axes = fig.subplots(max(n, 1), 1, squeeze=False, sharex=True).ravel()
-    x = np.arange(len(res.dof_names))
-    for m, ax in enumerate(axes[:n]):
-        ax.bar(x, shape_along(res, m), color=f"C{m % 10}")
-        ax.axhline(0.0, color="0.5", lw=0.6)
-        ax.set(ylim=(-1.1, 1.1), ylabel="amplitude (1)")
-        ax.set_title(f"mode {m + 1}: f_n = {res.f_n[m]:.4g} Hz, zeta = {res.zeta[m]:.3g}, "
-                     f"strain mostly in {res.dominant_block(m)}", fontsize=9)
-        ax.grid(alpha=0.3, axis="y")
-    if n == 0:
-        axes[0].text(0.5, 0.5, "no oscillatory mode", ha="center", va="center",
-                     transform=axes[0].transAxes)
-    axes[-1].set_xticks(x, res.dof_names, rotation=60, ha="right", fontsize=8)
-    axes[-1].set_xlabel("degree of freedom (along the driveline)")
-    speed = f" at {res.speed[1] * 30 / math.pi:.0f} rpm of {res.speed[0]}" if res.speed else ""
-    fig.suptitle(f"{res.model.name}: mode shapes{speed}")
-    fig.savefig(path, dpi=120)
+    if selection is None:
+        selection = select(res, modes=modes, band=band, block=block, limit=PLOT_MODES)
+    draw(res, path, *selection)
