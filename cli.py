@@ -601,7 +601,8 @@ def build_parser():
     p.add_argument("--points", default="100", metavar="N",
                    help="speeds on the grid, an integer >= 2 (default 100)")
     p.add_argument("--engine", metavar="NAME",
-                   help="the engine block whose harmonics excite (default: every engine "
+                   help="the block whose orders excite (an engine, a harmonic_torque by "
+                        "angle, a plugin that declares its orders; default: every such "
                         "block, when they all drive one body; else those on the "
                         "initial.steady body)")
     _add_outputs(p, "the curves", "response", "onset ratio vs engine speed")

@@ -231,6 +231,27 @@ class Engine(Block):
         return v
 
     @classmethod
+    def excitation_orders(cls, values):
+        """Its orders per crank revolution (an excitation of rattle response), or None."""
+        return list(values["_orders"]) or None
+
+    @classmethod
+    def order_amplitudes(cls, values, omega, inputs):
+        """U_k of the harmonics at crank speed ``omega`` and throttle ``inputs[0]``: the
+        block's own law (:func:`engine_torque`: table, throttle, phases) sampled over the
+        crank angle and fitted by least squares (exact: the law has this form)."""
+        if values["phasing"] != "crank_angle":
+            raise ParamError("phasing", "the forced response needs phasing crank_angle (the "
+                             "time form is right only at omega_ref)")
+        throttle = float(inputs[0]) if len(inputs) else 1.0
+        return harmonic_fit(values["_orders"], cls.pack(values), omega, throttle)
+
+    @classmethod
+    def orders_off(cls, values):
+        zeros = ", ".join("0" for _ in values["_orders"])
+        return {"amplitude_table": "null", "amplitudes": f"[{zeros}]"}
+
+    @classmethod
     def pack(cls, values):
         half_z = 0.5 * values["cylinders"]
         omega_ref = values.get("omega_ref")
@@ -249,6 +270,28 @@ class Engine(Block):
         parts = [head, orders, values["_phases"], amps if amps is not None else [0.0] * n,
                  tab_x, tab_A.ravel(), full_x, full_y]
         return np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in parts])
+
+
+def harmonic_fit(orders, p, omega_e, throttle, samples=64):
+    """Complex amplitudes U_k (N m) of the engine's pulsating torque at crank speed omega_e:
+    :func:`engine_torque` sampled over four revolutions (``samples`` per unit of the highest
+    order) and fitted with sum_k Re(U_k e^(i o_k theta)) by least squares; a ParamError
+    where the law is not such a sum (residual above 1e-9 of the torque)."""
+    orders = np.asarray(orders, dtype=float)
+    if not orders.size:
+        return np.zeros(0, complex)
+    span = 4.0 * 2.0 * np.pi  # whole periods of every order that is a multiple of 1/4
+    n = int(samples * max(1.0, orders.max()) * 4) + 1
+    theta = np.linspace(0.0, span, n, endpoint=False)
+    T = np.array([engine_torque(0.0, th, omega_e, throttle, p)[1] for th in theta])
+    M = np.hstack([np.cos(np.outer(theta, orders)), -np.sin(np.outer(theta, orders))])
+    coef, *_ = np.linalg.lstsq(M, T, rcond=None)
+    resid = np.max(np.abs(M @ coef - T))
+    if resid > 1e-9 * max(np.max(np.abs(T)), 1e-300):
+        raise ParamError("orders", f"the pulsating torque at {omega_e:.6g} rad/s is not a "
+                         f"sum of its orders (residual {resid:.3g} N m)")
+    k = len(orders)
+    return coef[:k] + 1j * coef[k:]
 
 
 # ---------------------------------------------------------------------------------------

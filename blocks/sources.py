@@ -228,6 +228,21 @@ class HarmonicTorque(Block):
                     _phases=[float(f) for f in phases])
 
     @classmethod
+    def excitation_orders(cls, values):
+        """By angle: its orders (an excitation of rattle response); by time: none."""
+        return list(values["_orders"]) if values["by"] == "angle" and values["_orders"] \
+            else None
+
+    @classmethod
+    def order_amplitudes(cls, values, omega, inputs):
+        """U_k = A_k exp(i phase_k), whatever the speed."""
+        return np.array(values["amplitudes"], float) * np.exp(1j * np.array(values["_phases"]))
+
+    @classmethod
+    def orders_off(cls, values):
+        return {"amplitudes": "[" + ", ".join("0" for _ in values["amplitudes"]) + "]"}
+
+    @classmethod
     def pack(cls, values):
         n = len(values["amplitudes"])
         head = [float(PHASE_BY.index(values["by"])), values.get("frequency") or 0.0,

@@ -29,6 +29,11 @@ Kernel signature (all arrays float64 except ``ports``)::
     passive element) and power supplied to the system (W, sources only). They feed the
     energy ledger that the solver integrates.
 
+A block whose torque is a sum of orders of its body's angle (an engine, a test-bench
+excitation) declares them for ``rattle response`` by three classmethods:
+:meth:`Block.excitation_orders`, :meth:`Block.order_amplitudes` and
+:meth:`Block.orders_off` (see ``blocks/sources.py``, ``harmonic_torque``).
+
 Blocks with a clearance (backlash) also give ``clearance_kernel(theta, omega, ports, p)``
 returning ``(X, Xdot, half_gap)``: the relative displacement, its rate and half the
 clearance. The solver locates the entry into contact (|X| = half_gap) from its dense output.
@@ -250,6 +255,34 @@ class Block:
     def position_scale(cls, values):
         """Nominal position error scale (rad or m) for each port body, or None."""
         return None
+
+    # --- an order excitation (rattle response; docs/physics.md section 14) -----------
+    @classmethod
+    def excitation_orders(cls, values):
+        """The orders (per revolution of the body at the block's first port) of a torque
+        the block applies as a function of that body's angle, or None (the default): the
+        block is no order excitation. A block that returns orders also gives their
+        amplitudes (:meth:`order_amplitudes`) and the overrides that silence them
+        (:meth:`orders_off`); ``rattle response`` then takes it as an excitation."""
+        return None
+
+    @classmethod
+    def order_amplitudes(cls, values, omega, inputs):
+        """Complex amplitudes U_k (N m), one per order of :meth:`excitation_orders`: the
+        pulsating torque on the first port's body, turning steadily at ``omega`` (rad/s)
+        with the signal inputs at ``inputs`` (their values at the operating point, in the
+        order of ``inputs``), is T_p(theta) = sum_k Re(U_k exp(i o_k theta)) =
+        sum_k |U_k| cos(o_k theta + arg U_k). Raise :class:`ParamError` (field, why) where
+        the values give no order law."""
+        raise NotImplementedError(f"{cls.name} declares orders but no order_amplitudes")
+
+    @classmethod
+    def orders_off(cls, values):
+        """Overrides {parameter: value as model text} that set the orders' amplitudes to
+        zero and keep the rest (the mean torque): the linearised model of ``rattle modes``,
+        ``campbell`` and ``response`` takes them, so that its Jacobian does not see the
+        angle derivative of the excitation at the operating angle as a stiffness."""
+        return {}
 
     @classmethod
     def describe(cls):

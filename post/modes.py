@@ -138,9 +138,10 @@ def operating_point(model, at=None):
 def linear_model(model, engines=()):
     """The model as it is linearised: every ``gear_mesh``'s tooth-passing variation off
     (``stiffness_harmonics`` and ``te_amplitude`` zeroed: the mean k_m, no TE, so that the
-    Jacobian does not see k(theta_a) at the operating angle) and the harmonics of the
-    ``engines`` (block specs) at zero amplitude; reloaded from the model's text with these
-    overrides after its own, or the model itself when nothing changes."""
+    Jacobian does not see k(theta_a) at the operating angle) and the orders of the
+    ``engines`` (order excitations, block specs) at zero amplitude (``orders_off``);
+    reloaded from the model's text with these overrides after its own, or the model
+    itself when nothing changes."""
     from ..blocks.mesh import varies
     from ..core.model import load_model
 
@@ -151,10 +152,8 @@ def linear_model(model, engines=()):
             if eps:
                 extra.append(f"{name}.stiffness_harmonics=[{', '.join('0' for _ in eps)}]")
             extra.append(f"{name}.te_amplitude=0")
-    for spec in engines:
-        n = len(spec.values["_orders"])
-        extra += [f"{spec.name}.amplitude_table=null",
-                  f"{spec.name}.amplitudes=[{', '.join('0' for _ in range(n))}]"]
+    for spec in engines:  # the order excitations' overrides (Block.orders_off)
+        extra += [f"{spec.name}.{k}={v}" for k, v in spec.cls.orders_off(spec.values).items()]
     if not extra:
         return model
     return load_model(path=model.file, text=model.text, filename=model.file,
@@ -162,11 +161,12 @@ def linear_model(model, engines=()):
 
 
 def engine_blocks(model):
-    """The ``engine`` blocks of a model (specs): their harmonic torque, a function of the
-    crank angle, is left out of the linear model, whose Jacobian would otherwise take its
-    angle derivative at the one crank angle of the operating point as a stiffness (its
-    mean torque, a function of speed and throttle, stays)."""
-    return [s for s in model.blocks.values() if s.cls.name == "engine"]
+    """The order excitations of a model (specs: ``engine`` blocks, ``harmonic_torque`` by
+    angle, any block that declares orders, core/block.py ``excitation_orders``): their
+    pulsating torque, a function of the body's angle, is left out of the linear model, whose
+    Jacobian would otherwise take its angle derivative at the one angle of the operating
+    point as a stiffness (an engine's mean torque, a function of speed and throttle, stays)."""
+    return [s for s in model.blocks.values() if s.cls.excitation_orders(s.values)]
 
 
 def steps(lay, y0):

@@ -1,16 +1,20 @@
 """Steady-state forced response to the engine orders and the rattle onset of each idle gear
 (``rattle response``; docs/physics.md section 14).
 
-Excitation. The model's ``engine`` blocks on one body (:func:`engine_blocks`; their
-harmonics add order by order; ``engine=NAME`` takes one alone; a ``crank_engine`` has no
-order law and is refused) give, at the crank speed omega_e, the pulsating torque
-T_p = sum_k A_k(omega_e) cos(o_k theta_e + phi_k) (blocks/engine.py: ``orders`` are per
-crank revolution, 2, 4, 6 for a four-stroke four-cylinder; A_k from ``amplitudes`` or
-the ``amplitude_table``, times the throttle when ``harmonic_load: throttle``). Order o_k
-excites at Omega_k = o_k omega_e (rad/s). Its complex amplitude U_k = A_k e^(i phi_k) is
-read from the engine's own compiled law (``engine_torque``) at that speed and throttle, by
-least squares over crank-angle samples, so that table, throttle and phases are the block's.
-Only the crank-angle phasing is accepted: the time form is right at omega_ref alone.
+Excitation. The model's blocks with an order law on one body (:func:`engine_blocks`; their
+orders add, order by order; ``engine=NAME`` takes one alone): every block that declares its
+orders through the block API (core/block.py: ``excitation_orders``, ``order_amplitudes``,
+``orders_off``): ``engine`` blocks, ``harmonic_torque`` by angle and plugin blocks; a
+``crank_engine`` and a ``harmonic_torque`` by time have none and are named in the refusal.
+At the body's speed omega_e the pulsating torque is
+T_p = sum_k Re(U_k e^(i o_k theta)) (orders o_k per revolution of the body at the block's
+first port). An ``engine`` (blocks/engine.py: ``orders`` per crank revolution, 2, 4, 6 for
+a four-stroke four-cylinder; A_k from ``amplitudes`` or the ``amplitude_table``, times the
+throttle when ``harmonic_load: throttle``) gives U_k from its own compiled law
+(``engine_torque``) at that speed and throttle, by least squares over crank-angle samples,
+so that table, throttle and phases are the block's; only its crank-angle phasing is
+accepted: the time form is right at omega_ref alone. A ``harmonic_torque`` by angle gives
+U_k = A_k e^(i phase_k). Order o_k excites at Omega_k = o_k omega_e (rad/s).
 
 Linear model. At each speed the operating point is the kinematic steady motion
 (``initial.steady``, as ``rattle modes --at``), with every backlash ``gear_mesh`` placed in
@@ -29,10 +33,11 @@ with ``rattle modes`` and ``rattle campbell``):
   1e-3 b/2 inside its contact (the slope of a closed mesh does not depend on how far).
 
 The Jacobian A of the compiled rhs (post/modes.py, central differences) is taken with the
-engines' harmonics set to zero and every mesh's tooth-passing variation off (the model is
-reloaded by post.modes.linear_model with ``amplitudes: 0``, ``amplitude_table: null``,
-``stiffness_harmonics`` and ``te_amplitude`` zeroed), so that A holds the engine's mean-torque slope but not the
-crank-angle derivative of the excitation. The input enters the engine body's DOF as
+excitations' orders set to zero and every mesh's tooth-passing variation off (the model
+is reloaded by post.modes.linear_model with the blocks' ``orders_off``, for an engine
+``amplitudes: 0``, ``amplitude_table: null``, and ``stiffness_harmonics`` and
+``te_amplitude`` zeroed), so that A holds the engine's mean-torque slope but not the
+angle derivative of the excitation. The input enters the engine body's DOF as
 B = ratio / M (a torque on the body). Per order, X = (i Omega I - A)^-1 B U_k; rigid-body
 modes are no obstacle at Omega > 0.
 
@@ -62,7 +67,7 @@ import math
 
 import numpy as np
 
-from ..core.block import ROT
+from ..core.block import ROT, ParamError
 from ..core.codegen import compile_system
 from ..core.errors import ModelError
 from ..core.run import prepare
@@ -70,9 +75,6 @@ from ..core.system import initial_state
 from .contacts import (Point, driving_body, idle_gears, kinematic_blocks, mesh_X,
                        place_contacts)
 from .modes import contact_states, jacobian, linear_model, operating_point
-
-AMPLITUDE_SAMPLES = 64  # crank-angle samples per unit of the highest order
-
 
 @dataclass
 class Response:
@@ -123,58 +125,75 @@ class Response:
         return out
 
 
+def exciters(model):
+    """The blocks of ``model`` with an order law (core/block.py ``excitation_orders``):
+    ``engine`` blocks, ``harmonic_torque`` by angle, plugin blocks that declare orders."""
+    return [s for s in model.blocks.values() if s.cls.excitation_orders(s.values)]
+
+
+def body_of(spec):
+    """The body an order excitation acts on: the one at its first port."""
+    return spec.connect[spec.cls.ports[0].name]
+
+
 def engine_blocks(model, name=None):
-    """The ``engine`` blocks whose harmonics excite the response: ``name`` alone (``--engine``),
-    else every engine block when they all drive one body (a part-load engine's gas torque,
-    idle governor and inertia torque together), else those on the ``initial.steady`` body."""
-    engines = [s for s in model.blocks.values() if s.cls.name == "engine"]
+    """The order excitations of the response: ``name`` alone (``--engine``), else every one
+    when they all drive one body (a part-load engine's gas torque, idle governor and
+    inertia torque together), else those on the ``initial.steady`` body."""
+    found = exciters(model)
     if name is not None:
         spec = model.blocks.get(name)
-        if spec is None or spec.cls.name != "engine":
-            listed = ", ".join(s.name for s in engines) or "none"
-            raise ModelError(f"no engine block {name!r} (the model's engine blocks: {listed})",
-                             model.file, None, "--engine")
+        if spec is None or spec not in found:
+            listed = ", ".join(s.name for s in found) or "none"
+            raise ModelError(f"no engine block {name!r} (nor another block with an order "
+                             f"law; the model's: {listed})", model.file, None, "--engine")
         chosen = [spec]
-    elif not engines:
-        crank = [s.name for s in model.blocks.values() if s.cls.name == "crank_engine"]
-        why = (f"; {', '.join(crank)} is a crank_engine, whose torque comes from the cylinder "
-               f"pressure and the slider-crank, not from given orders" if crank else "")
-        raise ModelError("the forced response needs an engine block (type engine): its "
-                         "excitation is the block's sum of crank-angle orders, read from its "
-                         "law" + why, model.file, None, "blocks")
+    elif not found:
+        raise ModelError("the forced response needs a block with an order law (engine, "
+                         "harmonic_torque by angle, or a plugin that declares its orders: "
+                         "Block.excitation_orders)" + _why_none(model), model.file, None,
+                         "blocks")
     else:
-        flanges = {s.connect["flange"] for s in engines}
+        flanges = {body_of(s) for s in found}
         steady = model.initial.get("steady")
-        chosen = engines if len(flanges) == 1 else \
-            [s for s in engines if steady and s.connect["flange"] == steady[0]]
+        chosen = found if len(flanges) == 1 else \
+            [s for s in found if steady and body_of(s) == steady[0]]
         if not chosen:
-            listed = ", ".join(f"{s.name} on {s.connect['flange']}" for s in engines)
-            raise ModelError(f"the engine blocks drive several bodies ({listed}) and none "
+            listed = ", ".join(f"{s.name} on {body_of(s)}" for s in found)
+            raise ModelError(f"the excitations drive several bodies ({listed}) and none "
                              f"drives the initial.steady body: choose one with --engine NAME",
                              model.file, None, "--engine")
-    for spec in chosen:
-        if spec.values["phasing"] != "crank_angle":
-            raise ModelError("the forced response needs phasing crank_angle (the time form "
-                             "is right only at omega_ref)", model.file, spec.line,
-                             f"blocks.{spec.name}.phasing")
     return chosen
 
 
+def _why_none(model):
+    """Why the model's sources have no order law, where it is worth saying."""
+    crank = [s.name for s in model.blocks.values() if s.cls.name == "crank_engine"]
+    timed = [s.name for s in model.blocks.values() if s.cls.name == "harmonic_torque"]
+    why = ""
+    if crank:
+        why += (f"; {', '.join(crank)} is a crank_engine, whose torque comes from the "
+                f"cylinder pressure and the slider-crank, not from given orders")
+    if timed:
+        why += f"; {', '.join(timed)} is a harmonic_torque by time (orders of time)"
+    return why
+
+
 def order_indices(specs, orders, file):
-    """Per requested order, the index of that order among each engine's orders (None where
-    an engine lacks it); bad input if no engine has it."""
+    """Per requested order, the index of that order among each excitation's orders (None
+    where one lacks it); bad input if none has it."""
     out = []
     for o in orders:
         row = []
         for spec in specs:
-            hit = [k for k, h in enumerate(spec.values["_orders"])
+            hit = [k for k, h in enumerate(spec.cls.excitation_orders(spec.values))
                    if math.isclose(h, o, rel_tol=1e-9, abs_tol=1e-12)]
             row.append(hit[0] if hit else None)
         if all(k is None for k in row):
-            listed = ", ".join(f"{h:g}" for h in sorted({h for s in specs
-                                                          for h in s.values["_orders"]}))
-            who = ("the engine has" if len(specs) == 1
-                   else f"none of the engine blocks ({', '.join(s.name for s in specs)}) has")
+            listed = ", ".join(f"{h:g}" for h in sorted(
+                {h for s in specs for h in s.cls.excitation_orders(s.values)}))
+            who = (f"{specs[0].name} has" if len(specs) == 1
+                   else f"none of the excitations ({', '.join(s.name for s in specs)}) has")
             raise ModelError(f"{who} no order {o:g} (its orders: {listed or 'none'})", file,
                              specs[0].line, f"blocks.{specs[0].name}.orders"
                              if len(specs) == 1 else "--orders")
@@ -182,29 +201,20 @@ def order_indices(specs, orders, file):
     return out
 
 
-def harmonic_amplitudes(spec, omega_e, throttle):
-    """Complex amplitudes U_k (N m) of the engine's harmonics at crank speed omega_e: the
-    engine block's own law sampled over the crank angle and fitted with
-    sum_k Re(U_k e^(i o_k theta)) by least squares (exact: the law has this form)."""
-    from ..blocks.engine import engine_torque
-
-    p = spec.cls.pack(spec.values)
-    orders = np.array(spec.values["_orders"])
-    if not orders.size:
-        return np.zeros(0, complex)
-    span = 4.0 * 2.0 * np.pi  # whole periods of every order that is a multiple of 1/4
-    n = int(AMPLITUDE_SAMPLES * max(1.0, orders.max()) * 4) + 1
-    theta = np.linspace(0.0, span, n, endpoint=False)
-    T = np.array([engine_torque(0.0, th, omega_e, throttle, p)[1] for th in theta])
-    M = np.hstack([np.cos(np.outer(theta, orders)), -np.sin(np.outer(theta, orders))])
-    coef, *_ = np.linalg.lstsq(M, T, rcond=None)
-    resid = np.max(np.abs(M @ coef - T))
-    if resid > 1e-9 * max(np.max(np.abs(T)), 1e-300):
-        raise ModelError(f"the engine's pulsating torque at {omega_e:.6g} rad/s is not a sum "
-                         f"of its orders (residual {resid:.3g} N m)", None, spec.line,
-                         f"blocks.{spec.name}")
-    k = len(orders)
-    return coef[:k] + 1j * coef[k:]
+def order_amplitudes(spec, omega_e, inputs, file=None):
+    """The block's complex amplitudes U_k (N m) at speed omega_e (its order law,
+    core/block.py ``order_amplitudes``); its ParamError as bad input at the block."""
+    try:
+        U = np.asarray(spec.cls.order_amplitudes(spec.values, omega_e, inputs), complex)
+    except ParamError as exc:
+        raise ModelError(str(exc), file, spec.line, f"blocks.{spec.name}.{exc.field}") \
+            from None
+    n = len(spec.cls.excitation_orders(spec.values))
+    if U.shape != (n,) or not np.all(np.isfinite(U)):
+        raise ModelError(f"its order_amplitudes gave {U.shape[0] if U.ndim else 0} values "
+                         f"(finite: {bool(np.all(np.isfinite(U)))}) for {n} orders", file,
+                         spec.line, f"blocks.{spec.name}")
+    return U
 
 
 def forced_response(model, orders, omega, engine=None):
@@ -217,7 +227,10 @@ def forced_response(model, orders, omega, engine=None):
         raise ModelError("the forced response needs a model with initial.steady (the speed "
                          "grid sets the speed of its steady motion)", model.file, None,
                          "initial.steady")
-    engine_body = specs[0].connect["flange"]
+    for spec in specs:  # a law the values do not give (the engine's time phasing): now
+        kb_inputs = [sig.default if sig.default is not None else 0.0 for sig in spec.cls.inputs]
+        order_amplitudes(spec, float(omega[0]), kb_inputs, model.file)
+    engine_body = body_of(specs[0])
     idle = idle_gears(model, driving_body(model))
     for g in idle:
         acting = [n for n, b in model.blocks.items() if n != g.mesh
@@ -227,8 +240,7 @@ def forced_response(model, orders, omega, engine=None):
                              f"its mesh {g.mesh!r}): the onset criterion compares its inertia "
                              f"torque with its drag", model.file, model.blocks[g.name].line,
                              f"blocks.{g.name}")
-    lin = linear_model(model, [s for s in model.blocks.values() if s.cls.name == "engine"
-                               and s.values["_orders"]])
+    lin = linear_model(model, exciters(model))
     lay, mod = prepare(lin)
     compile_system(mod)
     t = float(lin.scenario.get("t_start", 0.0))
@@ -270,8 +282,8 @@ def forced_response(model, orders, omega, engine=None):
         U_all = []
         for spec in specs:
             kb = kernels[spec.name]
-            throttle = placed.work[lay.w_U + kb.u_off] if kb.u_len else 1.0
-            U_all.append(harmonic_amplitudes(spec, w_e, throttle))
+            u = placed.work[lay.w_U + kb.u_off:lay.w_U + kb.u_off + kb.u_len]
+            U_all.append(order_amplitudes(spec, w_e, np.array(u, float), model.file))
         B = np.zeros(n)
         B[lay.ndof + e_dof] = lay.p[lay.p_ratio + e_bi] * lay.p[lay.p_invm + e_dof]  # as rhs
         for o, row in enumerate(idx):
