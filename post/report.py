@@ -76,6 +76,7 @@ FIGURES = {
     "vehicle_speed": "vehicle speed vs time",
     "rattle_force": "rattle force of each backlash pair vs time",
     "metrics_vs_speed": "rattle metrics per window vs engine speed",
+    "metrics_vs_time": "rattle metrics per window vs time (a transient)",
     "impact_velocity": "impact-velocity histograms",
     "order_map": "order-vs-speed map of the engine's angular acceleration",
 }
@@ -548,8 +549,10 @@ def plot_metrics_vs_speed(wm, speed, how, outdir, model_name, loaded):
         axes[0, col].set_title(title, fontsize=10)
         axes[0, col].legend(fontsize=8)
         axes[-1, col].set_xlabel("mean engine speed in the window (rpm)")
-    fig.suptitle(f"{model_name}: rattle metrics per window ({how}) vs engine speed, "
-                 f"{max(len(edges) - 1, 0)} speed bins: mean, quartiles")
+    from .transient import fit_title
+
+    fit_title(fig, f"{model_name}: rattle metrics per window ({how}) vs engine speed, "
+                   f"{max(len(edges) - 1, 0)} speed bins: mean, quartiles")
     return _save(fig, outdir, "metrics_vs_speed")
 
 
@@ -604,6 +607,7 @@ class OrderMap:
     revolutions: int
     samples_per_rev: int
     notes: list = field(default_factory=list)
+    t_mid: np.ndarray = None  # (window,) s, the middle of each window
 
 
 def engine_order_map(res, body, topo, orders=MAP_ORDERS, revolutions=MAP_REVOLUTIONS,
@@ -636,8 +640,11 @@ def engine_order_map(res, body, topo, orders=MAP_ORDERS, revolutions=MAP_REVOLUT
     if per_rev < 2 * np.max(orders):
         notes.append(f"order map: the file has {per_rev:.1f} samples per revolution at the "
                      f"top speed, too few for order {np.max(orders):g} (aliasing)")
+    edges = theta[0] + 2 * math.pi * revolutions * np.arange(len(speed) + 1)
+    t_edges = np.interp(edges, theta, res.time)  # the windows of post.orders.order_map
     return OrderMap(f"{body}.alpha", "rad/s^2", body, np.asarray(orders, float), speed, amps,
-                    revolutions, samples_per_rev, notes), notes
+                    revolutions, samples_per_rev, notes,
+                    0.5 * (t_edges[:-1] + t_edges[1:])), notes
 
 
 def write_order_map(path, om):
@@ -658,6 +665,9 @@ def write_order_map(path, om):
             ds(g, "speed", om.speed, "rad/s", "mean engine speed of each window", ("window",))
             ds(g, "speed_rpm", om.speed * RPM, "rpm", "mean engine speed of each window",
                ("window",))
+            if om.t_mid is not None:
+                ds(g, "t_mid", om.t_mid, "s", "time of the middle of each window",
+                   ("window",))
             ds(g, "amplitude", om.amplitude, om.unit,
                f"amplitude of each order of {om.signal} (window, order)", ("window", "order"))
     except OSError as exc:  # read-only, open elsewhere, not writable
@@ -700,10 +710,16 @@ def plot_order_map(om, outdir, model_name):
 
 def _order_map_for_report(res, path, topo, engine, outdir, name):
     """The order-map figure and its numbers in the file; (figure path or None, notes)."""
+    from .transient import is_transient, plot_order_map_vs_time
+
     om, notes = engine_order_map(res, engine, topo)
     if om is None:
         return None, notes
-    figure = plot_order_map(om, outdir, name)
+    if is_transient(om.speed):  # windows joined by a speed that goes up and down zig-zag
+        figure = plot_order_map_vs_time(om, outdir, name, _new_figure, _save)
+        notes = notes + ["order map drawn against time: the engine speed goes up and down"]
+    else:
+        figure = plot_order_map(om, outdir, name)
     j = np.unravel_index(np.argmax(om.amplitude), om.amplitude.shape)
     lines = [f"order map: {om.signal} on the angle of {om.body}, orders "
              f"{om.orders[0]:g} to {om.orders[-1]:g}, {len(om.speed)} windows of "
@@ -893,6 +909,11 @@ def make_report(path, outdir=None, window=None, per_revolution=None, engine=None
         wm, speed, how = _windows_for_report(res, topo, eng, window, per_revolution, e_min)
         figures["metrics_vs_speed"] = plot_metrics_vs_speed(wm, speed, how, outdir, name,
                                                             loaded)
+        from .transient import is_transient, plot_metrics_vs_time
+
+        if is_transient(speed):
+            figures["metrics_vs_time"] = plot_metrics_vs_time(
+                wm, speed, METRIC_PANELS, outdir, name, loaded, _new_figure, _save)
         figures["impact_velocity"] = plot_impact_velocity(res, outdir, name, loaded,
                                                           topo.masses, e_min)
         ctx.update(how=how, n_windows=len(speed))

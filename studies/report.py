@@ -200,59 +200,47 @@ def make_study_report(path, outdir=None):
     pairs = _pairs(summary)
     outdir = Path(outdir) if outdir else path.parent / f"{path.stem}_report"
     outdir.mkdir(parents=True, exist_ok=True)
-    from matplotlib.figure import Figure
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
     import h5py
 
     with h5py.File(path, "r") as f:
         design = str(f["study"].attrs.get("design", "grid")) if "study" in f else "grid"
-    # a line joins points only along a one-parameter grid; a Latin hypercube or a list
-    # varies several parameters at once, and its points are drawn as points
-    joined = design == "grid" and len(varied) == 1
+    from .report_plots import draw_parameter
+    from .report_units import display_units, header
+
+    units = display_units(path, varied)
+    n_ens = int(np.max(summary["member"])) + 1 if "member" in summary else 1
+    stats = {"x": lambda p: _point_values(summary, p),
+             "mean_std": lambda col: ensemble_stats(summary, col)[1:] if col in summary
+             else None}
     figures = {}
-    for param, unit in varied.items():
-        x = _point_values(summary, param)
-        scale, xunit = (1e3, "mm") if unit == "m" else (1.0, unit)
-        fig = Figure(figsize=(11, 3.2 * len(METRICS) / 2 + 1))
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(2, 2).ravel()
-        for ax, (metric, label, munit) in zip(axes, METRICS):
-            for pair in pairs:
-                col = f"{pair}.{metric}"
-                if col not in summary:
-                    continue
-                _, mean, std = ensemble_stats(summary, col)
-                order = np.argsort(x)
-                ax.errorbar(x[order] * scale, mean[order], yerr=std[order], marker="o",
-                            capsize=3, label=pair, linestyle="-" if joined else "none")
-            ax.set_xlabel(f"{param} ({xunit})")
-            ax.set_ylabel(f"{label} ({munit})" if munit != "1" else label)
-            ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        n_ens = int(np.max(summary["member"])) + 1 if "member" in summary else 1
-        fig.suptitle(f"{path.stem}: rattle metrics vs {param} "
-                     f"(mean and standard deviation over {n_ens} runs per point)")
-        fig.tight_layout()
+    for param in varied:
+        others = [p for p in varied if p != param]
         out = outdir / f"study_{param.replace('.', '_')}.png"
-        fig.savefig(out, dpi=110)
-        figures[param] = out
+        title = (f"{path.stem}: rattle metrics vs {param} (mean and standard deviation over "
+                 f"{n_ens} runs per point)")
+        figures[param] = draw_parameter(summary, param, others, units, pairs, METRICS,
+                                        design, stats, title, out)
     lines = [f"# rattle report: study {path.stem}", "",
              f"- archive: `{path}`, {len(summary['run_id'])} runs, "
              f"{int(np.sum(np.asarray(summary['status']).astype(str) == 'ok'))} ok", ""]
-    head = list(varied) + [f"{p} {m}" for p in pairs for m in ("impacts", "force_rms")]
+    shown = [m for m in METRICS if m[0] in ("impacts", "force_rms")]
+    head = [header(p, units[p][0]) for p in varied] + \
+        [header(f"{p} {m}", u) for p in pairs for m, _, u in shown]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
-    xs = {p: _point_values(summary, p) for p in varied}
-    stats = {(p, m): ensemble_stats(summary, f"{p}.{m}")[1:]
-             for p in pairs for m in ("impacts", "force_rms") if f"{p}.{m}" in summary}
+    xs = {p: _point_values(summary, p) / units[p][1] for p in varied}
+    stats_of = {(p, m): ensemble_stats(summary, f"{p}.{m}")[1:]
+                for p in pairs for m, _, _ in shown if f"{p}.{m}" in summary}
     for i in range(len(next(iter(xs.values())))):
         row = [f"{xs[p][i]:.4g}" for p in varied]
         for p in pairs:
-            for m in ("impacts", "force_rms"):
-                mean, std = stats.get((p, m), (np.full(i + 1, np.nan),) * 2)
+            for m, _, _ in shown:
+                mean, std = stats_of.get((p, m), (np.full(i + 1, np.nan),) * 2)
                 row.append(f"{mean[i]:.4g} +- {std[i]:.2g}")
         lines.append("| " + " | ".join(row) + " |")
+    lines.append("")
+    lines.append(f"Mean +- standard deviation over the {n_ens} runs of each design point; "
+                 f"the parameters in the units the study states (the archive holds SI).")
     params = _numeric_params(summary, varied)
     rows, note = sensitivity(summary, params, pairs)
     lines += ["", "## Global sensitivity (partial rank correlation, PRCC)", ""]
@@ -260,7 +248,8 @@ def make_study_report(path, outdir=None):
         lines.append(note)
     else:
         lines.append(f"PRCC of each metric's ensemble mean with each parameter, over "
-                     f"{max(r[3] for r in rows)} design points ({design} design): sign = "
+                     f"{max(r[3] for r in rows)} design points ({design} design; PRCC is "
+                     f"dimensionless, in [-1, 1]): sign = "
                      f"direction, |value| near 1 = strong monotonic effect with the other "
                      f"parameters' effects removed; * p < 0.05. Blind to non-monotonic "
                      f"effects and interactions (see rattle.studies.report).")

@@ -85,7 +85,8 @@ def test_default_output_folder_and_engine(demo, tmp_path):
     shutil.copy(path, copy)
     text, figures = report.make_report(copy)
     assert (tmp_path / "run_report" / "summary.md").is_file()
-    assert set(figures) == set(CORE_FIGURES)
+    # the demo's 50 ms go up from 1506 rpm and back: a transient, drawn against time too
+    assert set(figures) == set(CORE_FIGURES) | {"metrics_vs_time"}
     assert "engine speed (flywheel)" in text
 
 
@@ -310,7 +311,11 @@ def test_order_map_of_a_known_motion_shows_its_order(demo_long, tmp_path):
         g = f["orders"]
         units = {k: g[k].attrs["units"] for k in g}
         assert units == {"order": "1", "speed": "rad/s", "speed_rpm": "rpm",
-                         "amplitude": "rad/s^2", "window": "1"}
+                         "amplitude": "rad/s^2", "window": "1", "t_mid": "s"}
+        # windows of MAP_REVOLUTIONS revolutions at the constant speed w follow each other
+        # by 2 pi MAP_REVOLUTIONS / w
+        np.testing.assert_allclose(np.diff(g["t_mid"][()]),
+                                   2 * np.pi * report.MAP_REVOLUTIONS / np.mean(w), rtol=1e-3)
         orders, A = g["order"][()], g["amplitude"][()]
         np.testing.assert_allclose(orders, np.arange(1, 17) / 2)
         assert A.shape == (len(g["speed"]), 16) and len(g["speed"]) == 2  # 5 revolutions
