@@ -30,9 +30,9 @@ def is_transient(speed):
 
 
 def fit_title(fig, text, fontsize=11):
-    """A suptitle wrapped to the figure's width (about 0.6 fontsize per character)."""
+    """A suptitle wrapped to the figure's width (about 0.52 fontsize per character)."""
     width_pt = fig.get_figwidth() * 72.0
-    chars = max(20, int(width_pt / (0.58 * fontsize)))
+    chars = max(20, int(width_pt / (0.52 * fontsize)))
     fig.suptitle("\n".join(textwrap.wrap(text, chars)), fontsize=fontsize)
 
 

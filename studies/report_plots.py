@@ -32,26 +32,32 @@ def draw_parameter(summary, param, others, units, pairs, metrics, design, stats,
     unit, k = units[param]
     x = x_of(param) / k
     grid2 = design == "grid" and len(others) == 1
-    cols = pairs if grid2 else [None]
-    fig = Figure(figsize=(4.6 * len(cols) + 1.2 if grid2 else 11, 2.3 * len(metrics) + 1.0),
-                 layout="constrained")
+    if grid2:  # a column per pair, a row per metric
+        fig = Figure(figsize=(4.6 * len(pairs) + 1.2, 2.3 * len(metrics) + 1.0),
+                     layout="constrained")
+        grid = np.array(fig.subplots(len(metrics), len(pairs), squeeze=False, sharex=True))
+        cells = [(grid[r, c], m, pair) for r, m in enumerate(metrics)
+                 for c, pair in enumerate(pairs)]
+        firsts, bottoms = grid[0], grid[-1]
+    else:  # the metrics in a 2 x 2 grid, a line (or points) per pair
+        fig = Figure(figsize=(11, 7.4), layout="constrained")
+        grid = np.array(fig.subplots(2, (len(metrics) + 1) // 2, squeeze=False)).ravel()
+        cells = [(ax, m, None) for ax, m in zip(grid, metrics)]
+        firsts, bottoms = grid[:1], grid
     FigureCanvasAgg(fig)
-    axes = np.array(fig.subplots(len(metrics), len(cols), squeeze=False, sharex=True))
-    for row, (metric, label, munit) in enumerate(metrics):
-        for c, pair in enumerate(cols):
-            ax = axes[row, c]
-            if grid2:
-                _by_level(ax, stats, x, pair, metric, others[0], units)
-                if row == 0:
-                    ax.set_title(pair, fontsize=10)
-            else:
-                _by_pair(ax, stats, x, pairs, metric, joined=design == "grid" and not others)
-            ax.set_ylabel(_label(label, munit), fontsize=9)
-            ax.grid(alpha=0.3)
-    for c in range(len(cols)):
-        axes[-1, c].set_xlabel(_label(param, unit))
-        axes[0, c].legend(fontsize=7, title=_legend_title(grid2, others, units),
-                          title_fontsize=7)
+    for ax, (metric, label, munit), pair in cells:
+        if grid2:
+            _by_level(ax, stats, x, pair, metric, others[0], units)
+            if ax in firsts:
+                ax.set_title(pair, fontsize=10)
+        else:
+            _by_pair(ax, stats, x, pairs, metric, joined=design == "grid" and not others)
+        ax.set_ylabel(_label(label, munit), fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in bottoms:
+        ax.set_xlabel(_label(param, unit))
+    for ax in firsts:
+        ax.legend(fontsize=7, title=_legend_title(grid2, others, units), title_fontsize=7)
     from ..post.transient import fit_title
 
     fit_title(fig, title, fontsize=11)
