@@ -59,7 +59,7 @@ def find(arg, kind="model", option=None):
 
     close = difflib.get_close_matches(path.stem, names, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
-    raise ModelError(f"{arg!r}: no such file, and no shipped {kind} of that name{hint}; "
+    raise ModelError(f"{arg!r}: file not found, and no shipped {kind} of that name{hint}; "
                      f"shipped {kind}s: {', '.join(names)} ('rattle models' describes them)",
                      None, None, option or kind.upper())
 
