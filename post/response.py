@@ -343,8 +343,11 @@ def table(res):
     """The text table of ``rattle response``."""
     rpm = 30.0 / math.pi
     orders = ", ".join(f"{o:g}" for o in res.orders)
-    lines = [f"model {res.model.name}: forced response to engine {res.engine}, orders "
-             f"{orders} (per crank revolution; Omega = order x omega_e)"]
+    kinds = sorted({res.model.blocks[n].cls.name for n in res.engine.split(", ")
+                    if n in res.model.blocks})
+    lines = [f"model {res.model.name}: forced response to {res.engine} "
+             f"({', '.join(kinds) or 'excitation'}), orders {orders} (per revolution of the "
+             f"excited body; Omega = order x omega_e)"]
     lines.append("idle gears (onset ratio J (R_drive / R_idle) |alpha_drive| / T_drag"
                  + (", summed over the orders: worst case" if len(res.orders) > 1 else "")
                  + "):")

@@ -88,3 +88,27 @@ def test_a_harmonic_torque_by_time_has_no_order_law():
 def test_missing_order_is_named_at_the_block():
     with pytest.raises(ModelError, match="src has no order 3 .its orders: 2, 4."):
         forced_response(chain("harmonic_torque"), [3], np.array([W0]))
+
+
+def test_cli_response_of_a_plugin_excitation(tmp_path, capsys):
+    """rattle response on a model file whose excitation is the plugin (named by its path,
+    relative to the model file)."""
+    import shutil
+
+    from rattle.cli import main
+
+    shutil.copy(DATA / "order_shaker.py", tmp_path / "order_shaker.py")
+    text = BASE.format(plugins="plugins: [./order_shaker.py]\n", source=SOURCES["plugin"],
+                       mean=C_G * W0, cg=C_G, w0=W0)
+    path = tmp_path / "shaker.yaml"
+    path.write_text(text)
+    assert main(["response", str(path), "--orders", "2", "--speed", "50..200",
+                 "--points", "4", "-o", str(tmp_path / "r.h5")]) == 0
+    out = capsys.readouterr().out
+    assert "forced response to src (order_shaker), orders 2" in out
+    import h5py
+
+    with h5py.File(tmp_path / "r.h5") as f:
+        U = f["response/torque_amplitude"][0]
+    np.testing.assert_allclose(U, 0.05 * (np.array([50, 100, 150, 200]) / W0) ** 2,
+                               rtol=1e-12)
