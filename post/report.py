@@ -78,7 +78,7 @@ FIGURES = {
     "metrics_vs_speed": "rattle metrics per window vs engine speed",
     "metrics_vs_time": "rattle metrics per window vs time (a transient)",
     "impact_velocity": "impact-velocity histograms",
-    "order_map": "order-vs-speed map of the engine's angular acceleration",
+    "order_map": "order map of the engine's angular acceleration (vs time for a transient)",
 }
 
 
