@@ -1,7 +1,8 @@
 """The ``rattle`` command line.
 
     rattle run [MODEL] [-o OUT.h5] [--set PATH=VALUE ...] [--t-end T] [--quiet] [--compression C]
-    rattle validate MODEL [--set ...]
+               [--strict]
+    rattle validate MODEL [--set ...] [--strict]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
     rattle models
@@ -14,16 +15,18 @@
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle export RESULT.h5 --to csv|mdf [--signals NAME|PATTERN ...] [--states] [-o OUT]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
-                 [--no-dask] [--max-runs N]
+                 [--no-dask] [--max-runs N] [--strict]
 
 Exit codes: 0 success, 2 bad input, 1 run-time failure (a sweep: some runs failed or were
-lost), 130 interrupted (Ctrl-C), 143 a sweep stopped by SIGTERM.
+lost), 130 interrupted (Ctrl-C), 143 stopped by SIGTERM (as Ctrl-C: a run keeps its samples).
 """
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
 from . import __version__
+from .core.args import count
 from .core.errors import ModelError, RattleError
 
 DEFAULT_MODEL = "reference"
@@ -49,10 +52,15 @@ def cmd_models(args):
 
 
 def _load(args, t_end=None):
+    """The model of ``args``; its plausibility warnings on stderr (errors with --strict)."""
     from .core.model import load_model
 
-    return load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [],
-                      max_samples=_max_samples(args), t_end=t_end)
+    model = load_model(_model_path(getattr(args, "model", None)), overrides=args.set or [],
+                       max_samples=_max_samples(args), t_end=t_end,
+                       strict=getattr(args, "strict", False))
+    for w in model.warnings:
+        print(w.warning(), file=sys.stderr)
+    return model
 
 
 def _max_samples(args):
@@ -73,15 +81,20 @@ def _quantity(text, unit, option):
         raise ModelError(str(exc), option) from None
 
 
-def _positive_count(text):
-    """argparse type of --max-samples: a positive number such as 2e8."""
-    try:
-        n = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not n >= 1 or n != n:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
-    return n
+#: the most speeds on a grid of rattle response / campbell (each one linearisation of the
+#: model): 1e4 is minutes of computing; more is a typo, not a finer diagram
+MAX_POINTS = 10_000
+#: the most samples --max-samples may allow (a run writes them to disk as it goes)
+MAX_SAMPLES_ALLOWED = 10 ** 12
+
+
+def _steady_body(model):
+    """(name, kind) of the body of the model's steady motion; (None, 'rotational') when it
+    has none (the analyses then say that they need one)."""
+    steady = model.initial.get("steady")
+    if not steady:
+        return None, "rotational"
+    return steady[0], model.blocks[steady[0]].cls.kind
 
 
 def cmd_run(args):
@@ -115,6 +128,13 @@ def cmd_run(args):
                        finalize=store_windowed)
     if not args.quiet:
         print(summary(res))
+    for flag in res.flags or ():
+        print(f"{out}: warning: implausible result: {flag}", file=sys.stderr)
+    if args.strict and res.flags:
+        from .core.errors import SolverError
+
+        raise SolverError(f"the result in {out} is implausible (--strict): "
+                          f"{'; '.join(res.flags)}")
     return 0
 
 
@@ -150,6 +170,11 @@ def summary(res):
         f"time: solve {st['solve_time']:.3f} s, write {st.get('write_time', 0.0):.3f} s "
         f"(in parallel), compile/cache {st['compile_time']:.3f} s ({st['cache']}), wall "
         f"{st['wall_time']:.3f} s")
+    if res.flags:
+        lines.append("implausible result (no driveline does this):")
+        lines += [f"  {flag}" for flag in res.flags]
+    else:
+        lines.append(f"plausibility: {st.get('plausibility', 'ok')}")
     if res.path:
         lines.append(f"written: {res.path}")
     return "\n".join(lines)
@@ -163,8 +188,10 @@ def cmd_validate(args):
     sg = build_graph(model)
     recorded_signals(build_layout(sg), model.record)
     n_bodies = len(model.bodies())
+    n_warn = len(model.warnings)
+    warned = f", {n_warn} warning{'s' if n_warn > 1 else ''}" if n_warn else ""
     print(f"{model.file}: OK ({n_bodies} bodies, {len(model.blocks) - n_bodies} blocks, "
-          f"{len(sg.free_dofs)} degrees of freedom)")
+          f"{len(sg.free_dofs)} degrees of freedom{warned})")
     return 0
 
 
@@ -220,17 +247,18 @@ def cmd_modes(args):
     --plot the mode shapes along the driveline (PNG)."""
     from .post.modes import analyse, plot, table, write_h5
 
+    from .core.args import body_speed
     from .post.mode_select import parse_numbers, select
 
     _check_outputs(args)
-    at = None
-    if args.at is not None:
-        at = _quantity(args.at, "rad/s", "--at")
     if args.modes is not None:
         parse_numbers(args.modes, 10 ** 9)  # its form, before anything is computed
     band = _band(args.band)
     block = [b.strip() for b in args.block.split(",") if b.strip()] if args.block else None
     model = _load(args)
+    at = None
+    if args.at is not None:  # in the units of the steady body: rpm, or km/h for a car
+        at = body_speed(args.at, *_steady_body(model), "--at")
     startup_done()
     res = analyse(model, at=at, idle=args.idle)
     chosen = select(res, modes=args.modes, band=band, block=block)  # bad input: exit 2 now
@@ -257,13 +285,16 @@ def _band(text, option="--band"):
 def cmd_response(args):
     """``rattle response``: forced response to engine orders and the rattle onset ratio of
     each idle gear over a speed range; a table, -o an HDF5 group, --plot a PNG."""
-    from .post.response import forced_response, plot, table, write_h5
+    from .post.response import body_of, engine_blocks, forced_response, plot, table, write_h5
 
     _check_outputs(args)
     orders = _orders(args.orders)
-    # Omega = o omega_e > 0: at rest the free driveline's rigid-body modes make it singular
-    omega = _speed_grid(args.speed, args.points, low_zero=False)
     model = _load(args)
+    # the grid is the speed of the engine's body; Omega = o omega_e > 0: at rest the free
+    # driveline's rigid-body modes make it singular
+    body = body_of(engine_blocks(model, args.engine)[0])
+    omega = _speed_grid(args.speed, args.points, body, model.blocks[body].cls.kind,
+                        low_zero=False)
     startup_done()
     res = forced_response(model, orders, omega, engine=args.engine)
     print(table(res))
@@ -274,13 +305,14 @@ def cmd_response(args):
 def cmd_campbell(args):
     """``rattle campbell``: natural frequencies vs engine speed and the crossings of the
     order lines; a table, -o an HDF5 group, --plot a PNG."""
-    from .post.campbell import campbell, plot, table, write_h5
+    from .post.campbell import campbell, plot, steady_body, table, write_h5
 
     _check_outputs(args)
     orders = _orders(args.orders)
-    omega = _speed_grid(args.speed, args.points, low_zero=True)  # modes at rest: defined
     fmax = _positive_quantity(args.fmax, "Hz", "--fmax")
     model = _load(args)
+    omega = _speed_grid(args.speed, args.points, steady_body(model), "rotational",
+                        low_zero=True)  # modes at rest: defined
     startup_done()
     res = campbell(model, omega, orders, idle=args.idle)
     print(table(res))
@@ -346,35 +378,19 @@ def _orders(text):
     return orders
 
 
-def _speed_grid(text, points, low_zero):
-    """The speed grid (rad/s) of --speed LOW..HIGH (quantities; a bare number is rad/s) and
-    --points N (an integer >= 2) of rattle response and rattle campbell: need
-    0 < LOW < HIGH, or 0 <= LOW with ``low_zero``."""
-    import math
-
+def _speed_grid(text, points, body, kind, low_zero):
+    """The speed grid (SI) of --speed LOW..HIGH, in the units of ``body`` (core/args.py),
+    and --points N (already a checked count) of rattle response and rattle campbell."""
     import numpy as np
 
-    lo, sep, hi = text.partition("..")
-    if not sep:
-        raise ModelError(f"expected a range LOW..HIGH such as 800rpm..6000rpm, got "
-                         f"{text!r}", None, None, "--speed")
-    w0, w1 = _quantity(lo, "rad/s", "--speed"), _quantity(hi, "rad/s", "--speed")
-    ok = (0 <= w0 if low_zero else 0 < w0) and w0 < w1 and math.isfinite(w1)
-    if not ok:
-        raise ModelError(f"need {'0 <=' if low_zero else '0 <'} LOW < HIGH (rad/s, or with a "
-                         f"unit such as rpm), got {text!r}", None, None, "--speed")
-    try:
-        n = int(points)
-    except ValueError:
-        n = None
-    if n is None or n < 2:
-        raise ModelError(f"expected an integer of at least 2 (speeds on the grid), got "
-                         f"{points!r}", None, None, "--points")
-    return np.linspace(w0, w1, n)
+    from .core.args import speed_range
+
+    w0, w1 = speed_range(text, body, kind, "--speed", low_zero)
+    return np.linspace(w0, w1, points)
 
 
-SPEED_HELP = ("engine speed range (of the initial.steady body), e.g. 800rpm..6000rpm; a "
-              "bare number is rad/s")
+SPEED_HELP = ("engine speed range, e.g. 800rpm..6000rpm; a bare number is rad/s")
+POINTS_HELP = f"speeds on the grid, a whole number from 2 to {MAX_POINTS:,} (default 100)"
 
 
 def _add_outputs(p, what, group, figure):
@@ -388,6 +404,12 @@ def _add_outputs(p, what, group, figure):
 def _add_set(p):
     p.add_argument("--set", action="append", metavar="PATH=VALUE",
                    help="override a parameter, e.g. mesh2.backlash=0.1mm (repeatable)")
+
+
+def add_strict(p, what="a value outside its parameter's typical range"):
+    """--strict of rattle run, validate and sweep (core/plausible.py)."""
+    p.add_argument("--strict", action="store_true",
+                   help=f"every plausibility warning is an error: {what} (exit 2)")
 
 
 def add_idle_option(p):
@@ -407,8 +429,8 @@ def add_campbell_parser(subparsers):
     p.add_argument("model")
     p.add_argument("--speed", required=True, metavar="LOW..HIGH",
                    help=SPEED_HELP + " (LOW may be 0: the modes at rest)")
-    p.add_argument("--points", default="100", metavar="N",
-                   help="speeds on the grid, an integer >= 2 (default 100)")
+    p.add_argument("--points", type=count("speeds", 2, MAX_POINTS), default=100, metavar="N",
+                   help=POINTS_HELP)
     p.add_argument("--orders", default="2,4,6,8",
                    help="order lines per revolution, e.g. 2,4,6,8 (the default)")
     _add_outputs(p, "the diagram", "campbell", "frequency vs engine speed with the order lines")
@@ -473,10 +495,19 @@ def cmd_report(args):
         e_min = _quantity(args.impact_energy, "J", "--impact-energy")
         if not e_min >= 0:
             raise ModelError("must be 0 or more", "--impact-energy", None, "impact_energy")
+    from .core.outpath import check_output_folder
+    from .post.report import is_file, report_folder
     from .studies.report import is_study_archive, make_study_report
 
+    if is_file(args.result):  # (make_report names a missing one)
+        check_output_folder(report_folder(args.result, args.output))  # before any work
+    study = is_study_archive(args.result)
+    if study:  # its report plots the summary table: no engine speed, no windows
+        _refuse_options(args, ("window", "engine", "per_revolution", "impact_energy"),
+                        f"{args.result} is a study archive, whose report plots its summary "
+                        f"table: OPTION applies to the result of a run")
     startup_done()
-    if Path(args.result).is_file() and is_study_archive(args.result):
+    if study:
         text, figures = make_study_report(args.result, args.output)
     else:
         text, figures = make_report(args.result, args.output, window=window,
@@ -525,6 +556,15 @@ def cmd_export(args):
     return 0
 
 
+def _refuse_options(args, names, why):
+    """Options that do not apply to the input: the first of ``names`` given is bad input
+    (``why``, OPTION replaced by its name)."""
+    for name in names:
+        if getattr(args, name, None) is not None:
+            option = "--" + name.replace("_", "-")
+            raise ModelError(why.replace("OPTION", option), None, None, option)
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="rattle", description=__doc__.split("\n")[0])
     ap.add_argument("--version", action="version", version=f"rattle {__version__}")
@@ -533,7 +573,8 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True)
 
     def add_max_samples(p):
-        p.add_argument("--max-samples", type=_positive_count, metavar="N",
+        p.add_argument("--max-samples", type=count("samples", 1, MAX_SAMPLES_ALLOWED),
+                       metavar="N",
                        help="allow a run to write more than 1e7 samples "
                        "((t_end - t_start) x sample_rate)")
 
@@ -548,6 +589,8 @@ def build_parser():
                    "h5py to read; none: 1.7x larger files)")
     _add_set(p)
     add_max_samples(p)
+    add_strict(p, "a value outside its parameter's typical range (exit 2, nothing runs), "
+                  "an implausible result (exit 1, the file is written)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("models", help="list the shipped models and studies (run them by "
@@ -558,6 +601,7 @@ def build_parser():
     p.add_argument("model")
     _add_set(p)
     add_max_samples(p)
+    add_strict(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("graph", help="print the system graph (bodies, couplings, DOFs)")
@@ -578,8 +622,9 @@ def build_parser():
                                      "the operating point (linearised model)")
     p.add_argument("model")
     p.add_argument("--at", metavar="SPEED",
-                   help="speed of the steady motion (initial.steady), e.g. 2000rpm; a bare "
-                        "number is rad/s; 0 (at rest) is allowed")
+                   help="speed of the steady motion (initial.steady) in its body's units: "
+                        "rpm or rad/s for a rotational body, km/h or m/s for a translational "
+                        "one (a bare number: rad/s or m/s); 0 (at rest) is allowed")
     _add_outputs(p, "the modes", "modes", "the mode shapes along the driveline (by default "
                  "the modes in which the gearbox takes part, at most 8)")
     p.add_argument("--modes", metavar="LIST", help="plot these modes, by number: 10,12-14")
@@ -598,8 +643,8 @@ def build_parser():
                    "e.g. 2,4 (several: their onset ratios are summed, the worst case)")
     p.add_argument("--speed", required=True, metavar="LOW..HIGH",
                    help=SPEED_HELP + " (0 < LOW: the response at rest is not defined)")
-    p.add_argument("--points", default="100", metavar="N",
-                   help="speeds on the grid, an integer >= 2 (default 100)")
+    p.add_argument("--points", type=count("speeds", 2, MAX_POINTS), default=100, metavar="N",
+                   help=POINTS_HELP)
     p.add_argument("--engine", metavar="NAME",
                    help="the block whose orders excite (an engine, a harmonic_torque by "
                         "angle, a plugin that declares its orders; default: every such "
@@ -641,10 +686,16 @@ def _configure_logging(args):
 
 
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    """Run one command; returns its exit code (argparse's own refusals included: 2, and 0
+    for --help and --version), so that programs and tests may call it in-process."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse has printed its message (or the help)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     _configure_logging(args)
     try:
-        code = args.func(args)
+        with _sigterm_interrupts():
+            code = args.func(args)
         sys.stdout.flush()  # here, where a broken pipe can still be caught
         return code
     except BrokenPipeError as exc:
@@ -668,10 +719,39 @@ def main(argv=None):
             os._exit(exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt as exc:
+        import signal
+
+        signum = getattr(exc, "signum", signal.SIGINT)
         partial = getattr(exc, "partial", None)
         where = f"; the samples computed so far are in {partial}" if partial else ""
-        print(f"rattle: interrupted{where}", file=sys.stderr)
-        return 130
+        how = "interrupted" if signum == signal.SIGINT else \
+            f"stopped by {signal.Signals(signum).name}"
+        print(f"rattle: {how}{where}", file=sys.stderr)
+        return 128 + signum
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts():
+    """SIGTERM (kill) stops a command as Ctrl-C does, whatever it is doing: it raises
+    :class:`~rattle.core.errors.Interrupted` (a KeyboardInterrupt), so that a run keeps its
+    samples and says where, with exit code 143 (a sweep catches both signals itself). Only
+    in the main thread; the handler before is restored after."""
+    import signal
+
+    from .core.errors import Interrupted
+
+    def stop(signum, frame):
+        raise Interrupted(signum)
+
+    try:
+        old = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread: signals are not ours to catch
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old if old is not None else signal.SIG_DFL)
 
 
 def console():

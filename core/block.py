@@ -37,6 +37,11 @@ excitation) declares them for ``rattle response`` by three classmethods:
 Blocks with a clearance (backlash) also give ``clearance_kernel(theta, omega, ports, p)``
 returning ``(X, Xdot, half_gap)``: the relative displacement, its rate and half the
 clearance. The solver locates the entry into contact (|X| = half_gap) from its dense output.
+
+The views check no bounds. A kernel writes only ``y``, ``dx``, ``e`` and ``tau`` at its port
+bodies, and reads only its own entries (``theta``, ``omega`` and ``tau`` of its port bodies,
+all of the others); a clearance kernel writes nothing. A plugin kernel is checked for this
+once, when it first runs (:mod:`rattle.core.kernelcheck`).
 """
 from dataclasses import dataclass, field
 import math
@@ -98,6 +103,10 @@ class Param:
     two-column list; the block's :meth:`Block.resolve` interprets it), ``"int"`` (an
     integer, structural: it may change the number of states), or ``"text"`` (a string).
     ``default=None`` makes a parameter optional; ``REQUIRED`` makes it mandatory.
+
+    ``typical=(lo, hi)`` (SI) is the range where real drivelines live, generous, inside
+    the hard bounds: a value given outside it (0 excepted) is a warning, an error under
+    ``--strict`` (:mod:`rattle.core.plausible`); for a list, each entry. None: not checked.
     """
 
     name: str
@@ -110,6 +119,7 @@ class Param:
     high_open: bool = False
     kind: str = "scalar"
     choices: tuple = ()
+    typical: tuple = None
 
     def bounds_text(self):
         if self.kind == "choice":
@@ -119,6 +129,14 @@ class Param:
         if self.low == -math.inf and self.high == math.inf:
             return "any"
         return f"{lo}{_fmt(self.low)}, {_fmt(self.high)}{hi}"
+
+    def typical_text(self):
+        """``"; typical 0.001..0.5"`` for the documentation, or '' without a range."""
+        if self.typical is None:
+            return ""
+        from .plausible import num
+
+        return f"; typical {num(self.typical[0])}..{num(self.typical[1])}"
 
     def check_bounds(self, value):
         """Return an error text if ``value`` is outside the bounds, else None."""
@@ -145,10 +163,13 @@ def _fmt(v):
 
 
 class ParamError(ValueError):
-    """Raised by :meth:`Block.resolve` for a bad value; ``field`` names the parameter."""
+    """Raised by :meth:`Block.resolve` for a bad value; ``field`` names the parameter,
+    ``also`` the others that the condition involves (the error is blamed on the ``--set``
+    of any of them)."""
 
-    def __init__(self, field, message):
+    def __init__(self, field, message, also=()):
         self.field = field
+        self.also = tuple(also)
         super().__init__(message)
 
 
@@ -189,7 +210,9 @@ class Block:
     #: action (gear_mesh), rad for an angular gap (backlash); its impact velocity is per s
     clearance_unit = "m"
     #: a plugin class that takes over an existing block type sets this to its name
-    #: (``replaces = "inertia"``); without it, a second class of the same name is an error
+    #: (``replaces = "inertia"``); without it, a second class of the same name is an error.
+    #: It must be the class's own ``name``, an installed type, and a body for a body of the
+    #: same kind, a block that is not a body for one that is not (core/registry.py)
     replaces = None
     #: table parameters that may name a measured file (``{file: trace.csv, y: torque}``,
     #: :mod:`rattle.core.tablefile`): :meth:`resolve` then gets a ``MeasuredTable``, which
@@ -313,7 +336,8 @@ class Block:
                 else:
                     d = f"default {p.default}"
                 lines.append(
-                    f"    {p.name:<14} [{unit_label(p.unit)}] {d}; {p.bounds_text()}. {p.doc}"
+                    f"    {p.name:<14} [{unit_label(p.unit)}] {d}; {p.bounds_text()}"
+                    f"{p.typical_text()}. {p.doc}"
                 )
             lines.append("")
         if cls.states:

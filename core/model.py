@@ -21,19 +21,28 @@ A table of a source may be read from a measured CSV or MDF4 file relative to the
 file (``table: {file: bench.csv, x: time, y: torque}``, :mod:`rattle.core.tablefile`).
 Every error names the file, the line and the field.
 """
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import difflib
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from . import registry
-from .block import Body, REQUIRED, ParamError
-from .errors import ModelError, ModelErrors
+from . import plausible, registry
+from .block import Body, Param, REQUIRED, ParamError
+from .errors import ImplausibleValue, ModelError, ModelErrors
 from .units import UnitMismatch, to_si
 from .yamlio import LineDict, load_text, read_text
+
+if TYPE_CHECKING:
+    import os
+    from collections.abc import Iterable
+
+    from .block import Block
 
 TOP_KEYS = ("rattle", "name", "description", "plugins", "parameters", "blocks", "initial",
             "scenario", "solver", "record")
@@ -66,6 +75,10 @@ SOLVER_FIELDS = {
     # a run that would need more steps fails at once, naming the state that limits the step
     "max_steps": ("1", 1e8, 1.0, False),
 }
+#: upper bounds (inclusive) of scenario and solver settings that have one: a relative
+#: tolerance above 0.1 controls nothing (rtol: 1 is a 100 % error per step); a fraction of
+#: the shortest contact is at most 1
+UPPER_BOUNDS = {"solver.rtol": 0.1, "solver.max_step_fraction": 1.0}
 # solver settings that are words: name -> (choices, default)
 SOLVER_CHOICES = {
     "method": (("dopri5", "rk4"), "dopri5"),
@@ -89,7 +102,8 @@ REMOVED_SOLVER = {
 MAX_SAMPLES = 10_000_000
 
 
-def check_samples(scenario, max_samples=MAX_SAMPLES, t_end=None):
+def check_samples(scenario: dict[str, float], max_samples: float | None = MAX_SAMPLES,
+                  t_end: float | None = None) -> str | None:
     """An error text if the run would write more than ``max_samples`` samples, else None."""
     t0 = scenario["t_start"]
     t1 = scenario["t_end"] if t_end is None else t_end
@@ -106,13 +120,13 @@ def check_samples(scenario, max_samples=MAX_SAMPLES, t_end=None):
 @dataclass
 class BlockSpec:
     name: str
-    cls: type
-    values: dict  # resolved SI values
-    connect: dict  # port name -> body name
-    inputs: dict  # input name -> (block, output, line)
-    initial: dict  # internal state name -> value
-    line: int = None
-    constants: dict = field(default_factory=dict)  # input name -> constant value (SI)
+    cls: type[Block]
+    values: dict[str, Any]  # resolved SI values
+    connect: dict[str, str]  # port name -> body name
+    inputs: dict[str, tuple[str, str, int | None]]  # input name -> (block, output, line)
+    initial: dict[str, float]  # internal state name -> value
+    line: int | None = None
+    constants: dict[str, float] = field(default_factory=dict)  # input name -> constant value (SI)
 
 
 @dataclass
@@ -120,17 +134,21 @@ class Model:
     file: str
     text: str
     name: str
-    blocks: dict  # name -> BlockSpec (in file order)
-    parameters: dict
-    initial: dict  # body name -> {"theta": v, "omega": v}; "steady": (body, omega)
-    scenario: dict
-    solver: dict
-    record: object  # "all" or list of names
-    overrides: list = field(default_factory=list)
-    lines: dict = field(default_factory=dict)  # "scenario", "record", "record[i]" -> line
-    plugins: list = field(default_factory=list)  # (as named, source file, sha1 of the file)
+    blocks: dict[str, BlockSpec]  # name -> BlockSpec (in file order)
+    parameters: dict[str, Any]
+    initial: dict[str, Any]  # body name -> {"theta": v, "omega": v}; "steady": (body, omega)
+    scenario: dict[str, float]
+    solver: dict[str, Any]
+    record: str | list[str]  # "all" or list of names
+    overrides: list[str] = field(default_factory=list)
+    # "scenario", "record", "record[i]" -> line (and "record_from": a --set of record)
+    lines: dict[str, int | str | None] = field(default_factory=dict)
+    # (as named, source file, sha1 of the file)
+    plugins: list[tuple[str, str, str]] = field(default_factory=list)
+    #: ImplausibleValue of each given value outside its parameter's typical range
+    warnings: list[Any] = field(default_factory=list)
 
-    def bodies(self):
+    def bodies(self) -> dict[str, BlockSpec]:
         return {n: b for n, b in self.blocks.items() if issubclass(b.cls, Body)}
 
 
@@ -140,17 +158,29 @@ class _Errors:
     def __init__(self, file):
         self.file = file
         self.items = []
+        self.warnings = []  # ImplausibleValue
         self.overridden = {}  # field -> the --set text that gave its value
+        self.parameter_lines = {}  # model parameter -> its line in 'parameters:'
 
-    def add(self, message, line=None, field=None, file=None):
+    def _where(self, message, line, field, file):
+        """(message, file, line) of a report on ``field``: the --set that gave its value,
+        if one did."""
         key = (field or "").split("[")[0]
         # a key inside an overridden value (blocks.drive.table.file) came from --set too
         if key.startswith("blocks."):
             key = next((k for k in self.overridden if key.startswith(k + ".")), key)
         if key in self.overridden:
-            file, line = "--set", None
-            message = f"{message} (from --set {self.overridden[key]})"
-        self.items.append(ModelError(message, file or self.file, line, field))
+            return f"{message} (from --set {self.overridden[key]})", "--set", None
+        return message, file or self.file, line
+
+    def add(self, message, line=None, field=None, file=None):
+        message, file, line = self._where(message, line, field, file)
+        self.items.append(ModelError(message, file, line, field))
+
+    def warn(self, message, line=None, field=None):
+        """A plausibility warning (an error under --strict), placed as ``add`` places one."""
+        message, file, line = self._where(message, line, field, None)
+        self.warnings.append(ImplausibleValue(message, file, line, field))
 
     def raise_if_any(self):
         if len(self.items) == 1:
@@ -168,7 +198,7 @@ def _suggest(word, options):
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def parse_override(text):
+def parse_override(text: str) -> tuple[str, Any]:
     """``PATH=VALUE`` from ``--set``; VALUE is read as YAML (a number, a string, a list)."""
     if "=" not in text:
         raise ModelError("expected PATH=VALUE, e.g. mesh2.backlash=0.1mm", "--set", None, text)
@@ -205,6 +235,11 @@ def _apply_overrides(data, overrides, errs):
                          f"use BLOCK.PARAM for a block parameter", file="--set", field=path)
                 continue
             params[parts[0]] = value
+            errs.overridden[f"parameters.{parts[0]}"] = text
+        elif parts[0] in ("scenario", "solver", "initial") and \
+                not isinstance(data.setdefault(parts[0], LineDict()), dict):
+            errs.add(f"'{parts[0]}' in the model is not a mapping", file="--set", field=path)
+            continue
         elif parts[0] in ("scenario", "solver") and len(parts) == 2:
             section = data.setdefault(parts[0], LineDict())
             section[parts[1]] = value
@@ -222,6 +257,10 @@ def _apply_overrides(data, overrides, errs):
         elif len(parts) == 2 and parts[0] in blocks:
             if parts[1] in ("type", "connect", "inputs"):
                 errs.add(f"--set cannot change {parts[1]!r}", file="--set", field=path)
+                continue
+            if not isinstance(blocks[parts[0]], dict):
+                errs.add(f"block {parts[0]!r} in the model is not a mapping", file="--set",
+                         field=path)
                 continue
             blocks[parts[0]][parts[1]] = value
             errs.overridden[f"blocks.{path}"] = text
@@ -241,6 +280,9 @@ def _substitute(value, parameters, errs, line, field):
             errs.add(f"unknown model parameter {value!r}{_suggest(key, list(parameters))}",
                      line, field)
             return None
+        by_set = errs.overridden.get(f"parameters.{key}")
+        if by_set is not None:  # an error on this field is then the --set's
+            errs.overridden.setdefault(field, by_set)
         return parameters[key]
     if isinstance(value, list):
         return [_substitute(v, parameters, errs, line, field) for v in value]
@@ -311,6 +353,29 @@ def _line_in(raw, key, line):
     return raw.line_of(key) if isinstance(raw, LineDict) and key in raw else line
 
 
+def _check_typical(block, prm, value, given, written, errs, line):
+    """Warn (errs.warn) if a given value of ``block.prm`` (SI ``value``, a list's entries
+    each) lies outside ``prm.typical``. ``given``: the text in the block (``"$b"`` for a
+    model parameter, whose line and --set the warning then names), ``written``: the value
+    it stands for, as written."""
+    if prm.typical is None or value is None:
+        return
+    label, field = f"{block}.{prm.name}", f"blocks.{block}.{prm.name}"
+    if isinstance(given, str) and given.startswith("$"):
+        label = f"{label} = {given}"
+        line, field = errs.parameter_lines.get(given[1:], line), f"parameters.{given[1:]}"
+    if prm.kind == "list":
+        texts = written if isinstance(written, (list, tuple)) else [written]
+        items = [(f"{label}[{i}]", v, t) for i, (v, t) in enumerate(zip(value, texts))]
+    else:
+        items = [(label, value, written)]
+    for lab, v, text in items:
+        message = plausible.outside(lab, prm, v, text)
+        if message:
+            errs.warn(message, line, field)
+            return  # one warning per parameter
+
+
 def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
     field0 = f"blocks.{name}"
     line = raw.line if isinstance(raw, LineDict) else line
@@ -320,6 +385,10 @@ def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
     type_name = raw.get("type")
     if type_name is None:
         errs.add("missing 'type'", line, field0)
+        return None
+    if not isinstance(type_name, str):
+        errs.add(f"expected the name of a block type, got {type_name!r}; 'rattle blocks' lists "
+                 f"the types", raw.line_of("type"), f"{field0}.type")
         return None
     cls = registry.get(type_name)
     if cls is None:
@@ -353,6 +422,7 @@ def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
                 continue
             values[prm.name] = None if v is None else _convert(prm, v, errs, pline, f,
                                                                base_dir, cls)
+            _check_typical(name, prm, values[prm.name], raw[prm.name], v, errs, pline)
         elif prm.default is REQUIRED:
             errs.add(f"missing required parameter {prm.name!r} [{prm.unit}]: {prm.doc}", line, f)
         else:
@@ -431,6 +501,10 @@ def _parse_block(name, raw, parameters, errs, line=None, base_dir=None):
         values = cls.resolve(dict(values))
     except ParamError as exc:
         key, _, sub = exc.field.split("[")[0].partition(".")  # table.x: inside table
+        for other in getattr(exc, "also", ()):  # a condition of two fields: either's --set
+            by_set = errs.overridden.get(f"{field0}.{other}")
+            if by_set is not None:
+                errs.overridden.setdefault(f"{field0}.{key}", by_set)
         pline = _line_in(raw.get(key), sub, raw.line_of(key)) if sub else raw.line_of(key)
         errs.add(str(exc), pline, f"{field0}.{exc.field}")
         return None
@@ -482,6 +556,12 @@ def _parse_section(raw, fields, errs, section, file_line):
             errs.add(f"value {raw[key]!r} must be {'>' if low_open else '>='} {low:g} {unit}",
                      line, f"{section}.{key}")
             continue
+        high = UPPER_BOUNDS.get(f"{section}.{key}")
+        if high is not None and not v <= high:
+            shown = "" if unit == "1" else f" {unit}"
+            errs.add(f"value {raw[key]!r} must be <= {high:g}{shown}", line,
+                     f"{section}.{key}")
+            continue
         out[key] = v
     for key, (allowed, default) in choices.items():
         value = raw.get(key, default)
@@ -500,9 +580,26 @@ def _parse_section(raw, fields, errs, section, file_line):
             errs.add("method rk4 needs a fixed step (solver.step)",
                      raw.line_of("method") if isinstance(raw, LineDict) else None,
                      "solver.step")
-        out["chunk"] = int(out["chunk"])
-        out["max_events"] = int(out["max_events"])
+        for key in ("chunk", "max_events"):  # absent: refused above, the default stands in
+            out[key] = int(out.get(key, fields[key][1]))
     return out
+
+
+#: initial speeds have typical ranges as block parameters do (core/plausible.py): 20,000 rpm,
+#: an electric drive's rotor; 100 m/s (360 km/h)
+INITIAL_SPEED = {
+    "rotational": Param("omega", "rad/s", "an initial speed of a rotational body",
+                        typical=(-2100.0, 2100.0)),
+    "translational": Param("v", "m/s", "an initial speed of a translational body",
+                           typical=(-100.0, 100.0)),
+}
+
+
+def _check_initial_speed(kind, value, given, errs, line, field):
+    """Warn (errs.warn) if an initial speed lies outside its typical range."""
+    message = plausible.outside(field, INITIAL_SPEED[kind], value, given)
+    if message:
+        errs.warn(message, line, field)
 
 
 def _parse_initial(raw, bodies, blocks, errs, file_line=None):
@@ -522,11 +619,16 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
                 errs.add(f"unknown body {entry['body']!r}{_suggest(entry['body'], list(bodies))}",
                          line, "initial.steady.body")
                 continue
+            kind = bodies[entry["body"]].cls.kind
             try:
-                unit = "m/s" if bodies[entry["body"]].cls.kind != "rotational" else "rad/s"
+                unit = "m/s" if kind != "rotational" else "rad/s"
                 out["steady"] = (entry["body"], to_si(entry["omega"], unit))
             except ValueError as exc:
                 errs.add(str(exc), line, "initial.steady.omega")
+                continue
+            _check_initial_speed(kind, out["steady"][1], entry["omega"], errs,
+                                 entry.line_of("omega") if isinstance(entry, LineDict) else line,
+                                 "initial.steady.omega")
             continue
         if key in blocks and key not in bodies:
             continue  # internal states of a block may also be given here
@@ -549,18 +651,29 @@ def _parse_initial(raw, bodies, blocks, errs, file_line=None):
                 vals["theta" if k2 in ("theta", "x") else "omega"] = to_si(v, names[k2])
             except ValueError as exc:
                 errs.add(str(exc), l2, f"initial.{key}.{k2}")
+                continue
+            if k2 in ("omega", "v"):
+                _check_initial_speed(bodies[key].cls.kind, vals["omega"], v, errs, l2,
+                                     f"initial.{key}.{k2}")
         out[key] = vals
     return out
 
 
-def load_model(path=None, text=None, overrides=(), filename=None, max_samples=MAX_SAMPLES,
-               t_end=None):
+def load_model(path: str | os.PathLike[str] | None = None, text: str | None = None,
+               overrides: Iterable[str] = (), filename: str | None = None,
+               max_samples: float | None = MAX_SAMPLES, t_end: float | None = None,
+               strict: bool = False) -> Model:
     """Read, check and convert a model file. Raises :class:`ModelError` on bad input.
 
     ``max_samples``: the most samples a run may write (None: no limit), checked with
-    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``)."""
+    ``t_end`` (s) when given (the run's end instead of the file's, as ``--t-end``).
+    A given value outside its parameter's typical range is in the model's ``warnings``
+    (:class:`ImplausibleValue`); ``strict=True`` raises them instead."""
     with registry.LOCK:  # its plugins and block types, consistent against other threads
-        return _load_model(path, text, overrides, filename, max_samples, t_end)
+        model = _load_model(path, text, overrides, filename, max_samples, t_end)
+    if strict and model.warnings:
+        raise model.warnings[0] if len(model.warnings) == 1 else ModelErrors(model.warnings)
+    return model
 
 
 def _load_model(path, text, overrides, filename, max_samples, t_end):
@@ -610,6 +723,8 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
                      raw_params.line_of(key) if isinstance(raw_params, LineDict) else None,
                      f"parameters.{key}")
             del parameters[key]
+    errs.parameter_lines = {k: raw_params.line_of(k) for k in raw_params} \
+        if isinstance(raw_params, LineDict) else {}
     raw_blocks = data.get("blocks")
     if not isinstance(raw_blocks, dict) or not raw_blocks:
         errs.add("the model has no 'blocks' section", data.line_of("blocks"), "blocks")
@@ -659,6 +774,7 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
             if not _same_unit(sig.unit, src.unit):
                 errs.add(f"unit mismatch: input {key!r} is [{sig.unit}] but {blk}.{out} is "
                          f"[{src.unit}]", il, field)
+    _check_selections(blocks, raw_blocks, data.get("parameters"), errs)
     initial = _parse_initial(data.get("initial"), bodies, blocks, errs,
                              data.line_of("initial"))
     raw_init = data.get("initial") or {}
@@ -719,7 +835,33 @@ def _load_model(path, text, overrides, filename, max_samples, t_end):
     return Model(file=file, text=text, name=str(data.get("name") or Path(file).stem),
                  blocks=blocks, parameters=parameters, initial=initial, scenario=scenario,
                  solver=solver, record=record, overrides=applied, lines=lines,
-                 plugins=loaded)
+                 plugins=loaded, warnings=errs.warnings)
+
+
+def _check_selections(blocks, raw_blocks, raw_params, errs):
+    """A model-wide selection: blocks of a type with ``selects = (SELECTED, NUMBER)`` (the
+    synchroniser: selected, gear_number) whose SELECTED is the same model parameter
+    (``selected: $gear``) form one box, and that parameter must be the NUMBER of one of
+    them, or 0 (none engaged): ``--set gear=7`` on a five-speed box is refused, on the
+    parameter (or its --set), naming the gears it has. A literal SELECTED concerns its
+    block alone (a model of one pair of a larger box) and is left as it is."""
+    boxes = {}  # (type, parameter name) -> (numbers, selected value)
+    for spec in blocks.values():
+        sel = getattr(spec.cls, "selects", None)
+        raw = raw_blocks[spec.name].get(sel[0]) if sel else None
+        if not (isinstance(raw, str) and raw.startswith("$")) or \
+                spec.values.get(sel[0]) is None:
+            continue
+        numbers, _ = boxes.setdefault((spec.cls, raw[1:]), (set(), int(spec.values[sel[0]])))
+        if spec.values.get(sel[1]) is not None:
+            numbers.add(int(spec.values[sel[1]]))
+    for (cls, key), (numbers, value) in boxes.items():
+        if value == 0 or value in numbers:
+            continue
+        line = raw_params.line_of(key) if isinstance(raw_params, LineDict) else None
+        listed = ", ".join(str(n) for n in sorted(numbers)) or "none"
+        errs.add(f"{value} selects no {cls.name}: their {cls.selects[1]}s are {listed} (0 "
+                 f"selects none)", line, f"parameters.{key}")
 
 
 def _same_unit(a, b):

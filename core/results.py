@@ -56,6 +56,7 @@ import time
 
 import numpy as np
 
+from . import h5fast
 from .chunkio import deflate, fits
 from .impacts import COLUMNS
 from .ncdim import LIBVER, attach, coordinate, index, udunits
@@ -146,7 +147,7 @@ class _Pending:
         self.n -= k
 
 
-class _Samples:
+class _Samples(_Pending):
     """The rows of every sample dataset (time, signals, states), kept until they fill whole
     HDF5 chunks, then stored all datasets at once.
 
@@ -157,21 +158,15 @@ class _Samples:
     (:mod:`.chunkio`)."""
 
     def __init__(self, block, datasets, direct):
-        self.block = block
-        self.datasets = datasets
+        super().__init__(block, datasets)  # its parts: (rows, datasets) arrays
         self.ids = [d.id for d in datasets]
         self.direct = direct
-        self.parts = []  # (rows, datasets) arrays
-        self.n = 0  # rows kept
         self.written = 0  # rows stored
 
     def add(self, t, sigs, states):
         if len(t):
             self.parts.append(np.column_stack((t, sigs, states)))
             self.n += len(t)
-
-    def ready(self, final=False):
-        return self.n if final else self.n - self.n % self.block
 
     def store(self, final=False):
         k = self.ready(final)
@@ -254,8 +249,8 @@ def _write_model(mg, model):
     mg.attrs["plugin_sha1"] = [p[2] for p in model.plugins]
     pg = mg.require_group("parameters")
     for name, spec in model.blocks.items():
-        bg = pg.require_group(name)
-        bg.attrs["type"] = spec.cls.name
+        bg = h5fast.group(pg, name)
+        h5fast.text_attr(bg, "type", spec.cls.name)
         for prm in spec.cls.params:
             v = spec.values.get(prm.name)
             if v is None:
@@ -268,9 +263,7 @@ def _write_model(mg, model):
             except (TypeError, ValueError):
                 bg.attrs[prm.name] = repr(v)
                 continue
-            ds = bg.create_dataset(prm.name, data=arr)
-            ds.attrs["units"] = udunits(prm.unit)
-            ds.attrs["long_name"] = prm.doc
+            ds = h5fast.array(bg, prm.name, arr, udunits(prm.unit), prm.doc)
             # an array's axes get dimensions of their own (a table's rows and columns), so
             # that netCDF readers see no anonymous ("phony") dimensions
             for axis, (dim, what) in enumerate(_axes(prm.name, arr.ndim)):
@@ -370,46 +363,51 @@ class ResultWriter:
                                **opts)
         self.time.attrs["axis"] = "T"
         self.time.attrs["standard_name"] = "time"
+        groups = {}  # signals/BLOCK, states/NAME: made once each
         self.sig = [self._sample(f.require_group("signals"), s.name, s.unit, s.description,
-                                 opts) for s in recorded]
+                                 groups) for s in recorded]
         self.states = [self._sample(f.require_group("states"), name, unit, f"state {name}",
-                                    opts)
+                                    groups)
                        for name, unit in zip(layout.state_names, layout.state_units)]
         attach(self.time, self.sig + self.states)
         # every sample dataset is float64 with the same creation options: one check serves
         self._samples = _Samples(self.block, [self.time, *self.sig, *self.states],
                                  direct=fits(self.time, self.block))
 
-    @staticmethod
-    def _sample(parent, name, unit, long_name, opts):
+    def _sample(self, parent, name, unit, long_name, groups):
         g, n = _split(name)
-        ds = parent.require_group(g).create_dataset(n, **opts)
-        ds.attrs["units"] = udunits(unit)
-        ds.attrs["long_name"] = long_name
-        return ds
+        key = f"{parent.name}/{g}"
+        if key not in groups:
+            groups[key] = h5fast.group(parent, g)
+        return h5fast.dataset_like(groups[key], n, self.time, udunits(unit), long_name)
 
     def _create_events(self, layout, opts):
         """``/events/PAIR``: one row per contact on the pair's dimension ``contact_record``,
         numbered by its coordinate; the columns of :data:`COLUMNS`."""
         self.events = []
         ev = self.f.require_group("events")
+        first = {}  # column -> the first pair's dataset, which the others are made like
         for i in layout.clearances:
             kb = layout.kernels[i]
-            g = ev.require_group(kb.name)
-            g.attrs["long_name"] = (f"contacts of clearance element {kb.name} "
-                                    f"({kb.spec.cls.name}), one row per contact")
+            g = h5fast.group(ev, kb.name)
+            h5fast.text_attr(g, "long_name", f"contacts of clearance element {kb.name} "
+                             f"({kb.spec.cls.name}), one row per contact")
             number = index(g, "contact_record", 0, "number of the contact (0: the first)",
                            **opts)
             dsets = [number]
             for name in COLUMNS:  # the order of the loop's record columns
                 dtype, unit, long_name = _event_column(kb.spec.cls, name)
-                ds = g.create_dataset(FILE_COLUMN.get(name, name), shape=(0,), dtype=dtype,
-                                      **opts)
-                ds.attrs["units"] = unit
-                ds.attrs["long_name"] = long_name
+                column = FILE_COLUMN.get(name, name)
+                if name in first:
+                    ds = h5fast.dataset_like(g, column, first[name], unit, long_name)
+                else:
+                    ds = first[name] = g.create_dataset(column, shape=(0,), dtype=dtype,
+                                                        **opts)
+                    ds.attrs["units"] = unit
+                    ds.attrs["long_name"] = long_name
                 dsets.append(ds)
             attach(number, dsets[1:])
-            g.attrs["written"] = np.int64(0)
+            h5fast.number_attr(g, "written", np.int64(0))
             self.events.append((g, dsets))
         self._ev = [_Pending(EVENT_BLOCK, dsets) for _, dsets in self.events]
         self._ev_count = [0] * len(self.events)  # contacts handed over, per pair
@@ -538,8 +536,8 @@ class ResultWriter:
             sg.attrs[k] = v if v is not None else "none"
         for ds, (mx, mn) in zip(self.sig, peaks):
             if mx is not None:
-                ds.attrs["max"] = mx
-                ds.attrs["min"] = mn
+                h5fast.number_attr(ds, "max", float(mx))
+                h5fast.number_attr(ds, "min", float(mn))
         for (g, _), counts in zip(self.events, contact_counts):
             for k, v in counts.items():
                 g.attrs[k] = v

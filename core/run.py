@@ -6,7 +6,9 @@ Timing: ``solve_time`` is the time spent in the compiled loop alone; ``write_tim
 writer thread's time (it overlaps the solve); ``compile_time`` compiling or loading the
 machine code; ``wall_time`` the whole call.
 """
-from collections.abc import Mapping
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 import logging
 import math
@@ -14,18 +16,26 @@ import os
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from . import abi, loops
+from . import abi, loops, plausible
 from .codegen import compile_system, compiled_here, plugin_kernel_failure, system_module
 from .errors import ModelError, SolverError
 from .graph import build_graph
 from .jit import entry_point
+from .kernelcheck import check_layout
 from .model import MAX_SAMPLES, check_samples
 from .solvers import loop as L
 from .system import (build_layout, contact_durations, initial_state, initial_work, max_step,
                      recorded_signals, tolerances)
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from .model import Model
+    from .system import Layout
 
 log = logging.getLogger("rattle")
 
@@ -35,19 +45,22 @@ class RunResult:
     """What a run produced. ``time``, ``signals`` and ``states`` are in memory, or, for a
     run with ``keep=False``, read from its file when first asked for (:class:`FileSeries`)."""
 
-    model: object
-    layout: object
-    time: np.ndarray
-    signals: dict  # name -> array
-    units: dict
-    states: dict
-    events: dict  # pair -> dict(time, flank, velocity, impacts_drive, ...)
-    stats: dict
-    peaks: dict  # signal name -> (max, min) over solver steps, for every block output
-    path: str = None
-    final_state: np.ndarray = None
+    model: Model
+    layout: Layout
+    time: NDArray[np.float64]
+    signals: Mapping[str, NDArray[np.float64]]  # name -> array
+    units: dict[str, str]
+    states: Mapping[str, NDArray[np.float64]]
+    events: dict[str, dict[str, Any]]  # pair -> dict(time, flank, velocity, impacts_drive, ...)
+    stats: dict[str, Any]
+    # signal name -> (max, min) over solver steps, for every block output
+    peaks: dict[str, tuple[float, float] | tuple[None, None]]
+    path: str | None = None
+    final_state: NDArray[np.float64] | None = None
+    #: what no driveline produces, found after the run (core/plausible.py); [] if nothing
+    flags: list[str] | None = None
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
         if name in self.signals:
             return self.signals[name]
         return self.states[name]
@@ -57,11 +70,11 @@ class FileSeries(Mapping):
     """A read-only mapping name -> array that reads each dataset from a result file on first
     access (and keeps it)."""
 
-    def __init__(self, path, group, names):
+    def __init__(self, path: str, group: str, names: Iterable[str]) -> None:
         self._path, self._group, self._names = path, group, list(names)
-        self._read = {}
+        self._read: dict[str, NDArray[np.float64]] = {}
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
         if name in self._read:
             return self._read[name]
         if name not in self._names:
@@ -76,18 +89,24 @@ class FileSeries(Mapping):
         self._read[name] = value
         return value
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self._names)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self._names)
 
 
 def prepare(model):
-    """Graph, layout and system module of a model (see :func:`compile_model`)."""
+    """Graph, layout and system module of a model (see :func:`compile_model`); a plugin
+    kernel new to this machine is first checked for writes and reads outside its arrays
+    (:mod:`rattle.core.kernelcheck`)."""
     sg = build_graph(model)
     lay = build_layout(sg)
-    return lay, system_module(lay)
+    module = system_module(lay)
+    t0 = time.perf_counter()
+    check_layout(lay)
+    lay.check_time = time.perf_counter() - t0  # mostly compiling the kernels: compile_time
+    return lay, module
 
 
 def compile_model(module, method):
@@ -247,6 +266,9 @@ class Integration:
         if self.W[-1] != 0.0:
             self.istat[L.ST_FAIL_STATE] = int(self.W[-1]) - 1
             raise self.failure(L.STATUS_KERNEL_ERROR)
+        # for the plausibility of the result: the ledger at the start, the fastest speeds
+        self.energy_start = self.W[lay.w_sys:lay.w_sys + 4].copy()
+        self.peak_speed = np.abs(self.y[lay.ndof:2 * lay.ndof])
 
     def advance(self):
         """Integrate until the buffers fill or the run ends; returns the loop's status."""
@@ -302,6 +324,10 @@ class Integration:
         m = int(self.istat[L.ST_NSAMP])
         k = int(self.istat[L.ST_NEV])
         samples = (self.out_t[:m].copy(), self.out_y[:m].copy(), self.out_sig[:m].copy())
+        nd = self.lay.ndof
+        if m and nd:
+            np.fmax(self.peak_speed, np.max(np.abs(samples[1][:, nd:2 * nd]), axis=0),
+                    out=self.peak_speed)
         events = (self.ev[:k].copy(), self.ev_pair[:k].copy())
         self.istat[L.ST_NSAMP] = 0
         self.istat[L.ST_NEV] = 0
@@ -325,6 +351,18 @@ class Integration:
                            f"{lay.state_names[i]} = {self.y[i]:.6g} {lay.state_units[i]}"
                            f"{_acting_on(lay, lay.state_names[i])}",
                            time=t, state=lay.state_names[i])
+
+    def plausibility_flags(self, rtol):
+        """What no driveline produces in this finished run (core/plausible.py): the fastest
+        speed of every DOF over the samples and the final state, and the energy ledger
+        from the first state to the last (the system's energies by one more evaluation
+        of the right-hand side, at the final state)."""
+        lay = self.lay
+        self.loop.start(self.args[0], self.ctx[L.CTX_T], self.y, self.p, self.W, lay.ix,
+                        self.K)
+        end = self.W[lay.w_sys:lay.w_sys + 4]
+        peak = np.maximum(self.peak_speed, np.abs(self.y[lay.ndof:2 * lay.ndof]))
+        return plausible.result_flags(lay, peak, self.energy_start, end, rtol)
 
     def close_contacts(self):
         """A contact still open at the end counts up to the final time."""
@@ -424,14 +462,14 @@ def _integrate(run, model, t0, t1, progress, keep_signals, keep_states, chunks, 
                 return t_solve, None
             if status < 0:
                 return t_solve, run.failure(status)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as the command line raises it
         # the chunk computed before the interrupt is kept: the file reaches what the
         # counters of impacts and contact times count
         try:
             store()
         except KeyboardInterrupt:  # a second Ctrl-C: stop at once
             pass
-        return t_solve, KeyboardInterrupt()
+        return t_solve, exc.with_traceback(None)
     finally:
         if bar is not None:
             bar.close()
@@ -534,8 +572,12 @@ def _series(chunks, out, lay, recorded, keep_signals, keep_states):
     return tt, signals, states
 
 
-def simulate(model, out=None, progress=False, t_end=None, version=None, keep=True,
-             compression=None, record=None, max_samples=MAX_SAMPLES, finalize=None):
+def simulate(model: Model, out: str | os.PathLike[str] | None = None, progress: bool = False,
+             t_end: float | None = None, version: str | None = None,
+             keep: bool | Literal["signals"] = True,
+             compression: Literal["gzip", "lzf", "none"] | None = None,
+             record: Iterable[str] | None = None, max_samples: float | None = MAX_SAMPLES,
+             finalize: Callable[[str, Layout], object] | None = None) -> RunResult:
     """Integrate ``model`` from t_start to t_end; write ``out`` (HDF5) if given.
 
     The file is first written as ``OUT.part`` and renamed when the run completes, so an
@@ -576,6 +618,7 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
                 else [lay.signals[n] for n in record if n in lay.signals])
     try:
         loop, compile_s, cached = compile_model(mod, sv["method"])
+        compile_s += lay.check_time
     except Exception as exc:
         culprit = plugin_kernel_failure(lay, exc)
         if culprit is None:
@@ -585,8 +628,8 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     ncl = len(lay.clearances)
 
     writer = part = None
-    chunks = []
-    events = [[] for _ in range(ncl)]
+    chunks: list[Any] = []
+    events: list[list[Any]] = [[] for _ in range(ncl)]
     failure = None
     t_solve = write_s = 0.0
     try:
@@ -615,6 +658,9 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             if error is not None and failure is None:
                 failure = _write_failure(part, error, run)
         stats = _stats(run, sv, lay, t_solve, write_s, compile_s, cached, t_wall0)
+        flags = run.plausibility_flags(sv["rtol"]) if failure is None else None
+        stats["plausibility"] = ("not checked: the run did not finish" if flags is None
+                                 else "; ".join(flags) or "ok")
         peaks = run.peaks()
         if writer:
             complete = failure is None
@@ -634,12 +680,12 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
             if complete:
                 if finalize is not None:
                     _finalize(finalize, part, lay)
-                os.replace(part, out)
+                os.replace(part, out)  # type: ignore[arg-type]  # both set with the writer
     finally:
         if writer is not None:
             writer.close()
     if isinstance(failure, KeyboardInterrupt):
-        failure.partial = part
+        failure.partial = part  # type: ignore[attr-defined]
         raise failure
     if failure is not None:
         failure.partial = part
@@ -650,4 +696,4 @@ def simulate(model, out=None, progress=False, t_end=None, version=None, keep=Tru
     tt, signals, states = _series(chunks, out, lay, recorded, keep_signals, keep_states)
     return RunResult(model=model, layout=lay, time=tt, signals=signals, units=units,
                      states=states, events=ev, stats=stats, peaks=peaks,
-                     path=str(out) if out else None, final_state=run.y.copy())
+                     path=str(out) if out else None, final_state=run.y.copy(), flags=flags)

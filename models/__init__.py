@@ -43,10 +43,14 @@ def find(arg, kind="model", option=None):
     from ..core.errors import ModelError
 
     path = Path(arg)
-    if path.exists():
+    try:
+        if path.exists():
+            return path
+        bare = path.parent == Path(".") and path.suffix in ("", ".yaml")
+        shipped_file = bare and builtin(path.stem).is_file()
+    except OSError:  # a name too long for the file system: read_text says so
         return path
-    bare = path.parent == Path(".") and path.suffix in ("", ".yaml")
-    if bare and builtin(path.stem).is_file():
+    if shipped_file:
         found = builtin(path.stem)
         other = "study" if kind == "model" else "model"
         if is_study(found) != (kind == "study"):

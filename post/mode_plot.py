@@ -3,8 +3,6 @@ mode (post/mode_select.py), one bar per degree of freedom in the order of the mo
 bodies (signs kept, :func:`post.modes.shape_along`), each panel titled with the mode's
 number, natural frequency, damping ratio, dominant block (its share of the strain energy)
 and the gearbox's share of the mode's energy."""
-import math
-
 import numpy as np
 
 
@@ -23,7 +21,7 @@ def panel_title(res, m, share=None):
 def draw(res, path, idx, caption=""):
     """Write the shapes of the modes ``idx`` (0-based) of ``res`` to ``path`` (PNG)."""
     from .mode_select import gearbox, gearbox_share
-    from .modes import shape_along
+    from .modes import shape_along, speed_text
     from .report import require_matplotlib
 
     Figure, Canvas = require_matplotlib()
@@ -45,6 +43,6 @@ def draw(res, path, idx, caption=""):
                      va="center", transform=axes[0].transAxes)
     axes[-1].set_xticks(x, res.dof_names, rotation=60, ha="right", fontsize=8)
     axes[-1].set_xlabel("degree of freedom (along the driveline)")
-    speed = f" at {res.speed[1] * 30 / math.pi:.0f} rpm of {res.speed[0]}" if res.speed else ""
+    speed = f" of {speed_text(res, short=True)}" if res.speed else ""
     fig.suptitle(f"{res.model.name}: mode shapes{speed}\n{caption}", fontsize=10)
     fig.savefig(path, dpi=120)
