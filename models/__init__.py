@@ -64,7 +64,8 @@ def find(arg, kind="model", option=None):
     close = difflib.get_close_matches(path.stem, names, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise ModelError(f"{arg!r}: file not found, and no shipped {kind} of that name{hint}; "
-                     f"shipped {kind}s: {', '.join(names)} ('rattle models' describes them)",
+                     f"shipped {'studies' if kind == 'study' else 'models'}: {', '.join(names)} "
+                     f"('rattle models' describes them)",
                      None, None, option or kind.upper())
 
 

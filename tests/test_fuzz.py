@@ -354,7 +354,7 @@ def command_lines(draw):
     npos, opts = COMMANDS[name]
     argv = [name] + [draw(st.sampled_from(POSITIONALS) | st.text(max_size=5))
                      for _ in range(draw(st.sampled_from([npos, npos, 0, npos + 1])))]
-    chosen = draw(st.lists(st.sampled_from(opts), max_size=5))
+    chosen = draw(st.lists(st.sampled_from(opts), max_size=5)) if opts else []  # models
     if draw(st.booleans()):
         chosen = [(o, True) for o in REQUIRED.get(name, [])] + chosen
     for option, takes in chosen:

@@ -18,7 +18,7 @@ def test_find_takes_a_bare_name_for_a_model_and_for_a_study(tmp_path, monkeypatc
 @pytest.mark.parametrize("argv, kind, listed", [
     (["run", "no_such_model"], "model", "tip_in_out_2nd"),
     (["validate", "refrence"], "model", "did you mean 'reference'?"),
-    (["sweep", "no_such_study"], "study", "seed_backlash"),
+    (["sweep", "no_such_study"], "study", "shipped studies: demo_sweep, "),
 ])
 def test_a_wrong_name_lists_the_shipped_files(tmp_path, monkeypatch, capsys, argv, kind,
                                                listed):
