@@ -5,11 +5,13 @@
     rattle validate MODEL [--set ...] [--strict]
     rattle graph MODEL [--dot FILE]
     rattle blocks [NAME]
+    rattle models
     rattle modes MODEL [--set ...] [--at SPEED] [--idle locked|free] [-o OUT.h5]
+                 [--plot SHAPES.png] [--modes 10,12-14] [--band 100Hz..2kHz] [--block NAMES]
     rattle response MODEL --orders 2,4 --speed 800rpm..6000rpm [--points N] [--engine NAME]
                     [-o OUT.h5] [--plot OUT.png] [--set ...]
     rattle campbell MODEL --speed 800rpm..6000rpm [--points N] [--orders 2,4,6,8] [-o OUT.h5]
-                    [--plot OUT.png] [--idle locked|free] [--set ...]
+                    [--plot OUT.png] [--fmax FREQ] [--log] [--idle locked|free] [--set ...]
     rattle report RESULT.h5 [-o OUTDIR] [--window SECONDS | --per-revolution BODY] [--engine BODY]
     rattle export RESULT.h5 --to csv|mdf [--signals NAME|PATTERN ...] [--states] [-o OUT]
     rattle sweep STUDY.yaml [-o ARCHIVE.h5] [--workers N] [--scheduler ADDRESS] [--resume]
@@ -31,20 +33,22 @@ DEFAULT_MODEL = "reference"
 
 
 def _model_path(arg):
-    """The model file: ``arg`` if it names a file; else, if ``arg`` is the name of a model
-    shipped with rattle (``creep_1st``, ``coast_3rd.yaml``: an installed rattle has them
-    without the repository), that one; no ``arg``: the reference model."""
-    from .models import builtin
+    """The model file: ``arg`` as :func:`rattle.models.find` finds it (a file, else a
+    shipped model's name such as ``creep_1st``; a wrong name lists the shipped ones); no
+    ``arg``: the reference model."""
+    from .models import builtin, find
 
     if not arg:
         return builtin(DEFAULT_MODEL)
-    path = Path(arg)
-    try:
-        shipped = not path.exists() and path.parent == Path(".") and \
-            path.suffix in ("", ".yaml") and builtin(path.stem).is_file()
-    except OSError:  # a name too long for the file system: read_text says so
-        shipped = False
-    return builtin(path.stem) if shipped else path
+    return find(arg, "model", "MODEL")
+
+
+def cmd_models(args):
+    """``rattle models``: the shipped models and studies, one line each."""
+    from .models import catalogue
+
+    print(catalogue())
+    return 0
 
 
 def _load(args, t_end=None):
@@ -244,30 +248,51 @@ def cmd_modes(args):
     from .post.modes import analyse, plot, table, write_h5
 
     from .core.args import body_speed
+    from .post.mode_select import parse_numbers, select
 
     _check_outputs(args)
+    if args.modes is not None:
+        parse_numbers(args.modes, 10 ** 9)  # its form, before anything is computed
+    band = _band(args.band)
+    block = [b.strip() for b in args.block.split(",") if b.strip()] if args.block else None
     model = _load(args)
     at = None
     if args.at is not None:  # in the units of the steady body: rpm, or km/h for a car
         at = body_speed(args.at, *_steady_body(model), "--at")
     startup_done()
     res = analyse(model, at=at, idle=args.idle)
+    chosen = select(res, modes=args.modes, band=band, block=block)  # bad input: exit 2 now
     print(table(res))
-    _write_outputs(args, res, write_h5, "modes", plot)
+    _write_outputs(args, res, write_h5, "modes",
+                   lambda r, path: plot(r, path, selection=chosen))
     return 0
+
+
+def _band(text, option="--band"):
+    """--band LOW..HIGH of rattle modes (Hz; quantities such as 100Hz..2kHz), or None."""
+    if text is None:
+        return None
+    lo, sep, hi = text.partition("..")
+    if not sep:
+        raise ModelError(f"expected a band LOW..HIGH such as 100Hz..2kHz, got {text!r}",
+                         None, None, option)
+    f0, f1 = _quantity(lo, "Hz", option), _quantity(hi, "Hz", option)
+    if not 0 <= f0 < f1:
+        raise ModelError(f"need 0 <= LOW < HIGH, got {text!r}", None, None, option)
+    return f0, f1
 
 
 def cmd_response(args):
     """``rattle response``: forced response to engine orders and the rattle onset ratio of
     each idle gear over a speed range; a table, -o an HDF5 group, --plot a PNG."""
-    from .post.response import engine_blocks, forced_response, plot, table, write_h5
+    from .post.response import body_of, engine_blocks, forced_response, plot, table, write_h5
 
     _check_outputs(args)
     orders = _orders(args.orders)
     model = _load(args)
     # the grid is the speed of the engine's body; Omega = o omega_e > 0: at rest the free
     # driveline's rigid-body modes make it singular
-    body = engine_blocks(model, args.engine)[0].connect["flange"]
+    body = body_of(engine_blocks(model, args.engine)[0])
     omega = _speed_grid(args.speed, args.points, body, model.blocks[body].cls.kind,
                         low_zero=False)
     startup_done()
@@ -284,14 +309,28 @@ def cmd_campbell(args):
 
     _check_outputs(args)
     orders = _orders(args.orders)
+    fmax = _positive_quantity(args.fmax, "Hz", "--fmax")
     model = _load(args)
     omega = _speed_grid(args.speed, args.points, steady_body(model), "rotational",
                         low_zero=True)  # modes at rest: defined
     startup_done()
     res = campbell(model, omega, orders, idle=args.idle)
     print(table(res))
-    _write_outputs(args, res, write_h5, "campbell", plot)
+    _write_outputs(args, res, write_h5, "campbell",
+                   lambda r, path: plot(r, path, fmax=fmax, log=args.log))
     return 0
+
+
+def _positive_quantity(text, unit, option):
+    """An optional positive finite quantity in ``unit`` (None if not given); exit 2 else."""
+    import math
+
+    if text is None:
+        return None
+    v = _quantity(text, unit, option)
+    if not (v > 0 and math.isfinite(v)):
+        raise ModelError(f"must be a positive {unit} value, got {text!r}", None, None, option)
+    return v
 
 
 def _check_outputs(args):
@@ -395,6 +434,9 @@ def add_campbell_parser(subparsers):
     p.add_argument("--orders", default="2,4,6,8",
                    help="order lines per revolution, e.g. 2,4,6,8 (the default)")
     _add_outputs(p, "the diagram", "campbell", "frequency vs engine speed with the order lines")
+    p.add_argument("--fmax", metavar="FREQ", help="top of the plot's frequency axis, e.g. "
+                   "1000Hz or 1kHz (default: the highest order at the highest speed, +20 %%)")
+    p.add_argument("--log", action="store_true", help="logarithmic frequency axis in the plot")
     _add_set(p)
     add_idle_option(p)
     p.set_defaults(func=cmd_campbell)
@@ -551,6 +593,10 @@ def build_parser():
                   "an implausible result (exit 1, the file is written)")
     p.set_defaults(func=cmd_run)
 
+    p = sub.add_parser("models", help="list the shipped models and studies (run them by "
+                                      "name: rattle run demo, rattle sweep demo_sweep)")
+    p.set_defaults(func=cmd_models)
+
     p = sub.add_parser("validate", help="check a model file without running it")
     p.add_argument("model")
     _add_set(p)
@@ -579,7 +625,13 @@ def build_parser():
                    help="speed of the steady motion (initial.steady) in its body's units: "
                         "rpm or rad/s for a rotational body, km/h or m/s for a translational "
                         "one (a bare number: rad/s or m/s); 0 (at rest) is allowed")
-    _add_outputs(p, "the modes", "modes", "the shapes of the first modes along the driveline")
+    _add_outputs(p, "the modes", "modes", "the mode shapes along the driveline (by default "
+                 "the modes in which the gearbox takes part, at most 8)")
+    p.add_argument("--modes", metavar="LIST", help="plot these modes, by number: 10,12-14")
+    p.add_argument("--band", metavar="LOW..HIGH", help="plot the modes with f_n in this "
+                   "band, e.g. 100Hz..2kHz")
+    p.add_argument("--block", metavar="NAMES", help="plot the modes dominated by these blocks "
+                   "or bodies (names or patterns: mesh*,clutch), or 'gearbox'")
     add_idle_option(p)
     _add_set(p)
     p.set_defaults(func=cmd_modes)
@@ -594,7 +646,8 @@ def build_parser():
     p.add_argument("--points", type=count("speeds", 2, MAX_POINTS), default=100, metavar="N",
                    help=POINTS_HELP)
     p.add_argument("--engine", metavar="NAME",
-                   help="the engine block whose harmonics excite (default: every engine "
+                   help="the block whose orders excite (an engine, a harmonic_torque by "
+                        "angle, a plugin that declares its orders; default: every such "
                         "block, when they all drive one body; else those on the "
                         "initial.steady body)")
     _add_outputs(p, "the curves", "response", "onset ratio vs engine speed")

@@ -199,6 +199,27 @@ class ElectricMachine(Block):
             w, T, eta)])
 
     @classmethod
+    def excitation_orders(cls, values):
+        """The ripple's orders per mechanical revolution (p k): ``rattle response`` takes
+        the machine as an order excitation."""
+        return list(values["_orders"]) or None
+
+    @classmethod
+    def order_amplitudes(cls, values, omega, inputs):
+        """U_k = T_air a_k exp(i phi_k): the ripple on the steady air-gap torque, the
+        command (``inputs``: torque_command, fraction) held within the envelope at
+        ``omega``."""
+        T_lim = envelope(float(omega), values["T_max"], values["P_max"])
+        T_cmd = float(inputs[0]) + float(inputs[1]) * values["T_max"]
+        T_air = min(max(T_cmd, -T_lim), T_lim)
+        return (T_air * np.array(values["_relative_amplitudes"], float)
+                * np.exp(1j * np.array(values["_phases"], float)))
+
+    @classmethod
+    def orders_off(cls, values):
+        return {"ripple_amplitudes": "[" + ", ".join("0" for _ in values["_orders"]) + "]"}
+
+    @classmethod
     def linearised_overrides(cls, name, values):
         """--set overrides that switch the ripple off for a linearisation (rattle modes)."""
         n = len(values["_orders"])

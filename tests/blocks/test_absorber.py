@@ -190,7 +190,7 @@ def test_forced_response_antiresonance_and_campbell():
     assert np.all((other > 0.1) & (other < 10.0))  # order 4 is not removed
     # the Campbell diagram of the free rotor: the pendulums' own mode at 2 Omega, and the
     # unison mode above it, at every speed
-    f_n, _, _, _ = natural_frequencies(model_from(rotor_text(0.0)), speeds)
+    f_n = natural_frequencies(model_from(rotor_text(0.0)), speeds)[0]
     unison = math.sqrt(1.0 + N * M * R**2 * (1 + ORDER**2) ** 2 / (ORDER**4 * J))
     np.testing.assert_allclose(f_n, ORDER * speeds[:, None] / (2 * math.pi) * [1.0, unison],
                                rtol=1e-7)

@@ -153,3 +153,26 @@ def test_efficiency_map_is_checked():
         model_from(MODEL, overrides=[bad])
     with pytest.raises(ModelError, match=r"\(0, 1\]"):
         model_from(MODEL, overrides=[MAP.replace("0.95", "1.2")])
+
+
+def test_ripple_as_an_order_excitation_of_rattle_response():
+    """The machine's ripple drives ``rattle response`` (Block.excitation_orders): the rotor
+    braked by c answers torque U_k = T_air a_k at Omega = p k omega with the angular
+    acceleration Omega |U_k| / |Z|, T_air the command held to the envelope (T_max below
+    the base speed, P_max / omega above). Z = c + i Omega J - T_lim'(omega) / (1 + i Omega
+    tau): above the base speed the saturated command follows the envelope's slope
+    -P_max / omega^2 through the machine's lag, a damper of its own."""
+    from rattle.post.response import forced_response
+
+    model = model_from(MODEL + "initial: {steady: {body: rotor, omega: 100}}\n",
+                       overrides=["a6=0.02", "a12=0.005"])
+    omega = np.array([100.0, 200.0, 500.0])
+    res = forced_response(model, [24.0, 48.0], omega)
+    k = res.bodies.index("rotor")
+    T_air = np.minimum(T_MAX, P_MAX / omega)
+    slope = np.where(omega * T_MAX > P_MAX, -P_MAX / omega**2, 0.0)
+    for i, (order, a) in enumerate(((24.0, 0.02), (48.0, 0.005))):
+        big_omega = order * omega
+        Z = 2.0 + 1j * big_omega * 0.05 - slope / (1.0 + 1j * big_omega * TAU)
+        want = big_omega * T_air * a / np.abs(Z)
+        np.testing.assert_allclose(np.abs(res.alpha[i, :, k]), want, rtol=1e-6)
