@@ -215,46 +215,61 @@ def test_study_values_are_checked_against_the_bounds_before_any_run(tmp_path, ca
     assert not list(tmp_path.glob("a.h5*"))
 
 
-def test_sigint_while_the_workers_start_is_held_not_lost(tmp_path):
-    """Before: SIGINT was ignored (SIG_IGN) while the dask cluster started, so a Ctrl-C in
-    that second was lost and the whole study ran. Now it is blocked: pending, it reaches
-    the study's handler when the start is over, and the threads and processes started
-    meanwhile inherit it blocked (the workers never see Ctrl-C)."""
-    import multiprocessing as mp
-    import os
-    import threading
+HELD = r"""
+import multiprocessing as mp, os, signal, sys, threading, time
 
-    from rattle.studies.execution import StopSignals, _sigint_held
+from rattle.studies.execution import StopSignals, _sigint_held
 
-    def blocked(pid, tid=None):
-        path = f"/proc/{pid}/task/{tid}/status" if tid else f"/proc/{pid}/status"
-        mask = next(ln for ln in open(path) if ln.startswith("SigBlk"))
-        return bool(int(mask.split()[1], 16) & (1 << (signal.SIGINT - 1)))
 
-    if not os.path.exists(f"/proc/{os.getpid()}/status"):
-        pytest.skip("needs /proc")
+def blocked(pid, tid=None):
+    path = f"/proc/{pid}/task/{tid}/status" if tid else f"/proc/{pid}/status"
+    mask = next(ln for ln in open(path) if ln.startswith("SigBlk"))
+    return bool(int(mask.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+
+
+def sleep():
+    time.sleep(30)
+
+
+if __name__ == "__main__":
     with StopSignals() as guard, guard.defer():
         with _sigint_held():
             seen = {}
             t = threading.Thread(target=lambda: seen.update(tid=threading.get_native_id()))
             t.start()
             t.join()
-            proc = mp.get_context("spawn").Process(target=_sleep)
+            proc = mp.get_context("spawn").Process(target=sleep)
             proc.start()
             os.kill(os.getpid(), signal.SIGINT)
-            assert not guard.stop  # held
+            assert not guard.stop, "not held"
             child_blocked = blocked(proc.pid)
             proc.terminate()
             proc.join()
-        assert guard.stop and guard.signum == signal.SIGINT  # delivered once the start ended
-    assert child_blocked
-    assert not blocked(os.getpid(), threading.get_native_id())
+        assert guard.stop and guard.signum == signal.SIGINT, "not delivered after the start"
+    assert child_blocked, "the worker process would see Ctrl-C"
+    assert not blocked(os.getpid(), threading.get_native_id()), "still blocked"
+    print("ok")
+"""
 
 
-def _sleep():
-    import time
+def test_sigint_while_the_workers_start_is_held_not_lost(tmp_path):
+    """Before: SIGINT was ignored (SIG_IGN) while the dask cluster started, so a Ctrl-C in
+    that second was lost and the whole study ran. Now it is blocked: pending, it reaches
+    the study's handler when the start is over, and the threads and processes started
+    meanwhile inherit it blocked (the workers never see Ctrl-C). In a fresh interpreter,
+    as the command line runs it: a process-directed signal goes to any thread that does
+    not block it, and the test process has threads other tests started."""
+    import os
+    import subprocess
+    import sys
 
-    time.sleep(30)
+    if not os.path.exists(f"/proc/{os.getpid()}/status"):
+        pytest.skip("needs /proc")
+    script = tmp_path / "held.py"
+    script.write_text(HELD)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
 
 def test_a_cluster_start_that_a_stop_signal_broke_is_the_signal_not_a_failure(monkeypatch):
