@@ -45,7 +45,8 @@ class SpringDamper(Block):
     equation = (
         "twist = theta_a - theta_b\n"
         "T = k * twist + c * (omega_a - omega_b);  torque -T on a, +T on b\n"
-        "k = 0: a pure damper\n"
+        "k = 0: a pure damper (the drag of an open wet clutch); it ties no speeds in\n"
+        "    initial.steady: its ends start at the speeds the rest of the model gives them\n"
         "k from shaft sections (seed eq. 18-19): k_i = G pi (D^4 - d^4) / (32 l),\n"
         "    G = E / (2 (1 + poisson)),  1/k = sum 1/k_i"
     )
@@ -100,4 +101,6 @@ class SpringDamper(Block):
 
     @classmethod
     def speed_ratio(cls, values):
-        return 1.0
+        # a spring holds its ends at one speed in steady motion; a pure damper (k = 0: the
+        # drag of an open wet clutch) slips steadily at any speed difference, so it ties none
+        return 1.0 if values["k"] != 0.0 else None
