@@ -128,7 +128,8 @@ class Results:
 
 def units_of(ds: h5py.Dataset) -> str:
     """The unit of a dataset: ``units`` (format 2 on), ``unit`` (format 1)."""
-    u = ds.attrs.get("units", ds.attrs.get("unit", ""))
+    a = ds.attrs
+    u = a["units"] if "units" in a else a.get("unit", "")
     return u.decode() if isinstance(u, bytes) else str(u)
 
 
@@ -216,15 +217,23 @@ class Analyses:
 
 
 def _series(group: h5py.Group, n: int | None, out_units: dict[str, str],
-            out_names: dict[str, str]) -> dict[str, NDArray[np.float64]]:
-    """{``GROUP.NAME``: first ``n`` values} of ``/signals`` or ``/states``."""
+            out_names: dict[str, str],
+            peaks: dict[str, tuple[float, float]] | None = None
+            ) -> dict[str, NDArray[np.float64]]:
+    """{``GROUP.NAME``: first ``n`` values} of ``/signals`` or ``/states`` (each dataset
+    opened once: a large model's file has tens of thousands); their units, long names and,
+    into ``peaks``, the true peaks (attributes ``max``, ``min``) of the signals."""
     out: dict[str, NDArray[np.float64]] = {}
     for g in group:
         for name, ds in group[g].items():
             key = f"{g}.{name}"
-            out[key] = ds[:n]
+            out[key] = ds[()] if n is None else ds[:n]
             out_units[key] = units_of(ds)
-            out_names[key] = str(ds.attrs.get("long_name", ds.attrs.get("description", key)))
+            a = ds.attrs
+            out_names[key] = str(a["long_name"] if "long_name" in a else
+                                 a.get("description", key))
+            if peaks is not None and "max" in a and "min" in a:
+                peaks[key] = (float(a["max"]), float(a["min"]))
     return out
 
 
@@ -247,18 +256,14 @@ def load_results(path: str | os.PathLike[str]) -> Results:
         units: dict[str, str] = {}
         long_names: dict[str, str] = {}
         states = _series(f["states"], n, units, long_names) if "states" in f else {}
-        signals = _series(f["signals"], n, units, long_names) if "signals" in f else {}
-        peaks = {}
-        for g in f.get("signals", {}).values():
-            for name, ds in g.items():
-                if "max" in ds.attrs and "min" in ds.attrs:
-                    peaks[f"{g.name.rpartition('/')[2]}.{name}"] = (float(ds.attrs["max"]),
-                                                                    float(ds.attrs["min"]))
+        peaks: dict[str, tuple[float, float]] = {}
+        signals = (_series(f["signals"], n, units, long_names, peaks) if "signals" in f
+                   else {})
         events = {name: read_events(g, None if n is None else g.attrs.get("written"))
                   for name, g in f.get("events", {}).items()}
         params = {}
         for name, g in f["model/parameters"].items():
-            params[name] = {k: g[k][()] for k in g if not _is_axis(g[k])}
+            params[name] = {k: ds[()] for k, ds in g.items() if not _is_axis(ds)}
             params[name].update({k: g.attrs[k] for k in g.attrs})
         metrics, metric_units = read_metrics(f)
         text = f["model/yaml"][()]
