@@ -680,20 +680,13 @@ def write_order_map(path, om):
 def plot_order_map(om, outdir, model_name):
     """The orders' amplitudes vs mean engine speed per window: a map (colour: amplitude,
     log scale) and the strongest orders as lines."""
-    from matplotlib.colors import LogNorm
+    from .transient import order_scatter
 
     fig = _new_figure(8.0, 7.5)
     ax_map, ax_lines = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     rpm = om.speed * RPM
     A = om.amplitude
-    top = float(np.max(A)) if A.size else 0.0
-    if top > 0:
-        norm = LogNorm(vmin=top * 1e-4, vmax=top)
-        x, y = np.meshgrid(rpm, om.orders, indexing="ij")
-        size = float(np.clip(4000.0 / max(len(rpm), 1), 4.0, 80.0))
-        sc = ax_map.scatter(x.ravel(), y.ravel(), c=np.clip(A.ravel(), top * 1e-4, None),
-                            norm=norm, s=size, marker="s", cmap="viridis")
-        fig.colorbar(sc, ax=ax_map, label=f"amplitude of {om.signal} ({om.unit})")
+    order_scatter(fig, ax_map, rpm, om, f"amplitude of {om.signal} ({om.unit})")
     ax_map.set(ylabel=f"order (per revolution of {om.body})",
                title=f"{model_name}: orders of {om.signal}, windows of {om.revolutions} "
                      f"revolutions")

@@ -44,20 +44,11 @@ def window_times(om_time, n):
 def plot_order_map_vs_time(om, outdir, model_name, new_figure, save, lines=4):
     """The orders' amplitudes per window against the window's mid time: a map, the
     strongest ``lines`` orders as lines, and the window's mean engine speed."""
-    from matplotlib.colors import LogNorm
-
     fig = new_figure(8.0, 8.5)
     ax_map, ax_lines, ax_speed = fig.subplots(3, 1, sharex=True, height_ratios=(3, 2, 1.2))
     t = window_times(om.t_mid, len(om.speed))
     A = om.amplitude
-    top = float(np.max(A)) if A.size else 0.0
-    if top > 0:
-        norm = LogNorm(vmin=top * 1e-4, vmax=top)
-        x, y = np.meshgrid(t, om.orders, indexing="ij")
-        size = float(np.clip(4000.0 / max(len(t), 1), 4.0, 80.0))
-        sc = ax_map.scatter(x.ravel(), y.ravel(), c=np.clip(A.ravel(), top * 1e-4, None),
-                            norm=norm, s=size, marker="s", cmap="viridis")
-        fig.colorbar(sc, ax=ax_map, label=f"amplitude ({om.unit})")
+    order_scatter(fig, ax_map, t, om, f"amplitude ({om.unit})")
     ax_map.set(ylabel=f"order (per rev. of {om.body})")
     ax_map.set_yticks(om.orders[1::2])
     ax_map.grid(alpha=0.3)
@@ -104,3 +95,21 @@ def plot_metrics_vs_time(wm, speed, panels, outdir, model_name, loaded, new_figu
         axes[-1, col].set_xlabel("time (s), the middle of each window")
     fit_title(fig, f"{model_name}: rattle metrics per window against time")
     return save(fig, outdir, "metrics_vs_time")
+
+
+def order_scatter(fig, ax, x, om, label):
+    """The order map as squares at (x of each window, order), coloured by amplitude on a
+    log scale over four decades below the largest, with a colour bar ``label``; nothing
+    for a map of zeros."""
+    from matplotlib.colors import LogNorm
+
+    A = om.amplitude
+    top = float(np.max(A)) if A.size else 0.0
+    if top <= 0:
+        return
+    gx, gy = np.meshgrid(x, om.orders, indexing="ij")
+    size = float(np.clip(4000.0 / max(len(x), 1), 4.0, 80.0))
+    sc = ax.scatter(gx.ravel(), gy.ravel(), c=np.clip(A.ravel(), top * 1e-4, None),
+                    norm=LogNorm(vmin=top * 1e-4, vmax=top), s=size, marker="s",
+                    cmap="viridis")
+    fig.colorbar(sc, ax=ax, label=label)
