@@ -87,6 +87,35 @@ def friction_clutch_kernel(t, theta, omega, ports, p, x, dx, u, y, tau, e):
     e[2] = 0.0
 
 
+#: the friction law's parameters, shared by both clutches: kinetic, speed-dependent and
+#: static friction
+FRICTION_PARAMS = (
+        Param("mu_k", "1", "kinetic friction coefficient (or give mu_table)", default=None,
+              low=0.0, low_open=True, typical=(0.02, 1.5)),
+        Param("mu_table", "", "speed-dependent kinetic friction instead of mu_k, rows "
+              "[slip speed |w| (rad/s, or \"rpm\"), mu] from 0 up", default=None,
+              kind="table"),
+        Param("mu_s", "1", "static friction coefficient (breakaway), >= the kinetic one at "
+              "zero slip; default the kinetic one at zero slip", default=None, low=0.0,
+              low_open=True, typical=(0.02, 2.0)),
+)
+
+#: the clamp: force, friction radius, surfaces (T = mu F_n R_eff n)
+CLAMP_PARAMS = (
+        Param("normal_force", "N", "full clamp force F_max of the pressure plate (diaphragm "
+              "spring), at engagement 1", low=0.0, typical=(1.0, 2e5)),
+        Param("R_eff", "m", "effective friction radius (uniform wear: (R_o + R_i) / 2)",
+              low=0.0, low_open=True, typical=(1e-3, 1.0)),
+        Param("n_surfaces", "1", "number of friction surfaces (2 for a single-plate dry "
+              "clutch)", default=2.0, low=1.0, typical=(1.0, 40.0)),
+)
+
+TORQUE_SLIP = (Output("torque", "N*m", "transmitted torque T (positive when a drives b)"),
+               Output("slip", "rad/s", "slip speed w = omega_a - omega_b"))
+CAPACITY = Output("capacity", "N*m", "static capacity T_s = mu_s F_n R_eff n")
+NORMAL_FORCE = Output("normal_force", "N", "clamp force F_n = normal_force * max(engagement, 0)")
+
+
 class FrictionClutch(Block):
     name = "friction_clutch"
     summary = ("Dry friction clutch: Coulomb friction with stiction (mu_s >= mu_k), clamp "
@@ -116,22 +145,10 @@ class FrictionClutch(Block):
                      "(a constant, or wired from e.g. a signal_table of the pedal: 0 "
                      "pressed / open, 1 released / fully clamped)", default=1.0),)
     params = (
-        Param("mu_k", "1", "kinetic friction coefficient (or give mu_table)", default=None,
-              low=0.0, low_open=True, typical=(0.02, 1.5)),
-        Param("mu_table", "", "speed-dependent kinetic friction instead of mu_k, rows "
-              "[slip speed |w| (rad/s, or \"rpm\"), mu] from 0 up", default=None,
-              kind="table"),
-        Param("mu_s", "1", "static friction coefficient (breakaway), >= the kinetic one at "
-              "zero slip; default the kinetic one at zero slip", default=None, low=0.0,
-              low_open=True, typical=(0.02, 2.0)),
+        *FRICTION_PARAMS,
         Param("v_s", "rad/s", "Stribeck slip speed over which mu falls from mu_s to the "
               "kinetic level", default=0.1, low=0.0, low_open=True, typical=(1e-5, 100.0)),
-        Param("normal_force", "N", "full clamp force F_max of the pressure plate (diaphragm "
-              "spring), at engagement 1", low=0.0, typical=(1.0, 2e5)),
-        Param("R_eff", "m", "effective friction radius (uniform wear: (R_o + R_i) / 2)",
-              low=0.0, low_open=True, typical=(1e-3, 1.0)),
-        Param("n_surfaces", "1", "number of friction surfaces (2 for a single-plate dry "
-              "clutch)", default=2.0, low=1.0, typical=(1.0, 40.0)),
+        *CLAMP_PARAMS,
         Param("z_max", "rad", "bristle deflection at the static capacity: the largest "
               "relative angle of a stuck clutch", default=1e-3, low=0.0, low_open=True,
               typical=(1e-7, 0.1)),
@@ -142,11 +159,10 @@ class FrictionClutch(Block):
               "the two port inertias)", default=0.7, low=0.0, typical=(0.01, 10.0)),
     )
     outputs = (
-        Output("torque", "N*m", "transmitted torque T (positive when a drives b)"),
-        Output("slip", "rad/s", "slip speed w = omega_a - omega_b"),
+        *TORQUE_SLIP,
         Output("locked", "1", "1 while the contact sticks (alpha = 0, F_n > 0), else 0"),
-        Output("capacity", "N*m", "static capacity T_s = mu_s F_n R_eff n"),
-        Output("normal_force", "N", "clamp force F_n = normal_force * max(engagement, 0)"),
+        CAPACITY,
+        NORMAL_FORCE,
         Output("deflection", "rad", "bristle deflection z"),
         Output("power", "W", "dissipated power (friction heat)"),
     )
@@ -252,31 +268,18 @@ class IdealClutch(Block):
     ports = FrictionClutch.ports
     inputs = FrictionClutch.inputs
     params = (
-        Param("mu_k", "1", "kinetic friction coefficient (or give mu_table)", default=None,
-              low=0.0, low_open=True, typical=(0.02, 1.5)),
-        Param("mu_table", "", "speed-dependent kinetic friction instead of mu_k, rows "
-              "[slip speed |w| (rad/s, or \"rpm\"), mu] from 0 up", default=None,
-              kind="table"),
-        Param("mu_s", "1", "static friction coefficient (breakaway), >= the kinetic one at "
-              "zero slip; default the kinetic one at zero slip", default=None, low=0.0,
-              low_open=True, typical=(0.02, 2.0)),
+        *FRICTION_PARAMS,
         Param("v_stick", "rad/s", "stick band: a clamped clutch whose slip is below it "
               "sticks if it can hold (Karnopp); the largest slip of a stuck clutch",
               default=1e-4, low=0.0, low_open=True, typical=(1e-8, 0.1)),
-        Param("normal_force", "N", "full clamp force F_max of the pressure plate (diaphragm "
-              "spring), at engagement 1", low=0.0, typical=(1.0, 2e5)),
-        Param("R_eff", "m", "effective friction radius (uniform wear: (R_o + R_i) / 2)",
-              low=0.0, low_open=True, typical=(1e-3, 1.0)),
-        Param("n_surfaces", "1", "number of friction surfaces (2 for a single-plate dry "
-              "clutch)", default=2.0, low=1.0, typical=(1.0, 40.0)),
+        *CLAMP_PARAMS,
     )
     outputs = (
-        Output("torque", "N*m", "transmitted torque T (positive when a drives b)"),
-        Output("slip", "rad/s", "slip speed w = omega_a - omega_b"),
+        *TORQUE_SLIP,
         Output("locked", "1", "1 while the clutch sticks, else 0"),
-        Output("capacity", "N*m", "static capacity T_s = mu_s F_n R_eff n"),
+        CAPACITY,
         Output("kinetic", "N*m", "kinetic torque level T_k = mu_kin(|w|) F_n R_eff n"),
-        Output("normal_force", "N", "clamp force F_n = normal_force * max(engagement, 0)"),
+        NORMAL_FORCE,
         Output("power", "W", "dissipated power T w"),
         Output("in_band", "1", "1 while the slip is in the stick band and the clutch clamped"),
     )
