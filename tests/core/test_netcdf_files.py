@@ -134,9 +134,13 @@ def test_a_part_of_a_killed_run_opens_as_a_datatree(tmp_path):
     assert n > 0 and not r.attrs["complete"] and np.all(np.isfinite(r.time))
     for engine in ENGINES:
         dt = open_tree(part, engine)
-        t = dt["time"].values  # as long as foreseen: NaN past what was written
+        t = dt["time"].values  # as long as foreseen: NaN where nothing was written yet
         np.testing.assert_array_equal(t[:n], r.time)
-        assert np.all(np.isnan(t[n:])) or len(t) == n
+        # past the mark: chunks written since the last mark (not yet counted safe), then NaN
+        written = np.isfinite(t)
+        k = int(np.argmin(written)) if not written.all() else len(t)
+        assert k >= n and not written[k:].any()
+        assert np.all(np.diff(t[:k]) > 0)
         assert dt["signals/rattle2"].sizes["time"] == len(t)
 
 
