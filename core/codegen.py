@@ -26,7 +26,7 @@ from pathlib import Path
 import sys
 import time
 
-from . import registry
+from . import callsites, registry
 from .cachedir import cache_root
 from .ixtable import HEADER, port_offsets
 from .jit import compile_cached, materialize
@@ -168,18 +168,35 @@ def _run_lines(pairs, body):
     return lines
 
 
+#: the most statements (loops and single ones) the bodies' positions, or the equations of
+#: motion, are written as; beyond, one loop over all bodies through the index table
+MAX_BODY_SITES = 24
+
+
+def _sites(pairs):
+    """The statements _run_lines writes for these pairs."""
+    return sum(1 if n >= MIN_LOOP else n for _, _, n in _runs(pairs))
+
+
 def _bodies(lay, movable):
     """Positions and speeds of the bodies from the DOFs: theta = ratio * q (p[i] is body
     i's ratio). Written out for every body whose DOF never changes (as loops over runs of
     bodies on consecutive DOFs); read from the index table for the movable ones (see
-    graph.movable_bodies)."""
+    graph.movable_bodies), and for all where writing them out would take more than
+    MAX_BODY_SITES statements."""
     nd = lay.ndof
     lines = [f"    nb = {len(lay.bodies)}", f"    nd = {nd}", "    theta = W[0:nb]",
              "    omega = W[nb:2 * nb]"]
     fixed = [(i, d) for i, d in enumerate(lay.body_dof) if i not in movable]
+    dof_pairs = [(i, d) for i, d in fixed if d >= 0]
+    if nd and len(fixed) - len(dof_pairs) + _sites(dof_pairs) > MAX_BODY_SITES:
+        return "\n".join(lines + [  # a fixed body: DOF 0 and ratio 0 in the table
+            "    bd = ix[IX_BDOF]", "    for i in range(nb):",
+            "        theta[i] = p[i] * s[ix[bd + i]]",
+            "        omega[i] = p[i] * s[nd + ix[bd + i]]"])
     lines += [ln for i, d in fixed if d < 0
               for ln in (f"    theta[{i}] = 0.0", f"    omega[{i}] = 0.0")]
-    lines += _run_lines([(i, d) for i, d in fixed if d >= 0], lambda i, d: [
+    lines += _run_lines(dof_pairs, lambda i, d: [
         f"    theta[{i}] = p[{i}] * s[{d}]", f"    omega[{i}] = p[{i}] * s[nd + {d}]"])
     if movable:
         lines += ["    bd = ix[IX_BDOF]",
@@ -193,21 +210,27 @@ def _bodies(lay, movable):
 def _motion(lay, movable):
     """dq/dt = v; M dv/dt = sum of ratio * tau over the DOF's bodies (the movable bodies'
     share added from the index table). The DOFs of one fixed body each, on consecutive
-    bodies, are loops (runs of MIN_LOOP or more)."""
+    bodies, are loops (runs of MIN_LOOP or more); past MAX_BODY_SITES statements every
+    body's share is added from the table."""
     nd, nb = lay.ndof, len(lay.bodies)
     lines = ["    # equations of motion", "    for d in range(nd):", "        ds[d] = s[nd + d]"]
     on = {d: [i for i, bd in enumerate(lay.body_dof) if bd == d and i not in movable]
           for d in range(nd)}
     single = [(d, on[d][0]) for d in range(nd) if len(on[d]) == 1]
-    lines += _run_lines(single, lambda d, i: [f"    ds[nd + {d}] = p[{i}] * tau[{i}]"])
-    for d in range(nd):
-        if len(on[d]) != 1:
-            force = " + ".join(f"p[{i}] * tau[{i}]" for i in on[d]) or "0.0"
-            lines.append(f"    ds[nd + {d}] = {force}")
-    if movable:
-        lines += ["    for k in range(ix[IX_MOVABLE], ix[IX_MOVABLE] + ix[IX_NMOVABLE]):",
-                  "        i = ix[k]",
+    if nd and _sites(single) + nd - len(single) > MAX_BODY_SITES:
+        lines += ["    for d in range(nd):", "        ds[nd + d] = 0.0",
+                  "    bd = ix[IX_BDOF]", "    for i in range(nb):",  # fixed: ratio 0
                   "        ds[nd + ix[bd + i]] += p[i] * tau[i]"]
+    else:
+        lines += _run_lines(single, lambda d, i: [f"    ds[nd + {d}] = p[{i}] * tau[{i}]"])
+        for d in range(nd):
+            if len(on[d]) != 1:
+                force = " + ".join(f"p[{i}] * tau[{i}]" for i in on[d]) or "0.0"
+                lines.append(f"    ds[nd + {d}] = {force}")
+        if movable:  # bd: set in _bodies
+            lines += ["    for k in range(ix[IX_MOVABLE], ix[IX_MOVABLE] + ix[IX_NMOVABLE]):",
+                      "        i = ix[k]",
+                      "        ds[nd + ix[bd + i]] += p[i] * tau[i]"]
     lines += ["    for d in range(nd):", f"        ds[nd + d] *= p[{nb} + d]"]
     return "\n".join(lines)
 
@@ -247,44 +270,85 @@ def _call(alias, kb, port, lay, steps=None, count=1):
             f"{part('W_at', lay.w_E, 'e_off', 3)})")
 
 
-def _group_steps(lay, members, port_at):
-    """For a group of blocks laid out at equal strides (same parameter, state, input and
-    output lengths, the same inputs wired), the stride of every offset; else None.
-
-    Such a group is called in a loop over its members instead of one call site each: one
-    inlined copy of the kernel instead of n keeps the rhs small enough for LLVM to compile
-    quickly (the reference rhs: 6 s -> 3 s), at the same speed."""
-    kbs = [lay.kernels[j] for j in members]
-    if len(kbs) < 3:
-        return None
-    first = kbs[0]
-    lengths = ("p_len", "x_len", "u_len", "y_len")
-    shape = [u - first.u_off for u, _ in first.wires]
-    if any(getattr(kb, f) != getattr(first, f) for kb in kbs for f in lengths) or any(
-            len(kb.ports) != len(first.ports) or [u - kb.u_off for u, _ in kb.wires] != shape
-            for kb in kbs):
-        return None  # the same layout and the same inputs wired in every member
-    series = {f: [getattr(kb, f) for kb in kbs] for f in ("p_off", "x_off", "u_off", "y_off",
-                                                            "e_off")}
-    series["ports"] = [port_at[j] for j in members]
-    series.update({("wire", w): [kb.wires[w][1] for kb in kbs]
-                   for w in range(len(first.wires))})
-    steps = {}
-    for key, values in series.items():
-        step = values[1] - values[0]
-        if any(v != values[0] + i * step for i, v in enumerate(values)):
-            return None
-        steps[key] = step
-    return steps
-
-
-def _group_loop(alias, lay, members, port_at, steps, err):
-    """A loop over the members of a group laid out at equal strides (see _group_steps)."""
+def _group_loop(alias, lay, run, port_at, err):
+    """A loop over the members of a run laid out at equal strides (callsites.runs)."""
+    members, steps = run.members, run.steps
     kb = lay.kernels[members[0]]
     lines = [f"    for j in range({len(members)}):", f"        W[{err}] = {members[0] + 1} + j"]
     for w, (u, y) in enumerate(kb.wires):
         lines.append(f"        U[{_at(u, steps['u_off'])}] = Y[{_at(y, steps[('wire', w)])}]")
     lines.append(f"        {_call(alias, kb, port_at[members[0]], lay, steps, len(members))}")
+    return lines
+
+
+def _single_call(alias, lay, j, port_at, err):
+    kb = lay.kernels[j]
+    return [f"    W[{err}] = {j + 1}", *(f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires),
+            f"    {_call(alias, kb, port_at[j], lay)}"]
+
+
+def _cell(column):
+    return f"ix[r + {column}]" if column else "ix[r]"
+
+
+def _table_view(ptr, column, length=None):
+    return f"view_at({ptr}, {_cell(column)}, {length or _cell(column + 1)})"
+
+
+def _table_loop(alias, lay, gc, err):
+    """A loop over the rows of a group called from the index table (callsites.plan)."""
+    C = callsites
+    end = gc.table + gc.row * len(gc.members)
+    lines = [f"    for r in range({gc.table}, {end}, {gc.row}):",
+             f"        W[{err}] = {_cell(C.NUMBER)}"]
+    if any(lay.kernels[j].wires for j in gc.members):
+        lines += [f"        for w in range(r + {C.ROW}, r + {C.ROW} + 2 * {_cell(C.NWIRES)}, 2):",
+                  "            W[ix[w]] = W[ix[w + 1]]"]
+    state = _table_view("s_at", C.X_OFF), _table_view("ds_at", C.X_OFF)
+    lines.append(
+        f"        {alias}(t, theta, omega, {_table_view('ix_at', C.PORTS)}, "
+        f"{_table_view('p_at', C.P_OFF)}, {state[0]}, {state[1]}, "
+        f"{_table_view('W_at', C.U_AT)}, {_table_view('W_at', C.Y_AT)}, tau, "
+        f"{_table_view('W_at', C.E_AT, 3)})")
+    return lines
+
+
+def _group_calls(alias, lay, gc, port_at, err):
+    """The kernel calls of one group: a table loop, or its runs (loops and single calls)."""
+    if gc.tabled:
+        return _table_loop(alias, lay, gc, err)
+    lines = []
+    for run in gc.runs:
+        lines += (_group_loop(alias, lay, run, port_at, err) if run.steps is not None
+                  else _single_call(alias, lay, run.members[0], port_at, err))
+    return lines
+
+
+def _clearance_calls(alias, lay, gc, port_at, c, err):
+    """The clearance calls of a group whose clearance elements start at ``c``."""
+    def call(idx, ports, params):
+        return f"X[{idx}], V[{idx}], H[{idx}] = {alias}(theta, omega, {ports}, {params})"
+
+    if gc.tabled:
+        C = callsites
+        return [f"    for k in range({len(gc.members)}):",
+                f"        r = {gc.table} + {gc.row} * k",
+                f"        W[{err}] = {_cell(C.NUMBER)}",
+                "        " + call(f"{c} + k", _table_view("ix_at", C.PORTS),
+                                  _table_view("p_at", C.P_OFF))]
+    lines = []
+    for run in gc.runs:
+        kb = lay.kernels[run.members[0]]
+        st, n = run.steps or {}, len(run.members)
+        ports = _view("ix_at", port_at[run.members[0]], st.get("ports"), len(kb.ports),
+                      lay.ix.size, n)
+        params = _view("p_at", kb.p_off, st.get("p_off"), kb.p_len, lay.p.size, n)
+        if run.steps is None:
+            lines += [f"    W[{err}] = {run.members[0] + 1}", "    " + call(c, ports, params)]
+        else:
+            lines += [f"    for j in range({n}):", f"        W[{err}] = {run.members[0] + 1} + j",
+                      "        " + call(f"{c} + j", ports, params)]
+        c += n
     return lines
 
 
@@ -339,20 +403,12 @@ def generate_source(lay):
     # here made the reference rhs compile 3.4x longer.)
     err = lay.nW - 1
     stick_done = not lay.sticks
-    for func, members in lay.groups:
+    for (func, members), gc in zip(lay.groups, lay.calls):
         if not stick_done and lay.kernels[members[0]].spec.cls.reads_port_torque:
             lines += _stick_call(lay, port_at, err)
             stick_done = True
         lines.append(f"    # {lay.kernels[members[0]].spec.cls.name}")
-        steps = _group_steps(lay, members, port_at)
-        if steps is not None:
-            lines += _group_loop(refs[id(func)], lay, members, port_at, steps, err)
-            continue
-        for j in members:
-            kb = lay.kernels[j]
-            lines.append(f"    W[{err}] = {j + 1}")
-            lines += [f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires]
-            lines.append(f"    {_call(refs[id(func)], kb, port_at[j], lay)}")
+        lines += _group_calls(refs[id(func)], lay, gc, port_at, err)
     if not stick_done:
         lines += _stick_call(lay, port_at, err)
     lines.append(f"    W[{err}] = 0.0")
@@ -360,15 +416,11 @@ def generate_source(lay):
               *head("clearances", ("t", "s", "p", "W", "ix", "X", "V", "H"))]
     if lay.cgroups:
         lines += [bodies]
+        calls = {gc.members[0]: gc for gc in lay.calls}
         c = 0
         for func, members in lay.cgroups:
-            for j in members:
-                kb = lay.kernels[j]
-                lines.append(f"    W[{lay.nW - 1}] = {j + 1}")
-                lines.append(f"    X[{c}], V[{c}], H[{c}] = {refs[id(func)]}(theta, omega, "
-                             f"{_view('ix_at', port_at[j], 0, len(kb.ports), lay.ix.size)}, "
-                             f"{_view('p_at', kb.p_off, 0, kb.p_len, lay.p.size)})")
-                c += 1
+            lines += _clearance_calls(refs[id(func)], lay, calls[members[0]], port_at, c, err)
+            c += len(members)
         lines.append(f"    W[{lay.nW - 1}] = 0.0")
     else:
         lines.append("    return")

@@ -19,8 +19,12 @@ Layout of the table (int64)::
     movable     the bodies whose DOF depends on a switching block (graph.movable_bodies)
     clf[ncl]    the W index of each clearance element's contact force (its block's first
                 output), -1 for a block without outputs
+    rows        the offsets of every member of a group called from a table (a group of
+                many irregularly laid-out blocks, :mod:`rattle.core.callsites`)
 """
 import numpy as np
+
+from .callsites import check_rows, plan
 
 HEADER = ("nb", "nd", "ns", "ncl", "w_Y", "nY", "bdof", "ports", "movable", "nmovable",
           "w_err", "clf")
@@ -107,14 +111,20 @@ def build_table(lay):
     for c in lay.clearances:
         kb = lay.kernels[c]
         ix.append(lay.w_Y + kb.y_off if kb.y_len > 0 else -1)
-    return np.asarray(ix, dtype=np.int64)
+    lay.calls, rows = plan(lay, _port_offsets(lay, ix[IX["ports"]]), len(ix))
+    table = np.asarray(ix + rows, dtype=np.int64)
+    check_rows(lay, lay.calls, table)
+    return table
 
 
-def port_offsets(lay):
-    """Where in the table each kernel block's port bodies start."""
-    at = int(lay.ix[IX["ports"]])
+def _port_offsets(lay, at):
     out = []
     for kb in lay.kernels:
         out.append(at)
         at += len(kb.ports)
     return out
+
+
+def port_offsets(lay):
+    """Where in the table each kernel block's port bodies start."""
+    return _port_offsets(lay, int(lay.ix[IX["ports"]]))

@@ -83,6 +83,7 @@ class Layout:
     signals: dict = field(default_factory=dict)  # name -> Signal
     groups: list = field(default_factory=list)  # (kernel, [kernel index]) per call site
     cgroups: list = field(default_factory=list)  # (clearance kernel, [kernel index])
+    calls: list = field(default_factory=list)  # how each group is called (callsites.py)
     movable: list = field(default_factory=list)  # indices of the bodies a switch can move
     ix: np.ndarray = None  # the index table the generated system reads (ixtable.py)
     sticks: list = field(default_factory=list)  # kernel indices of stick_constraint blocks

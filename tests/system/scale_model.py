@@ -4,10 +4,17 @@
 sections joined by torsional springs, the last one to a vehicle inertia through a half
 shaft); on every section an idle gear on a backlash mesh with a speed-dependent drag:
 2 sections + 2 degrees of freedom, every idle gear a rattling pair.
+
+``irregular``: the drags' tables alternate between 4 and 5 points, so the drags are not
+laid out at equal strides and the generated system calls them from its index table
+(``rattle/core/callsites.py``), as it would a large model written by hand.
 """
 
+_DRAG = "[[-1000, 0.08], [-1, 0.08], [1, -0.08], [1000, -0.08]]"
+_DRAG5 = "[[-1000, 0.08], [-1, 0.08], [0, 0], [1, -0.08], [1000, -0.08]]"
 
-def scale_model(sections, t_end=0.01, sample_rate="20 kHz", name=None):
+
+def scale_model(sections, t_end=0.01, sample_rate="20 kHz", name=None, irregular=False):
     """The YAML text of the generated driveline (2 * sections + 2 DOF)."""
     lines = [
         "rattle: 1",
@@ -34,7 +41,7 @@ def scale_model(sections, t_end=0.01, sample_rate="20 kHz", name=None):
             f"backlash: 0.1 mm}}",
             f"  drag{i}: {{type: torque_source, mode: speed_table, "
             f"connect: {{flange: idler{i}}}, "
-            f"table: [[-1000, 0.08], [-1, 0.08], [1, -0.08], [1000, -0.08]]}}",
+            f"table: {_DRAG5 if irregular and i % 2 else _DRAG}}}",
         ]
         previous = f"s{i}"
     lines += [
