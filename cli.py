@@ -26,7 +26,9 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .core import collector
 from .core.args import count
+from .core.collector import startup_done
 from .core.errors import ModelError, RattleError
 
 DEFAULT_MODEL = "reference"
@@ -767,29 +769,12 @@ def console():
     call."""
     import gc
 
-    global _collector_held
-    gc.disable()
-    _collector_held = True
+    collector.hold()
     try:
         return main()
     finally:
         startup_done()
         gc.freeze()
-
-
-_collector_held = False  # console() turned the collector off for the start-up
-
-
-def startup_done():
-    """The command's start-up is over: freeze what it made and turn the garbage collector
-    back on, if :func:`console` turned it off (a no-op otherwise)."""
-    global _collector_held
-    if _collector_held:
-        import gc
-
-        gc.freeze()
-        gc.enable()
-        _collector_held = False
 
 
 def _stdout_broken():

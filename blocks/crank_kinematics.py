@@ -7,6 +7,7 @@ Angles: ``x`` is a cylinder's crank angle from its top dead centre (rad); ``phi`
 angle over the four-stroke cycle, 0 = firing TDC, 0..4 pi (expansion, exhaust, intake,
 compression). r crank radius, l con-rod length, lambda = r / l (all SI).
 """
+import functools
 import math
 
 import numpy as np
@@ -68,15 +69,22 @@ def cylinder_volume(x, bore, r, l, compression_ratio):
     return V_c + A * piston_position(x, r, l)
 
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
+@functools.cache
+def _gauss_legendre(n):
+    """Nodes and weights of the n-point Gauss-Legendre rule on [-1, 1] (numpy.polynomial is
+    imported here, on first use, not with every run: it takes 8 ms)."""
+    import numpy.polynomial.legendre
+
+    return numpy.polynomial.legendre.leggauss(n)
 
 
 def _segment_volume_means(phi, bore, r, l):
     """Mean of A s over each segment [phi_k, phi_k+1] (6-point Gauss-Legendre), m^3."""
+    x_gl, w_gl = _gauss_legendre(6)
     a, b = phi[:-1, None], phi[1:, None]
-    xs = 0.5 * (a + b) + 0.5 * (b - a) * _GL_X[None, :]
+    xs = 0.5 * (a + b) + 0.5 * (b - a) * x_gl[None, :]
     A = 0.25 * math.pi * bore**2
-    return 0.5 * (A * piston_position(xs, r, l)) @ _GL_W
+    return 0.5 * (A * piston_position(xs, r, l)) @ w_gl
 
 
 def indicated_work(phi, p, bore, r, l):

@@ -240,7 +240,7 @@ def compile_kernels(module, names):
 def main():
     """The helper: ``python -c ... SYSTEM_FILE MARKER PARENT_PID KERNEL...``."""
     from .abi import CLEARANCES_SIG
-    from .codegen import import_system_file
+    from .jit import import_system_file
 
     path, marker, parent, *names = sys.argv[1:]
     module = import_system_file(Path(path))

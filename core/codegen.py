@@ -20,16 +20,15 @@ compiles afresh. Cache directory: ``$RATTLE_CACHE_DIR`` or ``~/.cache/rattle``. 
 integration loop is compiled separately, once per method (:mod:`rattle.core.loops`).
 """
 import hashlib
-import importlib.util
 import os
 from pathlib import Path
 import sys
 import time
 
-from . import callsites, registry
+from . import callsites, cocompile, registry
 from .cachedir import cache_root
 from .ixtable import HEADER, port_offsets
-from .jit import compile_cached, materialize
+from .jit import compile_cached, import_system_file
 
 CODEGEN_VERSION = "5"
 
@@ -452,17 +451,6 @@ def system_module(lay):
     return module
 
 
-def import_system_file(path):
-    """Import a written system module (``sys_<hash>.py``), uncompiled."""
-    materialize()  # the kernels' module globals must be numba dispatchers from here on
-    name = f"rattle_{path.stem}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 def compile_system(module, busy=0):
     """Compile (or load from numba's cache) the rhs and clearances of a system module with
     the signatures the loop calls them with; a system new to the machine is compiled with
@@ -471,7 +459,6 @@ def compile_system(module, busy=0):
     Returns (seconds, loaded_from_cache)."""
     if compiled_here(module):
         return 0.0, True  # compiled or loaded by an earlier run of this process
-    from . import cocompile
     from .abi import CLEARANCES_SIG, RHS_SIG
 
     t0 = time.perf_counter()

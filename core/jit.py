@@ -166,3 +166,17 @@ def entry_point(dispatcher, args):
     key = tuple(dispatcher.typeof_pyval(a) for a in args)
     cres = dispatcher.overloads.get(key)
     return dispatcher if cres is None else cres.entry_point
+
+
+def import_system_file(path):
+    """Import a written system module (``sys_<hash>.py``, :mod:`rattle.core.codegen`),
+    uncompiled."""
+    import importlib.util
+
+    materialize()  # the kernels' module globals must be numba dispatchers from here on
+    name = f"rattle_{path.stem}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import logging
 import math
 import os
+from pathlib import Path
 import sys
 import threading
 import time
@@ -109,7 +110,7 @@ def prepare(model):
     return lay, module
 
 
-def compile_model(module, method):
+def compile_model(module, method, dofs=0):
     """Compile (or load from the caches) a system module and the loop of ``method``.
 
     A loop never compiled on this machine compiles in a second process meanwhile.
@@ -118,11 +119,17 @@ def compile_model(module, method):
     t0 = time.perf_counter()
     if compiled_here(module) and method in loops.loaded():
         return loops.load(method)[0], time.perf_counter() - t0, True  # a later run
+    from . import cocompile, compiletime
+
     background = loops.start_background(method)
+    system_new = not cocompile.done_marker(module).exists()
+    kernels = len(cocompile.uncompiled(module)) if system_new else 0
+    estimate = compiletime.base_estimate(
+        kernels, Path(module.__file__).read_text().count("\n"), system_new,
+        background is not None)
     # a cache hit takes well under a second; say what the wait is when it is a compile
-    notice = threading.Timer(1.0, log.info, (
-        "compiling the system: this combination of blocks has not run on this machine "
-        "before (a few seconds; later runs load it from the cache)",))
+    notice = threading.Timer(1.0, log.info, (compiletime.describe(
+        kernels, dofs, background is not None, estimate * compiletime.factor()),))
     notice.daemon = True
     notice.start()
     try:
@@ -137,8 +144,11 @@ def compile_model(module, method):
             background.kill()
     loop, _, loop_cached = loops.load(method)
     seconds = time.perf_counter() - t0
+    if system_new or background is not None:
+        compiletime.learn(estimate, seconds)
     log.debug(f"system {'loaded from the cache' if system_cached else 'compiled'}, loop "
-              f"{method} {'loaded' if loop_cached else 'compiled'}: {seconds:.2f} s")
+              f"{method} {'loaded' if loop_cached else 'compiled'}: {seconds:.2f} s "
+              f"(estimated {estimate * compiletime.factor():.1f} s)")
     return loop, seconds, system_cached and loop_cached
 
 
@@ -593,7 +603,7 @@ def _compile(lay, mod, method):
     """(loop, compile time, cache hit) of the system; a plugin kernel that numba cannot
     compile is reported as the plugin's error (block, file, numba's first lines)."""
     try:
-        loop, compile_s, cached = compile_model(mod, method)
+        loop, compile_s, cached = compile_model(mod, method, lay.ndof)
     except Exception as exc:
         culprit = plugin_kernel_failure(lay, exc)
         if culprit is None:

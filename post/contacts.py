@@ -34,6 +34,7 @@ import numpy as np
 
 from ..core.errors import ModelError
 from ..core.system import initial_work
+from .evaluate import rhs_at
 
 LOADED_DEPTH = 1e-3  # how far inside its contact a loaded mesh is placed, in units of b/2
 CLOSED_NO_BACKLASH = 1e-9  # m: the same for a mesh without backlash (off its kink)
@@ -343,11 +344,10 @@ def idle_drags(model, lay, mod, t, pt, idle):
     """(W, T_D): every idle gear put mid-gap, then one rhs call; T_D per idle gear is the
     braking (> 0) or driving (< 0) torque of everything on it but its mesh (N m); an idle
     gear at rest counts forward rotation as its direction."""
-    from .modes import _call
 
     for g in idle:
         set_idle_X(pt, g, model.blocks[g.mesh], 0.0)  # mid-gap: the mesh transmits nothing
-    W = _call(lay, mod, t, pt.y, lay.p.copy(), np.zeros(lay.n_states), initial_work(lay))
+    W = rhs_at(lay, mod, t, pt.y, lay.p.copy(), np.zeros(lay.n_states), initial_work(lay))
     drags = []
     for g in idle:
         w_i = pt.omega(g.name)

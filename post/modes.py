@@ -76,6 +76,7 @@ from ..core.errors import ModelError
 from ..core.run import prepare
 from ..core.system import initial_state, initial_work
 from .contacts import place_contacts
+from .evaluate import check_kernels as _check_kernels, rhs_at as _call
 
 SQRT_EPS = math.sqrt(np.finfo(float).eps)
 POSITION_SCALE = 1e-3  # rad or m
@@ -216,23 +217,6 @@ def jacobian(lay, mod, y0, t=0.0):
         yp[i] = yi
         A[:, i] = (dp[:n] - dm[:n]) / (2.0 * hi_p)
     return A, h
-
-
-def _call(lay, mod, t, y, p, dy, W0):
-    W = W0.copy()
-    dy[:] = 0.0
-    array_functions(mod)[0](t, y, p, dy, W, lay.ix)
-    _check_kernels(lay, W)
-    return W
-
-
-def _check_kernels(lay, W):
-    """A kernel that raised left its number in W's last slot (numba's C wrapper only prints
-    the exception): name its block."""
-    if W[-1] != 0.0:
-        kb = lay.kernels[int(W[-1]) - 1]
-        raise ModelError(f"block {kb.name!r} failed at the operating point", lay.model.file,
-                         kb.spec.line, f"blocks.{kb.name}")
 
 
 def clearance_X(lay, mod, t, y, W):

@@ -319,7 +319,7 @@ def input_column(lay, mod, y, t, body):
     torque, from its kernel called with the torque at the body moved by +-1 N m (its law
     is linear in that torque)."""
     from ..core.jit import materialize
-    from .modes import _call
+    from .evaluate import rhs_at as _call
 
     n = lay.ledger
     d = lay.body_dof[body]

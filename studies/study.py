@@ -77,10 +77,9 @@ import math
 from pathlib import Path
 
 from ..core.errors import ModelError, ModelErrors
+from .limits import MAX_RUNS
 
 FORMAT = "rattle-study/2"
-#: most runs a study may have unless allowed more (load_study's max_runs, --max-runs)
-MAX_RUNS = 100_000
 STUDY_KEYS = ("rattle_study", "name", "description", "model", "set", "t_end", "vary",
               "design", "ensemble", "metrics", "save_series")
 DESIGNS = ("grid", "list", "lhs", "sobol", "halton")

@@ -2,11 +2,11 @@
 every ``rattle`` command is built at start-up, and importing the sweep machinery for it
 cost every command 20 ms."""
 from ..core.args import count
-from .study import MAX_RUNS
+from .limits import MAX_RUNS
 
 
 def _run_sweep(args):
-    from ..cli import startup_done
+    from ..core.collector import startup_done
     from .sweep import cmd_sweep
 
     startup_done()
