@@ -16,7 +16,11 @@ What this is
     the damper's ``characteristic`` and ``elastoplastic_alpha``, ``mesh_force``,
     ``walther_viscosity``, ``oil_density``, ``palmgren_magnitude``, ``churning_magnitude``,
     ``stribeck``, ``rolling_moment``, ``axle_loads``) with their parameters unpacked once in
-    ``build``; the wiring is written out here.
+    ``build``; the wiring is written out here. ``rhs`` is compiled without reference counting
+    (``_nrt=False``), as rattle's generated rhs is: with it, the arrays it hands to those
+    helpers cost about 100 ns of reference counts per call (385 against 282 ns; the C
+    reference's measurement, benchmarks/README.md), which had made the hand-written model
+    look slower than it is.
 
 State vector
     Exactly the framework's layout (``rattle.core.system.build_layout``): the DOF angles
@@ -247,7 +251,7 @@ def build(lay):
 
 
 # ---------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def lugre_patch(y, dy, off, n, vr, wr, C0, inv_h, sigma0, sigma1, w):
     """Distributed LuGre patch, n finite volumes, second-order upwind flux (the tyre
     block's scheme upwind2): writes dz_j/dt and returns sum_j w_j (sigma0 z_j + sigma1
@@ -272,7 +276,7 @@ def lugre_patch(y, dy, off, n, vr, wr, C0, inv_h, sigma0, sigma1, w):
     return mu
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def rhs(t, y, dy, c, idx, invm, pe, pc, pch, wf, wr):
     """dy = f(t, y) of the reference car, in the framework's state layout (ledger: 0)."""
     nd = idx[I_ND]
