@@ -9,9 +9,8 @@ constraint) is translational, whatever the order of the file: its reference body
 the name of its states) is the first translational body; otherwise the first body.
 """
 from dataclasses import dataclass
+import functools
 import math
-
-import networkx as nx
 
 from .block import TRANS, Body
 from .errors import ModelError, ModelErrors
@@ -33,7 +32,6 @@ class Dof:
 @dataclass
 class SystemGraph:
     model: object
-    graph: nx.Graph
     dofs: list  # Dof (free ones first, index order), then fixed groups
     body_dof: dict  # body name -> Dof
     order: list  # names of blocks with kernels, in evaluation order
@@ -42,6 +40,24 @@ class SystemGraph:
     @property
     def free_dofs(self):
         return [d for d in self.dofs if d.index >= 0]
+
+    @functools.cached_property
+    def graph(self):
+        """The bipartite graph of bodies and blocks (networkx, built when first asked
+        for)."""
+        return bipartite_graph(self.model)
+
+    def neighbors(self, body):
+        """The blocks connected to a body (by a port or a signal), in the file's order: the
+        order of the graph's adjacency."""
+        if not hasattr(self, "_adjacent"):
+            adjacent = {}
+            for name, spec in self.model.blocks.items():
+                for other in [*spec.connect.values(), *(b for b, _, _ in spec.inputs.values())]:
+                    if other != name and name not in adjacent.setdefault(other, []):
+                        adjacent[other].append(name)
+            self._adjacent = adjacent
+        return self._adjacent.get(body, [])
 
     def to_dot(self):
         """Graphviz DOT of the system, laid out along the driveline: left to right from the
@@ -77,6 +93,8 @@ class SystemGraph:
     def _driveline_rank(self):
         """Each body's distance, in couplings, from the body the excitation drives."""
         blocks = self.model.blocks
+        import networkx as nx
+
         g = nx.Graph()
         g.add_nodes_from(n for n, spec in blocks.items() if issubclass(spec.cls, Body))
         for spec in blocks.values():
@@ -142,9 +160,37 @@ def movable_bodies(model):
 
 
 def build_graph(model):
-    """Check the topology of a model and merge rigidly joined bodies into DOFs."""
+    """Check the topology of a model and merge rigidly joined bodies into DOFs.
+
+    The result is a pure function of the model's blocks (their types, connections, signal
+    wiring and values) and of rattle's code: it is kept in the cache directory, so that a
+    model run before is not analysed again, and networkx, whose import is 0.1-0.2 s of a
+    warm run, is imported only when a graph is built."""
+    from . import graphcache
+
+    key = graphcache.key(model)
+    found = graphcache.load(key, model)
+    if found is not None:
+        dofs, body_dof, order, movable = found
+        return SystemGraph(model, dofs, body_dof, order, movable)
     errors = []
-    file = model.file
+    _check_connected(model, errors)
+    dofs, body_dof, constraints = _merge_bodies(model, errors)
+    movable = movable_bodies(model)
+    dofs = _number_dofs(model, dofs, movable, errors)
+    order = _signal_order(model, constraints, errors)
+    if errors:
+        raise errors[0] if len(errors) == 1 else ModelErrors(errors)
+    sg = SystemGraph(model, dofs, body_dof, order, frozenset(movable))
+    graphcache.store(key, sg)
+    return sg
+
+
+def bipartite_graph(model):
+    """The graph (networkx): a node per body and per other block, an edge per connected
+    port and per signal wire."""
+    import networkx as nx
+
     g = nx.Graph()
     bodies = model.bodies()
     for name, spec in bodies.items():
@@ -157,8 +203,14 @@ def build_graph(model):
             g.add_edge(name, body, port=port)
         for key, (blk, out, _) in spec.inputs.items():
             g.add_edge(name, blk, signal=f"{out}->{key}")
-    # disconnected subsystems
-    comps = list(nx.connected_components(g))
+    return g
+
+
+def _check_connected(model, errors):
+    """A subsystem not connected to the rest is an error."""
+    import networkx as nx
+
+    comps = list(nx.connected_components(bipartite_graph(model)))
     if len(comps) > 1:
         comps.sort(key=len, reverse=True)
         for comp in comps[1:]:
@@ -166,8 +218,15 @@ def build_graph(model):
             first = model.blocks[names[0]]
             errors.append(ModelError(
                 f"disconnected subsystem: {', '.join(names)} is not connected to "
-                f"{', '.join(sorted(comps[0])[:3])}...", file, first.line, f"blocks.{names[0]}"))
-    # merge bodies joined by constraints
+                f"{', '.join(sorted(comps[0])[:3])}...", model.file, first.line,
+                f"blocks.{names[0]}"))
+
+
+def _constraint_graph(model, errors):
+    """The bodies joined by rigid constraints (networkx), and each constraint's ratio."""
+    import networkx as nx
+
+    bodies = model.bodies()
     cg = nx.Graph()
     cg.add_nodes_from(bodies)
     constraints = {}
@@ -180,15 +239,24 @@ def build_graph(model):
             ports = [p.name for p in spec.cls.ports]
             a, b = spec.connect[ports[0]], spec.connect[ports[1]]
             if a == b:
-                errors.append(ModelError("a constraint joins a body to itself", file, spec.line,
-                                         f"blocks.{name}.connect"))
+                errors.append(ModelError("a constraint joins a body to itself", model.file,
+                                         spec.line, f"blocks.{name}.connect"))
                 continue
             if cg.has_edge(a, b):
                 cg[a][b]["extra"].append(name)
             else:
                 cg.add_edge(a, b, block=name, extra=[])
-    dofs = []
-    body_dof = {}
+    return cg, constraints
+
+
+def _merge_bodies(model, errors):
+    """One DOF per group of rigidly joined bodies, with the bodies' ratios and the
+    reflected inertia. Returns (dofs, body name -> Dof, constraint ratios)."""
+    import networkx as nx
+
+    cg, constraints = _constraint_graph(model, errors)
+    bodies = model.bodies()
+    dofs, body_dof = [], {}
     order = {n: i for i, n in enumerate(bodies)}
     for comp in nx.connected_components(cg):
         names = sorted(comp, key=order.__getitem__)  # file order (linear: no scan per group)
@@ -200,46 +268,57 @@ def build_graph(model):
         if trans and trans[0] != names[0]:
             names.remove(trans[0])
             names.insert(0, trans[0])
-        ratios = {names[0]: 1.0}
-        stack = [names[0]]
-        while stack:
-            a = stack.pop()
-            for b in cg.neighbors(a):
-                for blk in [cg[a][b]["block"], *cg[a][b]["extra"]]:
-                    spec = model.blocks[blk]
-                    r = constraints[blk]  # omega_b = r omega_a
-                    ports = [p.name for p in spec.cls.ports]
-                    src, dst = spec.connect[ports[0]], spec.connect[ports[1]]
-                    if (src, dst) != (a, b):
-                        r = 1.0 / r
-                    want = ratios[a] * r
-                    if b in ratios:
-                        if not math.isclose(ratios[b], want, rel_tol=1e-9):
-                            errors.append(ModelError(
-                                f"kinematic loop with inconsistent ratios: through {blk!r} body "
-                                f"{b!r} would turn at {want:.6g} x the speed of {names[0]!r}, "
-                                f"through the rest of the loop at {ratios[b]:.6g} x", file,
-                                spec.line, f"blocks.{blk}"))
-                    else:
-                        ratios[b] = want
-                        stack.append(b)
+        ratios = _ratios(model, cg, constraints, names[0], errors)
         fixed = any(bodies[n].cls.fixed for n in names)
-        kind = bodies[names[0]].cls.kind
         inertia = sum(ratios[n] ** 2 * bodies[n].cls.inertia(bodies[n].values) for n in names)
         if not fixed and not inertia > 0.0:
             spec = bodies[names[0]]
             errors.append(ModelError(
                 f"body without inertia: {', '.join(names)} has total inertia 0; give it J > 0 "
-                f"or join it rigidly to a body with inertia", file, spec.line,
+                f"or join it rigidly to a body with inertia", model.file, spec.line,
                 f"blocks.{names[0]}"))
-        d = Dof(-1 if fixed else 0, names, ratios, inertia, kind)
+        d = Dof(-1 if fixed else 0, names, ratios, inertia, bodies[names[0]].cls.kind)
         dofs.append(d)
         for n in names:
             body_dof[n] = d
-    # DOF numbering: those holding a body that stays where it is whatever a switching
-    # block does (see movable_bodies) first, in file order; then the DOFs of movable bodies
-    # only. Engaging another synchroniser then leaves every number of the first kind alone.
-    movable = movable_bodies(model)
+    return dofs, body_dof, constraints
+
+
+def _ratios(model, cg, constraints, first, errors):
+    """theta_body / q of every body of a group, from its reference body through the
+    constraints; a kinematic loop whose ratios disagree is an error."""
+    ratios = {first: 1.0}
+    stack = [first]
+    while stack:
+        a = stack.pop()
+        for b in cg.neighbors(a):
+            for blk in [cg[a][b]["block"], *cg[a][b]["extra"]]:
+                spec = model.blocks[blk]
+                r = constraints[blk]  # omega_b = r omega_a
+                ports = [p.name for p in spec.cls.ports]
+                src, dst = spec.connect[ports[0]], spec.connect[ports[1]]
+                if (src, dst) != (a, b):
+                    r = 1.0 / r
+                want = ratios[a] * r
+                if b in ratios:
+                    if not math.isclose(ratios[b], want, rel_tol=1e-9):
+                        errors.append(ModelError(
+                            f"kinematic loop with inconsistent ratios: through {blk!r} body "
+                            f"{b!r} would turn at {want:.6g} x the speed of {first!r}, "
+                            f"through the rest of the loop at {ratios[b]:.6g} x", model.file,
+                            spec.line, f"blocks.{blk}"))
+                else:
+                    ratios[b] = want
+                    stack.append(b)
+    return ratios
+
+
+def _number_dofs(model, dofs, movable, errors):
+    """DOF numbering: those holding a body that stays where it is whatever a switching
+    block does (see movable_bodies) first, in file order; then the DOFs of movable bodies
+    only. Engaging another synchroniser then leaves every number of the first kind alone.
+    Returns the DOFs, free ones first (index order), then the fixed groups."""
+    bodies = model.bodies()
     order_of = {n: i for i, n in enumerate(bodies)}
 
     def rank(d):
@@ -249,14 +328,20 @@ def build_graph(model):
     free = sorted((d for d in dofs if d.index >= 0), key=rank)
     for i, d in enumerate(free):
         d.index = i
-    dofs = free + [d for d in dofs if d.index < 0]
     if not free and bodies:  # a ground alone, or every body joined rigidly to one
         first = next(iter(bodies.values()))
         errors.append(ModelError(
             f"the model has no degree of freedom: every body ({', '.join(bodies)}) is fixed "
             f"or joined rigidly to a fixed one, so nothing moves; add a body that can turn "
-            f"or slide", file, first.line, f"blocks.{first.name}"))
-    # signal wiring: evaluation order, algebraic loops
+            f"or slide", model.file, first.line, f"blocks.{first.name}"))
+    return free + [d for d in dofs if d.index < 0]
+
+
+def _signal_order(model, constraints, errors):
+    """The blocks with kernels in evaluation order (signal wiring; the file order where
+    free); a loop in the wiring is an error."""
+    import networkx as nx
+
     sg = nx.DiGraph()
     kernels = [n for n, s in model.blocks.items()
                if s.cls.kernel is not None and n not in constraints]
@@ -266,26 +351,20 @@ def build_graph(model):
         for key, (blk, out, _) in spec.inputs.items():
             if blk in constraints:
                 raise ModelError(f"{blk!r} acts as a rigid constraint here and has no outputs",
-                                 file, spec.line, f"blocks.{name}.inputs.{key}")
+                                 model.file, spec.line, f"blocks.{name}.inputs.{key}")
             sg.add_edge(blk, name)
-    order = kernels
     try:
         cycle = nx.find_cycle(sg)
     except nx.NetworkXNoCycle:
-        cycle = None
-        # a stable topological order that keeps the file order where free
         pos = {n: i for i, n in enumerate(kernels)}
-        order = list(nx.lexicographical_topological_sort(sg, key=lambda n: pos[n]))
-    if cycle:
-        names = [e[0] for e in cycle]
-        spec = model.blocks[names[0]]
-        algebraic = all(model.blocks[n].cls.feedthrough for n in names)
-        why = ("an algebraic loop: every block on it feeds its input straight through"
-               if algebraic else "a signal loop: the blocks are evaluated once per step in "
-               "signal order, so a loop cannot be ordered")
-        errors.append(ModelError(
-            "loop in the signal wiring: " + " -> ".join(names + [names[0]]) + f" ({why})",
-            file, spec.line, f"blocks.{names[0]}.inputs"))
-    if errors:
-        raise errors[0] if len(errors) == 1 else ModelErrors(errors)
-    return SystemGraph(model, g, dofs, body_dof, order, frozenset(movable))
+        return list(nx.lexicographical_topological_sort(sg, key=lambda n: pos[n]))
+    names = [e[0] for e in cycle]
+    spec = model.blocks[names[0]]
+    algebraic = all(model.blocks[n].cls.feedthrough for n in names)
+    why = ("an algebraic loop: every block on it feeds its input straight through"
+           if algebraic else "a signal loop: the blocks are evaluated once per step in "
+           "signal order, so a loop cannot be ordered")
+    errors.append(ModelError(
+        "loop in the signal wiring: " + " -> ".join(names + [names[0]]) + f" ({why})",
+        model.file, spec.line, f"blocks.{names[0]}.inputs"))
+    return kernels

@@ -350,7 +350,7 @@ def _spread_speed(sg, body, omega0):
     stack = [body]
     while stack:
         a = stack.pop()
-        for blk in sg.graph.neighbors(a):
+        for blk in sg.neighbors(a):
             spec = model.blocks[blk]
             if len(spec.cls.ports) != 2:
                 continue
