@@ -2,12 +2,15 @@
 
 The generated text holds the kernel call of every block with its offsets into the
 parameter, state, input and output arrays as literal constants (a group of equally laid-out
-blocks as one call in a loop), and the DOF of every body a synchroniser cannot move; and
-nothing else of the model: no block or model names, no connections (which bodies a block
-acts on, and the DOF of a synchroniser's gear, are data, see :mod:`rattle.core.ixtable`).
-So one compiled system serves every model with the same blocks in the same canonical
-order: all gears of a gearbox, renamed blocks and models, other connections, and every
-parameter value.
+blocks as one call in a loop, see :mod:`rattle.core.callsites`), the bodies each block acts
+on (``PORTS``: constants that LLVM folds into the kernels' body indices, 7-10 % of the
+reference rhs), and the DOF of every body a synchroniser cannot move; and nothing else of
+the model: no block or model names, no parameter values. A synchroniser's ports and the
+DOF of its gear are data (see :mod:`rattle.core.ixtable`): which synchroniser is open
+changes with the gear. So one compiled system serves every model with the same blocks
+connected alike in the same canonical order: all gears of a gearbox, renamed blocks and
+models, and every parameter value; other connections compile their own rhs (the kernels
+are shared).
 
 The kernels are not copied into the text: each is its own numba function, compiled once per
 machine and cached on disk; LLVM inlines them into the rhs when it links them. The rhs is
@@ -27,7 +30,7 @@ import time
 
 from . import callsites, cocompile, registry
 from .cachedir import cache_root
-from .ixtable import HEADER, port_offsets
+from .ixtable import HEADER, IX, port_offsets
 from .jit import compile_cached, import_system_file
 
 CODEGEN_VERSION = "5"
@@ -67,8 +70,9 @@ def _kernel_aliases(lay):
 _JIT = '@njit(cache=True, error_model="numpy", _nrt=False)'
 
 _HEAD = """\
+import numpy as np
 from numba import njit
-from rattle.core.abi import array_at, view_at
+from rattle.core.abi import address, array_at, view_at
 from rattle.core.registry import load_kernel
 
 {header}
@@ -250,6 +254,40 @@ def _view(ptr, start, step, length, size, count=1):
     return f"view_at({ptr}, {_at(start, step)}, {length})"
 
 
+def _ports_section(lay):
+    """(start in the index table, length) of the kernels' ports."""
+    start = int(lay.ix[IX["ports"]])
+    return start, sum(len(kb.ports) for kb in lay.kernels)
+
+
+def _switching(kb):
+    """Is the block of a type that is a kernel or a rigid constraint by its values (a
+    synchroniser, open or engaged: which of them is a kernel changes with the gear)?"""
+    from .block import Block
+
+    method = getattr(kb.spec.cls.constraint_ratio, "__func__", None)
+    return method is not Block.constraint_ratio.__func__
+
+
+def _constant_ports(lay):
+    """The text's PORTS: the index table's ports section, with 0 for the blocks of a
+    switching type (their ports are read from the table: so every gear keeps the text)."""
+    out = []
+    for kb in lay.kernels:
+        out += [0] * len(kb.ports) if _switching(kb) else list(kb.ports)
+    return out
+
+
+def _ports_view(lay, kb, port, step, length, count=1):
+    """The view of a kernel's port bodies (``port``: where they start in the index table):
+    in PORTS, constants that LLVM folds into each kernel's body indices; from the table for
+    a switching block."""
+    if _switching(kb):
+        return _view("ix_at", port, step, length, lay.ix.size, count)
+    start, size = _ports_section(lay)
+    return _view("ports_at", port - start, step, length, max(size, 1), count)
+
+
 def _call(alias, kb, port, lay, steps=None, count=1):
     """The kernel call of block ``kb`` (ports from ``port`` in the index table); in a loop
     over the ``count`` members of a group when ``steps`` gives the stride of each offset.
@@ -261,7 +299,7 @@ def _call(alias, kb, port, lay, steps=None, count=1):
         return _view(ptr, base + getattr(kb, key), st.get(key), length, sizes[ptr], count)
 
     x = ("x_off", kb.x_len)
-    ports = _view("ix_at", port, st.get("ports"), len(kb.ports), lay.ix.size, count)
+    ports = _ports_view(lay, kb, port, st.get("ports"), len(kb.ports), count)
     return (f"{alias}(t, theta, omega, {ports}, "
             f"{part('p_at', 0, 'p_off', kb.p_len)}, {part('s_at', 0, *x)}, "
             f"{part('ds_at', 0, *x)}, {part('W_at', lay.w_U, 'u_off', kb.u_len)}, "
@@ -340,8 +378,8 @@ def _clearance_calls(alias, lay, gc, port_at, c, err):
     for run in gc.runs:
         kb = lay.kernels[run.members[0]]
         st, n = run.steps or {}, len(run.members)
-        ports = _view("ix_at", port_at[run.members[0]], st.get("ports"), len(kb.ports),
-                      lay.ix.size, n)
+        ports = _ports_view(lay, kb, port_at[run.members[0]], st.get("ports"), len(kb.ports),
+                            n)
         params = _view("p_at", kb.p_off, st.get("p_off"), kb.p_len, lay.p.size, n)
         if run.steps is None:
             lines += [f"    W[{err}] = {run.members[0] + 1}", "    " + call(c, ports, params)]
@@ -417,7 +455,8 @@ def _head(name, args):
     """A generated function's decorator, signature and arrays (from data pointers, see
     rattle.core.abi; their sizes are constants of the text)."""
     out = [_JIT, f"def {name}({', '.join(a if a == 't' else a + '_at' for a in args)}):"]
-    return out + [f"    {a} = array_at({a}_at, {_ARRAYS[a]})" for a in args if a != "t"]
+    return out + [f"    {a} = array_at({a}_at, {_ARRAYS[a]})" for a in args if a != "t"] + [
+        "    ports_at = address(PORTS)"]
 
 
 def generate_source(lay):
@@ -428,7 +467,11 @@ def generate_source(lay):
              "hash.", _HEAD.format(header=header), *imports, ""]
     if lay.sticks:
         lines.insert(2, "from rattle.core.stick import stick_solve")
-    lines += [f"NS, NP, NW, NIX, NCL = {lay.n_states}, {lay.p.size}, {lay.nW}, {lay.ix.size}, "
+    ports = ", ".join(str(v) for v in _constant_ports(lay)) or "0"
+    lines += ["# the body of every port of every kernel, block by block: constants of the text, so",
+              "# that LLVM folds each kernel's body indices (the index table's ports section)",
+              f"PORTS = np.array([{ports}], dtype=np.int64)",
+              f"NS, NP, NW, NIX, NCL = {lay.n_states}, {lay.p.size}, {lay.nW}, {lay.ix.size}, "
               f"{max(len(lay.clearances), 1)}  # the arrays' sizes", "",
               "", *_rhs_function(lay, refs), "", *_clearances_function(lay, refs)]
     text = "\n".join(lines) + "\n"

@@ -4,12 +4,14 @@ Two things keep the generated system (:mod:`rattle.core.codegen`) shared between
 
 - The evaluation order is canonical: by signal level, then block type, then the model's
   order. So the text does not depend on the order in which a file lists its blocks.
-- Which bodies a block acts on, and the DOF of each body that a switching block can move
-  (a synchroniser's gear), are data: this table, read at run time. So the text does not
-  depend on the connections, nor on the gear a gearbox is in. Everything else (offsets into
-  the parameter, state and output arrays, the DOF of every other body) is a literal
-  constant in the text, which lets LLVM fold the addresses: reading them from here too made
-  the reference rhs about 20 % (offsets) and 11 % (the DOF map) slower.
+- Which bodies a switching block (a synchroniser) acts on, and the DOF of each body such a
+  block can move (a synchroniser's gear), are data: this table, read at run time. So the
+  text does not depend on the gear a gearbox is in. Everything else (offsets into the
+  parameter, state and output arrays, the bodies of every other block, the DOF of every
+  other body) is a literal constant in the text, which lets LLVM fold the addresses:
+  reading them from here made the reference rhs about 20 % (offsets), 11 % (the DOF map)
+  and 7-10 % (the bodies) slower. The ports section holds every block's bodies all the
+  same: the stick solve and the groups called from table rows read them here.
 
 Layout of the table (int64)::
 
