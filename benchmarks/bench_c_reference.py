@@ -461,8 +461,10 @@ def main():
         mb, bb = median_best(times[b])
         sa, na = counts[a]
         sb, nb = counts[b]
-        print(f"    {a:<28} / {b:<38} solve {ma / mb:5.2f} / {ba / bb:5.2f}   per step "
-              f"{ma / sa / (mb / sb):5.2f}   steps {sa / sb:5.3f}   rhs {na / nb:5.3f}")
+        paired = statistics.median(x / y for x, y in zip(times[a], times[b]))
+        print(f"    {a:<28} / {b:<38} solve {ma / mb:5.2f} / {ba / bb:5.2f} (within a round "
+              f"{paired:5.2f})   per step {ma / sa / (mb / sb):5.2f}   steps {sa / sb:5.3f}   "
+              f"rhs {na / nb:5.3f}")
 
 
 if __name__ == "__main__":

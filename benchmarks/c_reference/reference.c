@@ -40,13 +40,10 @@ static inline double mind(double a, double b) { return b < a ? b : a; }
  */
 enum { E_MODE, E_TORQUE, E_PHASING, E_OMEGA_P, E_FIRINGS, E_HLOAD, E_N, E_M, E_K, E_HEAD };
 
-/* y(x) of the table x = p[s..s+n), y = p[s+n..s+2n), linear, held beyond the ends */
-static double interp_table(double xq, const double *p, int s, int n)
+/* the interval [lo, lo + 1] of the sorted x = p[s..s+n) that holds xq (bisection; xq
+ * strictly inside the table) */
+static int interval(double xq, const double *p, int s, int n)
 {
-    if (xq <= p[s])
-        return p[s + n];
-    if (xq >= p[s + n - 1])
-        return p[s + 2 * n - 1];
     int lo = 0, hi = n - 1;
     while (hi - lo > 1) {
         int mid = (lo + hi) / 2;
@@ -55,6 +52,17 @@ static double interp_table(double xq, const double *p, int s, int n)
         else
             hi = mid;
     }
+    return lo;
+}
+
+/* y(x) of the table x = p[s..s+n), y = p[s+n..s+2n), linear, held beyond the ends */
+static double interp_table(double xq, const double *p, int s, int n)
+{
+    if (xq <= p[s])
+        return p[s + n];
+    if (xq >= p[s + n - 1])
+        return p[s + 2 * n - 1];
+    int lo = interval(xq, p, s, n), hi = lo + 1;
     double x0 = p[s + lo], x1 = p[s + hi], y0 = p[s + n + lo], y1 = p[s + n + hi];
     return y0 + (y1 - y0) * (xq - x0) / (x1 - x0);
 }
@@ -72,14 +80,7 @@ static void bracket(double xq, const double *p, int s, int n, int *lo_out, doubl
         *w_out = 1.0;
         return;
     }
-    int lo = 0, hi = n - 1;
-    while (hi - lo > 1) {
-        int mid = (lo + hi) / 2;
-        if (p[s + mid] <= xq)
-            lo = mid;
-        else
-            hi = mid;
-    }
+    int lo = interval(xq, p, s, n), hi = lo + 1;
     double x0 = p[s + lo];
     *lo_out = lo;
     *w_out = (xq - x0) / (p[s + hi] - x0);
@@ -146,14 +147,7 @@ static void damper_characteristic(double phi, const double *p, double *T, double
         *pen = d;
         return;
     }
-    int lo = 0, hi = n - 1;
-    while (hi - lo > 1) {
-        int mid = (lo + hi) / 2;
-        if (p[ox + mid] <= phi)
-            lo = mid;
-        else
-            hi = mid;
-    }
+    int lo = interval(phi, p, ox, n);
     if (phi < 0.0 && phi == p[ox + lo])
         lo -= 1; /* a coast knee belongs to the outer stage */
     double s = (phi - p[ox + lo]) / (p[ox + lo + 1] - p[ox + lo]);
