@@ -183,7 +183,6 @@ class Integration:
 
     def __init__(self, lay, mod, loop, sv, t0, t1, dt, recorded):
         n = lay.n_states
-        ncl = len(lay.clearances)
         self.lay, self.mod, self.loop = lay, mod, loop
         self.warnings = []
         self.y = initial_state(lay)
@@ -191,6 +190,36 @@ class Integration:
         self.W = initial_work(lay)
         self.K = np.zeros((2 * loop.NK, n))  # the step's stages, then a sub-step's
         atol, rel = tolerances(lay, sv)
+        h0, hmax = self._first_step(lay, sv, t0, t1, dt)
+        per_step = int(min(hmax, h0) / dt) + 2 if math.isfinite(hmax) else 2
+        total = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
+        self.n_samples = total
+        width = 8 * (1 + n + len(recorded))  # bytes of one sample
+        chunk = min(sv["chunk"], max(MIN_CHUNK, CHUNK_BYTES // width))
+        nbuf = min(max(chunk, 4 * per_step), total + 2)
+        self.hmax = hmax
+        self.ctx = self._context(sv, t0, t1, dt, h0, min(hmax, max(nbuf - 3, 1) * dt), atol)
+        self.cfg = self._config(sv)
+        self.max_steps = sv["max_steps"]
+        self.t_stored = t0  # time of the last sample handed to the writer
+        self.t0, self.t1 = t0, t1
+        self._progress = (t0, 0)  # (t, steps) at the last check
+        self.istat = np.zeros(L.NSTAT, dtype=np.int64)
+        rec_idx = self._buffers(lay, sv, nbuf, recorded)
+        D = np.zeros((loop.ND, n))
+        rhs = abi.Compiled(mod.rhs, abi.RHS_SIG)
+        clearances = abi.Compiled(mod.clearances, abi.CLEARANCES_SIG)
+        self.args = (rhs, clearances, self.ctx, self.istat, self.cfg, self.y, self.K, self.p,
+                     self.W, lay.ix, atol, rel, self.wk, self.wc, D, self.out_t, self.out_y,
+                     self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls,
+                     self.peak_max, self.peak_min)
+        # the loop is called every chunk with these same arrays: its overload is chosen once,
+        # for this tuple (the entry point does not check the types of what it is given)
+        self._entry = (self.args, entry_point(loop.advance, self.args))
+        self._start(rhs, clearances, t0)
+
+    def _first_step(self, lay, sv, t0, t1, dt):
+        """(first step, step cap) in s; a fixed rk4 step that skips contacts is warned of."""
         hmax, contact = max_step(lay, sv)
         self.contact = contact
         if sv["method"] == "rk4":
@@ -208,31 +237,29 @@ class Integration:
             hmax = h0
         else:
             h0 = sv["first_step"] or min(hmax, 1e-5 * max(1.0, t1 - t0), dt)
-        hmax = min(hmax, t1 - t0)
-        per_step = int(min(hmax, h0) / dt) + 2 if math.isfinite(hmax) else 2
-        total = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
-        self.n_samples = total
-        width = 8 * (1 + n + len(recorded))  # bytes of one sample
-        chunk = min(sv["chunk"], max(MIN_CHUNK, CHUNK_BYTES // width))
-        nbuf = min(max(chunk, 4 * per_step), total + 2)
-        self.hmax = hmax
+        return h0, min(hmax, t1 - t0)
+
+    @staticmethod
+    def _context(sv, t0, t1, dt, h0, hmax, atol):
+        """The loop's context (solvers/loop.py CTX_*); ``hmax``: a step never spans more
+        samples than the buffer holds."""
         ctx = np.zeros(L.NCTX)
         ctx[L.CTX_T] = t0
         ctx[L.CTX_H] = h0
         ctx[L.CTX_TEND] = t1
         ctx[L.CTX_TSAMPLE0] = t0
         ctx[L.CTX_DT] = dt
-        # a step may never span more samples than the buffer holds
-        ctx[L.CTX_HMAX] = min(hmax, max(nbuf - 3, 1) * dt)
+        ctx[L.CTX_HMAX] = hmax
         ctx[L.CTX_HMIN] = 1e-14 * max(1.0, abs(t1))
         ctx[L.CTX_RTOL] = sv["rtol"]
         ctx[L.CTX_LOG_ERROLD] = L.LOG_ERR_MIN  # log err_old of the PI controller
         ctx[L.CTX_NCTRL] = max(int(np.sum(np.isfinite(atol))), 1)
         ctx[L.CTX_STEP_BUDGET] = STEP_BUDGET  # absolute: the step count of the first yield
-        self.max_steps = sv["max_steps"]
-        self.t_stored = t0  # time of the last sample handed to the writer
-        self.t0, self.t1 = t0, t1
-        self._progress = (t0, 0)  # (t, steps) at the last check
+        return ctx
+
+    @staticmethod
+    def _config(sv):
+        """The loop's settings (solvers/loop.py CFG_*)."""
         cfg = np.zeros(L.NCFG)
         cfg[L.CFG_SAFETY] = 0.9
         cfg[L.CFG_FACMIN] = 0.2
@@ -240,15 +267,18 @@ class Integration:
         cfg[L.CFG_XTOL] = sv["event_xtol"]
         cfg[L.CFG_BETA] = sv["beta"]
         cfg[L.CFG_PEAKS] = 1.0 if sv["peaks"] == "on" else 0.0
-        self.ctx, self.cfg = ctx, cfg
-        self.istat = np.zeros(L.NSTAT, dtype=np.int64)
+        return cfg
+
+    def _buffers(self, lay, sv, nbuf, recorded):
+        """The sample, record, clearance, peak and work buffers; returns the W index of each
+        recorded signal."""
+        n, ncl = lay.n_states, len(lay.clearances)
         # the sample and record buffers are only read up to the rows the loop wrote
         # (istat[ST_NSAMP], istat[ST_NEV]): left unset, they cost no memset per run (the
         # record buffer alone is 3 MB)
         self.out_t = np.empty(nbuf)
         self.out_y = np.empty((nbuf, n))
         self.out_sig = np.empty((nbuf, len(recorded)))
-        rec_idx = np.array([s.w_index for s in recorded], dtype=np.int64)
         nev = max(sv["max_events"], 3 * ncl + 2)
         self.ev = np.empty((nev, L.NEVC))  # contact records (loop.EV_*)
         self.ev_pair = np.empty(nev, dtype=np.int64)
@@ -256,23 +286,19 @@ class Integration:
         self.cls = np.zeros((max(ncl, 1), 2))  # time in contact, drive and coast flank
         self.peak_max = np.full(lay.nY, -np.inf)
         self.peak_min = np.full(lay.nY, np.inf)
-        wk = self.wk = np.zeros((L.NWK, n))
+        self.wk = np.zeros((L.NWK, n))
         self.wc = np.zeros((L.NWC, max(ncl, 1)))
-        D = np.zeros((loop.ND, n))
-        rhs = abi.Compiled(mod.rhs, abi.RHS_SIG)
-        clearances = abi.Compiled(mod.clearances, abi.CLEARANCES_SIG)
-        self.args = (rhs, clearances, ctx, self.istat, cfg, self.y, self.K, self.p,
-                     self.W, lay.ix, atol, rel, wk, self.wc, D, self.out_t, self.out_y,
-                     self.out_sig, rec_idx, self.ev, self.ev_pair, self.cl, self.cls,
-                     self.peak_max, self.peak_min)
-        # the loop is called every chunk with these same arrays: its overload is chosen once,
-        # for this tuple (the entry point does not check the types of what it is given)
-        self._entry = (self.args, entry_point(loop.advance, self.args))
+        return np.array([s.w_index for s in recorded], dtype=np.int64)
+
+    def _start(self, rhs, clearances, t0):
+        """f(t0, y0) into the first stage, the clearances' regions at t0; a kernel that
+        raised fails the run. Keeps the ledger and the speeds at the start (plausibility)."""
+        lay, loop = self.lay, self.loop
         loop.start(rhs, t0, self.y, self.p, self.W, lay.ix, self.K)
         self.istat[L.ST_RHS] += 1
-        if ncl:
+        if lay.clearances:
             loop.init_clearances(clearances, t0, self.y, self.p, self.W, lay.ix, self.cl,
-                                 cfg, self.wc)
+                                 self.cfg, self.wc)
         if self.W[-1] != 0.0:
             self.istat[L.ST_FAIL_STATE] = int(self.W[-1]) - 1
             raise self.failure(L.STATUS_KERNEL_ERROR)
