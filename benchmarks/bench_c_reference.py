@@ -248,7 +248,7 @@ def main():
     model = models["default"]
     sv = model.solver
     lay, mod = R.prepare(model)
-    loop, _, _ = R.compile_model(mod, sv["method"])
+    loop, _, _ = R.compile_model(mod, sv["method"], lay.ndof)
     arr = mr.build(lay)
     for kb in lay.kernels:  # the C mesh has no gap damping (build does not carry it)
         if kb.spec.cls.name == "gear_mesh" and lay.p[kb.p_off + 7] != 0.0:

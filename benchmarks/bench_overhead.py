@@ -48,7 +48,7 @@ def main():
     models = {k: load_model(builtin("reference"), overrides=v) for k, v in variants.items()}
     model = models["default (peaks on, 10 kHz output, events)"]
     lay, mod = R.prepare(model)
-    loop, _, _ = R.compile_model(mod, model.solver["method"])
+    loop, _, _ = R.compile_model(mod, model.solver["method"], lay.ndof)
     arr = mr.build(lay)
     margs = mr.rhs_args(arr)
     sv = model.solver

@@ -63,7 +63,7 @@ def main():
     args = ap.parse_args()
     model = load_model(builtin("reference"))
     lay, mod = R.prepare(model)
-    loop, _, _ = R.compile_model(mod, model.solver["method"])
+    loop, _, _ = R.compile_model(mod, model.solver["method"], lay.ndof)
     # the idle gears: the bodies of a rattling pair that an open synchroniser would lock
     # (each its own DOF, driven by nothing but its mesh, drags and synchroniser drag)
     idle_bodies = {lay.bodies[b] for c in lay.clearances for b in lay.kernels[c].ports

@@ -11,6 +11,9 @@ The text, and with it the rhs's compile, would then grow with the number of runs
 group of more than :data:`MAX_SITES` runs is called instead from a *table*: one loop over
 rows of the index table, each row holding one member's offsets and lengths (read at run
 time, so one copy of the kernel serves the whole group, whatever its size and layout).
+Two things still grow with the model, by design: the text's one line of ``PORTS`` (the
+bodies of every block, codegen) and the groups themselves, one per block type and signal
+level (a chain of N wired signal blocks is N levels, so N call sites).
 A table row (int64, :data:`ROW` + 2 per wired input of the group's widest member)::
 
     ports  nports  p_off  p_len  x_off  x_len  U_at  u_len  Y_at  y_len  E_at  number
@@ -114,6 +117,7 @@ def plan(lay, port_at, table_at):
 
 
 def _row(lay, j, port, width):
+    """The table row of block j, padded to the group's width."""
     kb = lay.kernels[j]
     row = [port, len(kb.ports), kb.p_off, kb.p_len, kb.x_off, kb.x_len, lay.w_U + kb.u_off,
            kb.u_len, lay.w_Y + kb.y_off, kb.y_len, lay.w_E + kb.e_off, j + 1, len(kb.wires)]
@@ -134,4 +138,6 @@ def check_rows(lay, calls, ix):
             spans += [(r[ROW + 2 * w + v], 1, lay.nW) for w in range(r[NWIRES])
                       for v in (0, 1)]
             if any(start < 0 or start + length > size for start, length, size in spans):
-                raise RuntimeError(f"rattle bug: table row {k} of a group leaves its arrays")
+                kb = lay.kernels[gc.members[k]]
+                raise RuntimeError(f"rattle bug: table row {k} ({kb.spec.cls.name} block "
+                                   f"{kb.name!r}) leaves its arrays")

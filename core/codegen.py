@@ -263,10 +263,9 @@ def _ports_section(lay):
 def _switching(kb):
     """Is the block of a type that is a kernel or a rigid constraint by its values (a
     synchroniser, open or engaged: which of them is a kernel changes with the gear)?"""
-    from .block import Block
+    from .graph import is_switching
 
-    method = getattr(kb.spec.cls.constraint_ratio, "__func__", None)
-    return method is not Block.constraint_ratio.__func__
+    return is_switching(kb.spec.cls)
 
 
 def _constant_ports(lay):
@@ -319,16 +318,19 @@ def _group_loop(alias, lay, run, port_at, err):
 
 
 def _single_call(alias, lay, j, port_at, err):
+    """The call of block j on its own."""
     kb = lay.kernels[j]
     return [f"    W[{err}] = {j + 1}", *(f"    U[{ui}] = Y[{yi}]" for ui, yi in kb.wires),
             f"    {_call(alias, kb, port_at[j], lay)}"]
 
 
 def _cell(column):
+    """Text of a table row's column (row r)."""
     return f"ix[r + {column}]" if column else "ix[r]"
 
 
 def _table_view(ptr, column, length=None):
+    """A view from a table row's offset and length columns (or a constant length)."""
     return f"view_at({ptr}, {_cell(column)}, {length or _cell(column + 1)})"
 
 
@@ -406,8 +408,8 @@ def _stick_call(lay, port_at, err):
 
 def _rhs_function(lay, refs):
     """The lines of ``rhs``: the kernel calls, the equations of motion, the ledger."""
-    port_at = port_offsets(lay)  # ports are data: moving a block to other bodies, or
-    movable = set(lay.movable)   # engaging another synchroniser, keeps the text
+    port_at = port_offsets(lay)  # where each block's ports are in the index table
+    movable = set(lay.movable)
     lines = [*_head("rhs", ("t", "s", "p", "ds", "W", "ix")), _bodies(lay, movable),
              "    tau = W[2 * nb:3 * nb]",
              f"    Y = W[{lay.w_Y}:{lay.w_Y + lay.nY}]",
@@ -433,6 +435,7 @@ def _rhs_function(lay, refs):
 
 
 def _clearances_function(lay, refs):
+    """The lines of ``clearances``: X, Xdot and the half gap of every clearance element."""
     lines = _head("clearances", ("t", "s", "p", "W", "ix", "X", "V", "H"))
     if not lay.cgroups:
         return lines + ["    return"]

@@ -24,6 +24,7 @@ SECONDS = {"kernel": 0.45, "rhs": 1.0, "line": 0.002, "loop": 6.0, "start": 0.6}
 
 
 def _record():
+    """The file that keeps this machine's factor."""
     return cache_root() / "compile_times.json"
 
 
@@ -58,10 +59,11 @@ def learn(estimated, measured):
         pass  # a read-only cache: the estimate stays the reference machine's
 
 
-def describe(kernels, dofs, loop_new, seconds):
+def describe(kernels, dofs, system_new, loop_new, seconds):
     """The notice: what is compiled and about how long it takes."""
     parts = [f"{kernels} block kernel{'s' if kernels != 1 else ''}"] if kernels else []
-    parts.append(f"the system of {dofs} DOF")
+    if system_new:
+        parts.append(f"the system of {dofs} DOF")
     if loop_new:
         parts.append("the integration loop")
     what = ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]

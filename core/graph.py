@@ -48,8 +48,8 @@ class SystemGraph:
         return bipartite_graph(self.model)
 
     def neighbors(self, body):
-        """The blocks connected to a body (by a port or a signal), in the file's order: the
-        order of the graph's adjacency."""
+        """The blocks connected to a body (by a port, or reading its output), in the
+        file's order: the order of the graph's adjacency (for a body, not for a block)."""
         if not hasattr(self, "_adjacent"):
             adjacent = {}
             for name, spec in self.model.blocks.items():
@@ -137,15 +137,19 @@ class SystemGraph:
         return "\n".join(lines) + "\n"
 
 
-def switching_blocks(model):
-    """Blocks that are a rigid constraint or a kernel depending on their values (a
-    synchroniser: engaged or open)."""
+def is_switching(cls):
+    """Is a block type a rigid constraint or a kernel depending on its values (a
+    synchroniser: engaged or open)?"""
     from .block import Block
 
     base = Block.constraint_ratio.__func__
-    return [name for name, spec in model.blocks.items()
-            if spec.cls.kernel is not None
-            and getattr(spec.cls.constraint_ratio, "__func__", None) is not base]
+    return (cls.kernel is not None
+            and getattr(cls.constraint_ratio, "__func__", None) is not base)
+
+
+def switching_blocks(model):
+    """Blocks that are a rigid constraint or a kernel depending on their values."""
+    return [name for name, spec in model.blocks.items() if is_switching(spec.cls)]
 
 
 def movable_bodies(model):

@@ -1,27 +1,27 @@
 """The system graphs of models analysed before, kept in the cache directory.
 
-:func:`rattle.core.graph.build_graph` is a pure function of a model's blocks (types,
-connections, signal wiring, values) and of rattle's code, and it needs networkx, whose
-import alone is 0.1-0.2 s of a warm ``rattle run``. So its result (the DOFs with their
-bodies, ratios and inertias, the evaluation order, the movable bodies) is kept under a key
-that hashes all of those, and a model run before loads it instead. A model whose analysis
-found an error is never kept. Anything that cannot be hashed exactly (an object without a
-stable text) only makes the key new: a miss, never a wrong hit.
+:func:`rattle.core.graph.build_graph` needs networkx, whose import alone is 0.1-0.2 s of a
+warm ``rattle run``; and what it computes (the DOFs with their bodies, ratios and
+inertias, the evaluation order, the movable bodies) depends on few facts of each block:
+its name and type, its ports and what they connect, its signal inputs, whether it has a
+kernel, feeds its input through or switches (kernel or constraint by its values), its
+constraint ratio, and a body's kind, fixedness and inertia. So the result is kept under a
+key that hashes exactly those facts, in the file's order (with rattle's graph code), and
+a model whose facts were analysed before loads it. A parameter that changes none of them
+(a backlash, a stiffness) finds the same graph. A model whose analysis found an error is
+never kept; a block whose facts cannot be computed makes the model uncached.
 
 Files: ``$RATTLE_CACHE_DIR/graphs/<key>.pkl``, at most :data:`MAX_FILES` (the oldest go:
 a sweep over inertias makes one per point).
 """
 import hashlib
-import inspect
 import os
 import pickle
 from pathlib import Path
 
-import numpy as np
-
 from .cachedir import cache_root
 
-VERSION = "1"
+VERSION = "2"
 #: graphs kept at most
 MAX_FILES = 256
 
@@ -29,51 +29,40 @@ _file_hashes = {}
 
 
 def _source_hash(path):
+    """sha1 of a file of rattle's code (once per process)."""
     if path not in _file_hashes:
-        try:
-            _file_hashes[path] = hashlib.sha1(Path(path).read_bytes()).hexdigest()
-        except (OSError, TypeError):
-            _file_hashes[path] = repr(os.urandom(8))  # unreadable: never the same key
+        _file_hashes[path] = hashlib.sha1(Path(path).read_bytes()).hexdigest()
     return _file_hashes[path]
 
 
-def _feed(h, value):
-    """Hash a parameter value exactly (numbers by repr, arrays by their bytes)."""
-    if isinstance(value, np.ndarray):
-        h.update(f"a{value.dtype.str}{value.shape}".encode())
-        h.update(np.ascontiguousarray(value).tobytes())
-    elif isinstance(value, (list, tuple)):
-        h.update(f"l{len(value)}(".encode())
-        for v in value:
-            _feed(h, v)
-        h.update(b")")
-    elif isinstance(value, dict):
-        h.update(f"d{len(value)}(".encode())
-        for k in sorted(value, key=repr):
-            _feed(h, k)
-            _feed(h, value[k])
-        h.update(b")")
-    else:
-        h.update(f"{type(value).__name__}:{value!r};".encode())
+def _facts(spec):
+    """What build_graph reads of one block (see the module docstring)."""
+    from .block import Body
+    from .graph import is_switching
+
+    cls = spec.cls
+    facts = (cls.name, [p.name for p in cls.ports], list(spec.connect.items()),
+             [(k, blk, out) for k, (blk, out, _) in spec.inputs.items()],
+             cls.kernel is not None, bool(cls.feedthrough), is_switching(cls))
+    if issubclass(cls, Body):
+        return facts + ("body", cls.kind, bool(cls.fixed), float(cls.inertia(spec.values)))
+    ratio = cls.constraint_ratio(spec.values)
+    return facts + ("block", None if ratio is None else float(ratio))
 
 
 def key(model):
-    """The key of a model's graph: rattle's graph code, each block class's source, and
-    every block's name, type, connections, inputs and values, in the file's order."""
+    """The key of a model's graph (rattle's graph code and every block's facts, in the
+    file's order), or None where a block's facts cannot be computed."""
     h = hashlib.sha1(VERSION.encode())
     here = Path(__file__).parent
-    for name in ("graph.py", "block.py"):
+    for name in ("graph.py", "block.py", "graphcache.py"):
         h.update(_source_hash(here / name).encode())
-    for name, spec in model.blocks.items():
-        cls = spec.cls
-        try:
-            source = inspect.getsourcefile(cls)
-        except TypeError:
-            source = None
-        h.update(f"{name}|{cls.__module__}.{cls.__qualname__}|{_source_hash(source)}|".encode())
-        _feed(h, list(spec.connect.items()))
-        _feed(h, [(k, blk, out) for k, (blk, out, _) in spec.inputs.items()])
-        _feed(h, spec.values)
+    try:
+        for name, spec in model.blocks.items():
+            text = repr((name, _facts(spec))).encode()
+            h.update(len(text).to_bytes(8, "little") + text)  # length-prefixed: no overlap
+    except Exception:  # a value its methods refuse: build_graph reports it
+        return None
     return h.hexdigest()[:24]
 
 
@@ -85,21 +74,29 @@ def load(key, model):
     """(dofs, body name -> Dof, order, movable) of a graph kept under ``key``, or None."""
     from .graph import Dof
 
+    if key is None:
+        return None
     path = _path(key)
     try:
         with open(path, "rb") as fh:
             dofs, body_dof, order, movable = pickle.load(fh)
-        os.utime(path)  # in use: the last to be pruned
-    except Exception:  # absent, truncated, or of another version: build it
+        dofs = [Dof(*d) for d in dofs]
+        body_dof = {b: dofs[i] for b, i in body_dof.items()}
+    except Exception:  # absent, truncated, or of another format: build it
         return None
-    dofs = [Dof(*d) for d in dofs]
     if set(body_dof) != set(model.bodies()):
         return None
-    return dofs, {b: dofs[i] for b, i in body_dof.items()}, order, frozenset(movable)
+    try:
+        os.utime(path)  # in use: the last to be pruned
+    except OSError:
+        pass  # a shared cache of another user's: read it all the same
+    return dofs, body_dof, order, frozenset(movable)
 
 
 def store(key, sg):
     """Keep a system graph under ``key`` (a read-only cache: not kept)."""
+    if key is None:
+        return
     index = {id(d): i for i, d in enumerate(sg.dofs)}
     data = ([(d.index, d.bodies, d.ratios, d.inertia, d.kind) for d in sg.dofs],
             {b: index[id(d)] for b, d in sg.body_dof.items()}, list(sg.order),
@@ -116,6 +113,7 @@ def store(key, sg):
 
 
 def _prune(folder):
+    """Keep the newest MAX_FILES // 2 graphs once there are more than MAX_FILES."""
     files = list(folder.glob("*.pkl"))
     if len(files) <= MAX_FILES:
         return

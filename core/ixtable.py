@@ -120,6 +120,7 @@ def build_table(lay):
 
 
 def _port_offsets(lay, at):
+    """Where each kernel block's ports start, the ports section starting at ``at``."""
     out = []
     for kb in lay.kernels:
         out.append(at)

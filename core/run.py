@@ -110,7 +110,7 @@ def prepare(model):
     return lay, module
 
 
-def compile_model(module, method, dofs=0):
+def compile_model(module, method, dofs):
     """Compile (or load from the caches) a system module and the loop of ``method``.
 
     A loop never compiled on this machine compiles in a second process meanwhile.
@@ -129,7 +129,7 @@ def compile_model(module, method, dofs=0):
         background is not None)
     # a cache hit takes well under a second; say what the wait is when it is a compile
     notice = threading.Timer(1.0, log.info, (compiletime.describe(
-        kernels, dofs, background is not None, estimate * compiletime.factor()),))
+        kernels, dofs, system_new, background is not None, estimate * compiletime.factor()),))
     notice.daemon = True
     notice.start()
     try:
@@ -219,7 +219,8 @@ class Integration:
         self._start(rhs, clearances, t0)
 
     def _first_step(self, lay, sv, t0, t1, dt):
-        """(first step, step cap) in s; a fixed rk4 step that skips contacts is warned of."""
+        """(first step, step cap) in s; sets ``contact`` (the shortest contact's duration)
+        and warns of a fixed rk4 step that skips contacts."""
         hmax, contact = max_step(lay, sv)
         self.contact = contact
         if sv["method"] == "rk4":
@@ -270,8 +271,9 @@ class Integration:
         return cfg
 
     def _buffers(self, lay, sv, nbuf, recorded):
-        """The sample, record, clearance, peak and work buffers; returns the W index of each
-        recorded signal."""
+        """Sets the sample, record, clearance, peak and work buffers (``out_t``, ``out_y``,
+        ``out_sig``, ``ev``, ``ev_pair``, ``cl``, ``cls``, ``peak_max``, ``peak_min``,
+        ``wk``, ``wc``); returns the W index of each recorded signal."""
         n, ncl = lay.n_states, len(lay.clearances)
         # the sample and record buffers are only read up to the rows the loop wrote
         # (istat[ST_NSAMP], istat[ST_NEV]): left unset, they cost no memset per run (the

@@ -18,7 +18,7 @@ SCRIPT = textwrap.dedent("""
     from rattle.models import builtin
 
     lay, mod = prepare(load_model(builtin("reference")))
-    loop, _, _ = compile_model(mod, "dopri5")
+    loop, _, _ = compile_model(mod, "dopri5", lay.ndof)
     # the step and the check of the contacts are inlined into advance; the sub-step to an
     # entry (another inlined step) and the location of crossings are out of line
     for name, f in [("rhs", mod.rhs), ("clearances", mod.clearances),

@@ -26,8 +26,10 @@ def test_the_machine_factor_is_learnt_from_compiles(tmp_path, monkeypatch):
 
 
 def test_the_notice_says_what_compiles_and_how_long():
-    text = ct.describe(7, 1026, True, 12.4)
+    text = ct.describe(7, 1026, True, True, 12.4)
     assert "7 block kernels, the system of 1026 DOF and the integration loop" in text
     assert "about 12 s" in text
-    assert "1 block kernel and the system of 20 DOF," in ct.describe(1, 20, False, 0.2)
-    assert "about 1 s" in ct.describe(0, 20, False, 0.2)
+    assert "1 block kernel and the system of 20 DOF," in ct.describe(1, 20, True, False, 0.2)
+    assert "about 1 s" in ct.describe(0, 20, True, False, 0.2)
+    # a new method's loop alone: the system is not named
+    assert "compiling the integration loop, new" in ct.describe(0, 20, False, True, 6.0)

@@ -33,7 +33,7 @@ def test_a_model_analysed_before_is_loaded_not_analysed(cache, monkeypatch):
     assert all(again.body_dof[b] is d for d in again.dofs for b in d.bodies)
 
 
-def test_another_value_or_gear_is_analysed_afresh(cache):
+def test_another_inertia_or_gear_is_analysed_afresh_another_backlash_is_not(cache):
     base = graph.build_graph(load_model(builtin("reference")))
     heavier = graph.build_graph(load_model(builtin("reference"),
                                            overrides=["J_G2=1e-3"]))
@@ -42,6 +42,47 @@ def test_another_value_or_gear_is_analysed_afresh(cache):
     second = graph.build_graph(load_model(builtin("reference"), overrides=["gear=2"]))
     assert _facts(second) != _facts(base)
     assert len(list(cache.glob("*.pkl"))) == 3
+    # a value the graph does not depend on finds the same graph
+    graph.build_graph(load_model(builtin("reference"), overrides=["mesh2.backlash=0.2 mm"]))
+    assert len(list(cache.glob("*.pkl"))) == 3
+
+
+_DISCS = """\
+from rattle.core.block import ROT, Body, Param
+
+
+def _disc(type_name, factor):
+    class Disc(Body):
+        name = type_name
+        summary = "A disc of mass m and radius r (test plugin)."
+        equation = "J = factor m r^2"
+        kind = ROT
+        params = (Param("m", "kg", "mass", low=0.0), Param("r", "m", "radius", low=0.0))
+
+        @classmethod
+        def inertia(cls, values):
+            return factor * values["m"] * values["r"] ** 2
+    return Disc
+
+
+BLOCKS = [_disc("solid_disc", 0.5), _disc("ring_disc", 1.0)]
+"""
+
+
+def test_two_block_types_of_one_source_are_told_apart(cache, tmp_path):
+    """Classes made by one factory share a module, a name and a source file: the key is
+    what the graph reads of them (their type's name, their inertia), not where they are."""
+    (tmp_path / "discs.py").write_text(_DISCS)
+    demo = load_model(builtin("demo")).text
+    inertias = {}
+    for kind in ("solid_disc", "ring_disc"):
+        text = demo.replace("flywheel: {type: inertia, J: 0.12 kg m^2}",
+                            f"flywheel: {{type: {kind}, m: 0.48 kg, r: 0.5 m}}")
+        text = "plugins: [discs.py]\n" + text
+        path = tmp_path / f"{kind}.yaml"
+        path.write_text(text)
+        inertias[kind] = graph.build_graph(load_model(path)).body_dof["flywheel"].inertia
+    assert inertias == {"solid_disc": pytest.approx(0.06), "ring_disc": pytest.approx(0.12)}
 
 
 def test_a_model_with_an_error_is_never_kept(cache, tmp_path):

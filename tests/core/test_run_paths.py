@@ -146,7 +146,7 @@ def test_the_loop_is_called_through_its_compiled_entry_point():
 
     m = load_model(text=GROUPED)
     lay, mod = R.prepare(m)
-    loop, _, _ = R.compile_model(mod, m.solver["method"])
+    loop, _, _ = R.compile_model(mod, m.solver["method"], lay.ndof)
     run = R.Integration(lay, mod, loop, m.solver, 0.0, 0.01, 1e-3,
                         recorded_signals(lay, m.record))
     args, entry = run._entry
