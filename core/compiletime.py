@@ -66,6 +66,8 @@ def describe(kernels, dofs, system_new, loop_new, seconds):
         parts.append(f"the system of {dofs} DOF")
     if loop_new:
         parts.append("the integration loop")
+    if not parts:  # all in the caches: a slow load, not a compile
+        return "loading the compiled system from the cache"
     what = ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]
     return (f"compiling {what}, new to this machine: about {max(round(seconds), 1)} s "
             f"(later runs load them from the cache)")

@@ -33,3 +33,4 @@ def test_the_notice_says_what_compiles_and_how_long():
     assert "about 1 s" in ct.describe(0, 20, True, False, 0.2)
     # a new method's loop alone: the system is not named
     assert "compiling the integration loop, new" in ct.describe(0, 20, False, True, 6.0)
+    assert ct.describe(0, 20, False, False, 0.6).startswith("loading the compiled system")
