@@ -30,6 +30,7 @@ import time
 
 from . import callsites, cocompile, registry
 from .cachedir import cache_root
+from .graph import is_switching
 from .ixtable import HEADER, IX, port_offsets
 from .jit import compile_cached, import_system_file
 
@@ -260,20 +261,12 @@ def _ports_section(lay):
     return start, sum(len(kb.ports) for kb in lay.kernels)
 
 
-def _switching(kb):
-    """Is the block of a type that is a kernel or a rigid constraint by its values (a
-    synchroniser, open or engaged: which of them is a kernel changes with the gear)?"""
-    from .graph import is_switching
-
-    return is_switching(kb.spec.cls)
-
-
 def _constant_ports(lay):
     """The text's PORTS: the index table's ports section, with 0 for the blocks of a
     switching type (their ports are read from the table: so every gear keeps the text)."""
     out = []
     for kb in lay.kernels:
-        out += [0] * len(kb.ports) if _switching(kb) else list(kb.ports)
+        out += [0] * len(kb.ports) if is_switching(kb.spec.cls) else list(kb.ports)
     return out
 
 
@@ -281,7 +274,7 @@ def _ports_view(lay, kb, port, step, length, count=1):
     """The view of a kernel's port bodies (``port``: where they start in the index table):
     in PORTS, constants that LLVM folds into each kernel's body indices; from the table for
     a switching block."""
-    if _switching(kb):
+    if is_switching(kb.spec.cls):  # a synchroniser: which of them is a kernel is the gear's
         return _view("ix_at", port, step, length, lay.ix.size, count)
     start, size = _ports_section(lay)
     return _view("ports_at", port - start, step, length, max(size, 1), count)

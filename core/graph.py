@@ -47,16 +47,19 @@ class SystemGraph:
         for)."""
         return bipartite_graph(self.model)
 
+    @functools.cached_property
+    def _adjacent(self):
+        """body -> the blocks connected to it (by a port, or reading its output)."""
+        adjacent = {}
+        for name, spec in self.model.blocks.items():
+            for other in [*spec.connect.values(), *(b for b, _, _ in spec.inputs.values())]:
+                if other != name and name not in adjacent.setdefault(other, []):
+                    adjacent[other].append(name)
+        return adjacent
+
     def neighbors(self, body):
-        """The blocks connected to a body (by a port, or reading its output), in the
-        file's order: the order of the graph's adjacency (for a body, not for a block)."""
-        if not hasattr(self, "_adjacent"):
-            adjacent = {}
-            for name, spec in self.model.blocks.items():
-                for other in [*spec.connect.values(), *(b for b, _, _ in spec.inputs.values())]:
-                    if other != name and name not in adjacent.setdefault(other, []):
-                        adjacent[other].append(name)
-            self._adjacent = adjacent
+        """The blocks connected to a body, in the file's order: the order of the graph's
+        adjacency (for a body, not for a block)."""
         return self._adjacent.get(body, [])
 
     def to_dot(self):

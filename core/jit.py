@@ -168,15 +168,19 @@ def entry_point(dispatcher, args):
     return dispatcher if cres is None else cres.entry_point
 
 
-def import_system_file(path):
-    """Import a written system module (``sys_<hash>.py``, :mod:`rattle.core.codegen`),
-    uncompiled."""
+def import_file(path, name):
+    """Import the generated module at ``path`` (a system or a loop) as ``name``."""
     import importlib.util
 
-    materialize()  # the kernels' module globals must be numba dispatchers from here on
-    name = f"rattle_{path.stem}"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def import_system_file(path):
+    """Import a written system module (``sys_<hash>.py``, :mod:`rattle.core.codegen`),
+    uncompiled."""
+    materialize()  # the kernels' module globals must be numba dispatchers from here on
+    return import_file(path, f"rattle_{path.stem}")

@@ -15,7 +15,6 @@ so the compiles share the cores. A lock file makes other processes wait for that
 compilation instead of repeating it.
 """
 import hashlib
-import importlib.util
 import os
 import subprocess
 import sys
@@ -27,7 +26,7 @@ from numba import types
 from .abi import CLEARANCES, RHS
 from .cachedir import cache_root
 from .ixtable import HEADER
-from .jit import compile_cached
+from .jit import compile_cached, import_file
 
 SOLVER_DIR = Path(__file__).parent / "solvers"
 STEPPERS = {"dopri5": "dopri5.py", "rk4": "rk4.py"}
@@ -88,11 +87,7 @@ def load(method):
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
-    name = f"rattle_loop_{path.stem}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
+    module = import_file(path, f"rattle_loop_{path.stem}")
     hits = misses = 0
     for func, sig in ((module.advance, _ADVANCE), (module.start, _START),
                       (module.init_clearances, _INIT_CLEARANCES),

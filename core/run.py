@@ -123,10 +123,10 @@ def compile_model(module, method, dofs):
 
     background = loops.start_background(method)
     system_new = not cocompile.done_marker(module).exists()
+    # what is new, for the notice: nothing to read on the common path, a cache hit
     kernels = len(cocompile.uncompiled(module)) if system_new else 0
-    estimate = compiletime.base_estimate(
-        kernels, Path(module.__file__).read_text().count("\n"), system_new,
-        background is not None)
+    lines = Path(module.__file__).read_text().count("\n") if system_new else 0
+    estimate = compiletime.base_estimate(kernels, lines, system_new, background is not None)
     # a cache hit takes well under a second; say what the wait is when it is a compile
     notice = threading.Timer(1.0, log.info, (compiletime.describe(
         kernels, dofs, system_new, background is not None, estimate * compiletime.factor()),))

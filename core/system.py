@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .block import Body, Constraint, ROT
+from .block import ROT
 from .errors import ModelError
 from .ixtable import build_table, canonical_order, clearance_groups, kernel_groups
 from .stick import scratch_size
